@@ -1,10 +1,48 @@
 //! Simulated quantum annealing by path-integral Monte Carlo.
 //!
-//! This crate will own the annealer every QBM evaluation relies on: `N_r` Trotter slices of an
-//! [`ising_model::Ising`] problem coupled along imaginary time by
-//! [`ising_model::replica_coupling`], a transverse-field schedule from `gamma_start` to
-//! `gamma_end`, Metropolis sweeps, independent reads seeded from `(seed, read)` so that results
-//! do not depend on the thread count, and plain simulated annealing as its one-replica case.
-//! It implements [`ising_model::Sampler`].
+//! The free energy of every QBM evaluation in the workspace comes from this crate. An
+//! [`Annealer`] samples the replica (Suzuki-Trotter) Hamiltonian of an [`ising_model::Ising`]
+//! problem: `N_r` Trotter slices coupled along imaginary time by
+//! [`ising_model::replica_coupling`], a fixed inverse temperature, and a transverse field
+//! driven by a [`Schedule`] over the annealing steps, with Metropolis sweeps (sequential or at
+//! random sites) at every step. With one replica and a schedule of the temperature or inverse
+//! temperature the same engine is classical simulated annealing.
 //!
-//! Nothing is implemented yet; the crate exists so that the workspace has its final shape.
+//! Reads are independent and seeded from `(seed, read)` alone, so the numbers do not depend on
+//! the number of threads. [`Annealer`] implements [`ising_model::Sampler`].
+//!
+//! ```
+//! use ising_model::{topology::Chimera, Ising};
+//! use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
+//!
+//! // A ferromagnet on two Chimera unit cells.
+//! let graph = Chimera::new(1, 2, 4)?.graph();
+//! let ising = Ising::new(vec![0.0; 16], graph.edges().iter().map(|&(a, b)| (a, b, -1.0)))?;
+//! let annealer = Annealer::new(AnnealParameters {
+//!     num_reads: 8, replicas: 5, steps: 1000, sweeps_per_step: 1,
+//!     sweep: SweepOrder::Sequential, threads: 1,
+//!     annealing: Annealing::TransverseField {
+//!         beta: 4.0, gamma: Schedule::Linear { start: 3.0, end: 0.05 },
+//!     },
+//! })?;
+//! let samples = annealer.anneal(&ising, 42)?;
+//! let stack = samples.read(0); // 5 replicas x 16 spins
+//! assert_eq!(stack.len(), 5 * 16);
+//! // At the end of the anneal every replica of every read is a ground state.
+//! assert!(samples.replica_energies().unwrap().iter().all(|&e| e == -36.0));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod annealer;
+mod error;
+mod kernel;
+mod params;
+mod schedule;
+
+pub use annealer::Annealer;
+pub use error::{Result, SqaError};
+pub use params::{AnnealParameters, Annealing, SweepOrder};
+pub use schedule::Schedule;
+
+#[cfg(test)]
+mod checks;

@@ -1,0 +1,190 @@
+//! The annealer: validated parameters, seeding, threads, and the `Sampler` implementation.
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHamiltonian};
+
+use crate::error::{Result, SqaError};
+use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
+use crate::params::{AnnealParameters, Annealing, Step, plan};
+
+/// A simulated quantum annealer (or, with one replica and a temperature schedule, a simulated
+/// annealer) with validated parameters. Cheap to share: `anneal` takes `&self`.
+///
+/// Read `i` of a call with seed `s` draws from its own Xoshiro256++ stream, the stream of
+/// `seed_from_u64(s)` jumped `i` times (2^128 draws apart), so results are identical whatever
+/// the number of threads.
+#[derive(Debug, Clone)]
+pub struct Annealer {
+    params: AnnealParameters,
+    steps: Vec<Step>,
+}
+
+impl Annealer {
+    /// Validates the parameters; the error names the first offending field.
+    pub fn new(params: AnnealParameters) -> Result<Self> {
+        let steps = plan(&params)?;
+        Ok(Annealer { params, steps })
+    }
+
+    /// Parses, checks and validates a TOML document.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        Self::new(AnnealParameters::from_toml(text)?)
+    }
+
+    /// The parameters.
+    pub fn parameters(&self) -> &AnnealParameters {
+        &self.params
+    }
+
+    /// The inverse temperature and transverse field at the last step: the point whose replica
+    /// Hamiltonian the samples approximate (for SA, `Gamma = 0` and the last `beta`).
+    pub fn final_point(&self) -> (f64, f64) {
+        let last = self.steps[self.steps.len() - 1];
+        (last.beta, last.gamma)
+    }
+
+    /// Anneals `problem` from random initial states.
+    pub fn anneal(&self, problem: &Ising, seed: u64) -> Result<SampleSet> {
+        self.run(problem, seed, None, &mut || Unobserved)
+    }
+
+    /// Anneals `problem` from the given initial state: `n` spins (copied to every replica) or a
+    /// whole replica stack of `replicas x n` spins, used for every read.
+    pub fn anneal_from(&self, problem: &Ising, seed: u64, initial: &[i8]) -> Result<SampleSet> {
+        let n = problem.num_spins();
+        let replicas = self.params.replicas;
+        let stack = if initial.len() == n {
+            initial.repeat(replicas)
+        } else if initial.len() == n * replicas {
+            initial.to_vec()
+        } else {
+            return Err(SqaError::InitialState(format!(
+                "has {} spins; expected {n} (one replica) or {} ({replicas} replicas of {n})",
+                initial.len(),
+                n * replicas
+            )));
+        };
+        if let Some(i) = stack.iter().position(|&s| s != 1 && s != -1) {
+            return Err(SqaError::InitialState(format!(
+                "spin {} is {}; spins must be -1 or +1",
+                i % initial.len(),
+                stack[i]
+            )));
+        }
+        self.run(problem, seed, Some(&stack), &mut || Unobserved)
+    }
+
+    fn threads(&self) -> usize {
+        let wanted = match self.params.threads {
+            0 => std::thread::available_parallelism().map_or(1, usize::from),
+            t => t,
+        };
+        wanted.clamp(1, self.params.num_reads)
+    }
+
+    /// The whole call: per-read generators, reads split over threads in contiguous blocks,
+    /// energies from scratch at the end. `observer` makes one observer per worker (tests).
+    pub(crate) fn run<O: FlipObserver + Send>(
+        &self,
+        problem: &Ising,
+        seed: u64,
+        initial: Option<&[i8]>,
+        observer: &mut (dyn FnMut() -> O + Send),
+    ) -> Result<SampleSet> {
+        let layout = Layout::new(problem);
+        let (reads, replicas, n) = (
+            self.params.num_reads,
+            self.params.replicas,
+            problem.num_spins(),
+        );
+        let stack_len = replicas * n;
+        let mut generators = Vec::with_capacity(reads);
+        let mut stream = Xoshiro256PlusPlus::seed_from_u64(seed);
+        for _ in 0..reads {
+            generators.push(stream.clone());
+            stream.jump();
+        }
+        let mut spins = vec![0i8; reads * stack_len];
+        let per_thread = reads.div_ceil(self.threads());
+        std::thread::scope(|scope| {
+            let blocks = spins
+                .chunks_mut((per_thread * stack_len).max(1))
+                .zip(generators.chunks_mut(per_thread));
+            for (out, rngs) in blocks {
+                let mut obs = observer();
+                let layout = &layout;
+                scope.spawn(move || {
+                    let mut state = Replicas::new(replicas, n);
+                    for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
+                        match initial {
+                            Some(stack) => state.set(layout, stack),
+                            None => state.randomise(layout, rng),
+                        }
+                        kernel::anneal(
+                            layout,
+                            &mut state,
+                            &self.steps,
+                            self.params.sweeps_per_step,
+                            self.params.sweep,
+                            rng,
+                            &mut obs,
+                        );
+                        state.write(read_out);
+                    }
+                });
+            }
+        });
+        self.sample_set(problem, spins)
+    }
+
+    /// Attaches energies, recomputed from the final spins with `ising-model`'s definitions.
+    fn sample_set(&self, problem: &Ising, spins: Vec<i8>) -> Result<SampleSet> {
+        let (replicas, n) = (self.params.replicas, problem.num_spins());
+        let (beta, gamma) = self.final_point();
+        // H_eff does not depend on beta for one replica; any positive beta will do there.
+        let beta = if replicas == 1 || !beta.is_finite() {
+            1.0
+        } else {
+            beta
+        };
+        let trotter = TrotterHamiltonian::new(problem, replicas, beta, gamma)?;
+        let mut energies = Vec::with_capacity(self.params.num_reads);
+        let mut replica_energies = Vec::with_capacity(self.params.num_reads * replicas);
+        for stack in spins
+            .chunks_exact((replicas * n).max(1))
+            .take(self.params.num_reads)
+        {
+            energies.push(trotter.energy(stack)?);
+            for slice in stack.chunks_exact(n.max(1)).take(replicas) {
+                replica_energies.push(problem.energy(slice)?);
+            }
+        }
+        if n == 0 {
+            energies = vec![problem.offset(); self.params.num_reads];
+            replica_energies = vec![problem.offset(); self.params.num_reads * replicas];
+        }
+        let info = SampleInfo {
+            sampler: self.name().to_owned(),
+            ..SampleInfo::default()
+        };
+        Ok(SampleSet::new(replicas, n, spins, energies)?
+            .with_replica_energies(replica_energies)?
+            .with_info(info))
+    }
+
+    fn name(&self) -> &'static str {
+        match self.params.annealing {
+            Annealing::TransverseField { .. } => "sqa",
+            _ => "sa",
+        }
+    }
+}
+
+impl Sampler for Annealer {
+    fn sample(&self, problem: &Ising, seed: u64) -> std::result::Result<SampleSet, SamplerError> {
+        self.anneal(problem, seed)
+            .map_err(|e| SamplerError::new(self.name(), e))
+    }
+}

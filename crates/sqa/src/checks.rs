@@ -1,0 +1,187 @@
+//! Tests that need the kernel's internals: every accepted flip checked against recomputation,
+//! and bitwise determinism across thread counts.
+
+use ising_model::{Ising, TrotterHamiltonian};
+use proptest::prelude::*;
+
+use crate::kernel::{FlipObserver, Replicas};
+use crate::params::Step;
+use crate::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
+
+/// Recomputes `H_eff` before and after every accepted flip, and every cached local field.
+struct Recompute {
+    ising: Ising,
+    replicas: usize,
+    flips: usize,
+}
+
+impl FlipObserver for Recompute {
+    fn accepted(&mut self, state: &Replicas, step: &Step, index: usize, delta: f64) {
+        let n = self.ising.num_spins();
+        let after: Vec<i8> = state
+            .spins()
+            .iter()
+            .map(|&s| if s > 0.0 { 1 } else { -1 })
+            .collect();
+        let mut before = after.clone();
+        before[index] = -before[index];
+        let beta = if self.replicas == 1 { 1.0 } else { step.beta };
+        let h = TrotterHamiltonian::new(&self.ising, self.replicas, beta, step.gamma).unwrap();
+        let expected = h.energy(&after).unwrap() - h.energy(&before).unwrap();
+        assert!(
+            (delta - expected).abs() <= 1e-10 * (1.0 + expected.abs()),
+            "flip {}: kernel dE {delta}, recomputed {expected}",
+            self.flips
+        );
+        for (k, &cached) in state.fields().iter().enumerate() {
+            let slice = &after[(k / n) * n..(k / n + 1) * n];
+            let field = self.ising.local_field(slice, k % n).unwrap();
+            assert!(
+                (cached - field).abs() < 1e-9,
+                "field of {k}: cached {cached}, true {field}"
+            );
+        }
+        self.flips += 1;
+    }
+}
+
+fn parameters(
+    replicas: usize,
+    sweep: SweepOrder,
+    reads: usize,
+    threads: usize,
+) -> AnnealParameters {
+    let annealing = if replicas == 1 {
+        Annealing::Temperature {
+            temperature: Schedule::Geometric {
+                start: 5.0,
+                end: 0.05,
+            },
+        }
+    } else {
+        Annealing::TransverseField {
+            beta: 2.0,
+            gamma: Schedule::Linear {
+                start: 3.0,
+                end: 0.0,
+            },
+        }
+    };
+    AnnealParameters {
+        num_reads: reads,
+        replicas,
+        steps: 30,
+        sweeps_per_step: 1,
+        sweep,
+        threads,
+        annealing,
+    }
+}
+
+fn random_problem(n: usize, density: f64, seed: u64) -> Ising {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let h = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut couplings = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            if rng.random_bool(density) {
+                couplings.push((i, j, rng.random_range(-1.0..1.0)));
+            }
+        }
+    }
+    Ising::new(h, couplings).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn every_accepted_flip_matches_recomputation(
+        n in 1usize..10,
+        replicas in 1usize..5,
+        random_site in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let ising = random_problem(n, 0.5, seed);
+        let sweep = if random_site { SweepOrder::RandomSite } else { SweepOrder::Sequential };
+        let annealer = Annealer::new(parameters(replicas, sweep, 2, 1)).unwrap();
+        // The observer asserts on every accepted flip; `the_check_really_runs` shows that
+        // observers are called.
+        let set = annealer
+            .run(&ising, seed, None, &mut || Recompute { ising: ising.clone(), replicas, flips: 0 })
+            .unwrap();
+        prop_assert_eq!(set.num_reads(), 2);
+    }
+}
+
+#[test]
+fn the_check_really_runs() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static FLIPS: AtomicUsize = AtomicUsize::new(0);
+    struct Count;
+    impl FlipObserver for Count {
+        fn accepted(&mut self, _: &Replicas, _: &Step, _: usize, _: f64) {
+            FLIPS.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+    let ising = random_problem(6, 0.5, 1);
+    let annealer = Annealer::new(parameters(3, SweepOrder::Sequential, 4, 2)).unwrap();
+    annealer.run(&ising, 5, None, &mut || Count).unwrap();
+    // 4 reads x 30 steps x 18 attempts, at a high transverse field early on: many flips.
+    assert!(FLIPS.load(Ordering::Relaxed) > 100);
+}
+
+#[test]
+fn identical_for_any_thread_count() {
+    let ising = random_problem(24, 0.3, 9);
+    for (replicas, sweep) in [
+        (1, SweepOrder::RandomSite),
+        (4, SweepOrder::Sequential),
+        (3, SweepOrder::RandomSite),
+    ] {
+        let one = Annealer::new(parameters(replicas, sweep, 13, 1))
+            .unwrap()
+            .anneal(&ising, 77)
+            .unwrap();
+        for threads in [2, 8] {
+            let many = Annealer::new(parameters(replicas, sweep, 13, threads))
+                .unwrap()
+                .anneal(&ising, 77)
+                .unwrap();
+            assert_eq!(
+                one, many,
+                "{threads} threads, {replicas} replicas, {sweep:?}"
+            );
+        }
+        let other_seed = Annealer::new(parameters(replicas, sweep, 13, 1))
+            .unwrap()
+            .anneal(&ising, 78)
+            .unwrap();
+        assert_ne!(one.spins(), other_seed.spins());
+    }
+}
+
+#[test]
+fn initial_states_are_checked_and_used() {
+    let ising = random_problem(5, 0.5, 3);
+    let mut p = parameters(2, SweepOrder::Sequential, 3, 1);
+    p.annealing = Annealing::TransverseField {
+        beta: 1e-3,
+        gamma: Schedule::Linear {
+            start: 1.0,
+            end: 1.0,
+        },
+    };
+    p.steps = 1;
+    let annealer = Annealer::new(p).unwrap();
+    assert!(annealer.anneal_from(&ising, 1, &[1, 1, 1]).is_err());
+    let err = annealer
+        .anneal_from(&ising, 1, &[1, 1, 0, 1, 1])
+        .unwrap_err();
+    assert!(err.to_string().contains("spin 2 is 0"), "{err}");
+    assert!(annealer.anneal_from(&ising, 1, &[1; 10]).is_ok());
+    let empty = Ising::new(vec![], []).unwrap();
+    let set = annealer.anneal(&empty, 1).unwrap();
+    assert_eq!(set.num_reads(), 3);
+    assert_eq!(crate::kernel::Layout::new(&ising).num_spins(), 5);
+}
