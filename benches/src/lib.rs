@@ -30,3 +30,35 @@ pub fn random_spins(n: usize, seed: u64) -> Vec<i8> {
         .map(|_| if rng.random::<bool>() { 1 } else { -1 })
         .collect()
 }
+
+/// Single-threaded anneal parameters of the benchmarks: one read, `steps` steps of one sweep;
+/// SQA (transverse field 3 -> 0.05 at beta 2) for `replicas > 1`, SA (beta 0.1 -> 10)
+/// otherwise.
+pub fn bench_parameters(replicas: usize, steps: usize, reads: usize) -> sqa::AnnealParameters {
+    use sqa::{Annealing, Schedule, SweepOrder};
+    let annealing = if replicas > 1 {
+        Annealing::TransverseField {
+            beta: 2.0,
+            gamma: Schedule::Linear {
+                start: 3.0,
+                end: 0.05,
+            },
+        }
+    } else {
+        Annealing::InverseTemperature {
+            beta: Schedule::Geometric {
+                start: 0.1,
+                end: 10.0,
+            },
+        }
+    };
+    sqa::AnnealParameters {
+        num_reads: reads,
+        replicas,
+        steps,
+        sweeps_per_step: 1,
+        sweep: SweepOrder::Sequential,
+        threads: 1,
+        annealing,
+    }
+}

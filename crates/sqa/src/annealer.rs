@@ -8,6 +8,7 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
 use crate::params::{AnnealParameters, Annealing, Step, plan};
+use crate::stream::Stream;
 
 /// A simulated quantum annealer (or, with one replica and a temperature schedule, a simulated
 /// annealer) with validated parameters. Cheap to share: `anneal` takes `&self`.
@@ -107,35 +108,40 @@ impl Annealer {
             stream.jump();
         }
         let mut spins = vec![0i8; reads * stack_len];
-        let per_thread = reads.div_ceil(self.threads());
-        std::thread::scope(|scope| {
-            let blocks = spins
-                .chunks_mut((per_thread * stack_len).max(1))
-                .zip(generators.chunks_mut(per_thread));
-            for (out, rngs) in blocks {
-                let mut obs = observer();
-                let layout = &layout;
-                scope.spawn(move || {
-                    let mut state = Replicas::new(replicas, n);
-                    for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
-                        match initial {
-                            Some(stack) => state.set(layout, stack),
-                            None => state.randomise(layout, rng),
-                        }
-                        kernel::anneal(
-                            layout,
-                            &mut state,
-                            &self.steps,
-                            self.params.sweeps_per_step,
-                            self.params.sweep,
-                            rng,
-                            &mut obs,
-                        );
-                        state.write(read_out);
-                    }
-                });
+        let schedule = (
+            self.steps.as_slice(),
+            self.params.sweeps_per_step,
+            self.params.sweep,
+        );
+        // Anneals a contiguous block of reads with one state buffer, reused read after read.
+        let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
+            let mut state = Replicas::new(replicas, n);
+            for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
+                let mut stream = Stream::continuing(rng);
+                match initial {
+                    Some(stack) => state.set(&layout, stack),
+                    None => state.randomise(&layout, &mut stream),
+                }
+                kernel::anneal(&layout, &mut state, schedule, &mut stream, obs);
+                state.write(read_out);
             }
-        });
+        };
+        let threads = self.threads();
+        if threads == 1 {
+            block(&mut spins, &mut generators, &mut observer());
+        } else {
+            let per_thread = reads.div_ceil(threads);
+            std::thread::scope(|scope| {
+                let blocks = spins
+                    .chunks_mut((per_thread * stack_len).max(1))
+                    .zip(generators.chunks_mut(per_thread));
+                for (out, rngs) in blocks {
+                    let mut obs = observer();
+                    let block = &block;
+                    scope.spawn(move || block(out, rngs, &mut obs));
+                }
+            });
+        }
         self.sample_set(problem, spins)
     }
 

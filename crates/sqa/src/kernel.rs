@@ -15,12 +15,11 @@
 //! `-w_plus s (s[l-1][j] + s[l+1][j])` changes sign. With one replica the second term is absent.
 //! The move is accepted with probability `min(1, exp(-beta dE))`.
 
-use rand::Rng;
-use rand_xoshiro::Xoshiro256PlusPlus;
-
 use ising_model::Ising;
 
+use crate::metropolis::accepts;
 use crate::params::{Step, SweepOrder};
+use crate::stream::Stream;
 
 /// A problem laid out once per anneal call for the kernel: biases and CSR adjacency.
 pub(crate) struct Layout {
@@ -78,7 +77,7 @@ impl Replicas {
     }
 
     /// Sets every spin from the read's generator: one bit per spin.
-    pub(crate) fn randomise(&mut self, layout: &Layout, rng: &mut Xoshiro256PlusPlus) {
+    pub(crate) fn randomise(&mut self, layout: &Layout, rng: &mut Stream) {
         for chunk in self.spins.chunks_mut(64) {
             let bits = rng.next_u64();
             for (b, s) in chunk.iter_mut().enumerate() {
@@ -143,57 +142,89 @@ impl FlipObserver for Unobserved {
     fn accepted(&mut self, _: &Replicas, _: &Step, _: usize, _: f64) {}
 }
 
-/// `2^-53`: turns the top 53 bits of a generator output into a uniform in [0, 1).
-const UNIT: f64 = 1.0 / (1u64 << 53) as f64;
-
-/// Metropolis acceptance of an uphill move with `x = beta dE > 0`.
-///
-/// Exact with respect to `u < exp(-x)` for a uniform `u` on the grid `k 2^-53`: for
-/// `x > 37.5`, `exp(-x) < 2^-53`, so only `u = 0` is below it, which this decides without
-/// calling `exp` (the common case late in an anneal); `x = +inf` (`kT = 0`) never accepts.
-#[inline(always)]
-fn accept_uphill(x: f64, rng: &mut Xoshiro256PlusPlus) -> bool {
-    let bits = rng.next_u64() >> 11;
-    if x > 37.5 {
-        bits == 0 && x < 745.0
-    } else {
-        (bits as f64) * UNIT < (-x).exp()
-    }
+/// What stays fixed during one sweep: the problem and the step's parameters.
+struct Sweep<'a> {
+    layout: &'a Layout,
+    beta: f64,
+    w_plus: f64,
+    inv_replicas: f64,
 }
 
-/// One Metropolis attempt on spin `j` of the replica at offset `base = l * n`, whose
-/// imaginary-time neighbours sit at offsets `prev` and `next`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn attempt<const QUANTUM: bool, O: FlipObserver>(
-    layout: &Layout,
-    state: &mut Replicas,
-    base: usize,
-    prev: usize,
-    next: usize,
-    j: usize,
-    step: &Step,
-    inv_replicas: f64,
-    rng: &mut Xoshiro256PlusPlus,
-    observer: &mut O,
-) {
-    let idx = base + j;
-    let s = state.spins[idx];
-    let delta = if QUANTUM {
-        let neighbours = state.spins[prev + j] + state.spins[next + j];
-        -2.0 * s * (state.field[idx] * inv_replicas - step.w_plus * neighbours)
-    } else {
-        -2.0 * s * state.field[idx]
-    };
-    if delta > 0.0 && !accept_uphill(step.beta * delta, rng) {
-        return;
+impl Sweep<'_> {
+    /// One Metropolis attempt on spin `j` of the replica at offset `base = l * n`, whose
+    /// imaginary-time neighbours sit at offsets `prev` and `next`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn attempt<const QUANTUM: bool, O: FlipObserver>(
+        &self,
+        state: &mut Replicas,
+        (base, prev, next): (usize, usize, usize),
+        j: usize,
+        step: &Step,
+        rng: &mut Stream,
+        observer: &mut O,
+    ) {
+        let idx = base + j;
+        let s = state.spins[idx];
+        let delta = if QUANTUM {
+            let neighbours = state.spins[prev + j] + state.spins[next + j];
+            -2.0 * s * (state.field[idx] * self.inv_replicas - self.w_plus * neighbours)
+        } else {
+            -2.0 * s * state.field[idx]
+        };
+        // Downhill and flat moves are always accepted, without a random draw.
+        if delta > 0.0 && !accepts(self.beta * delta, rng.next_u64() >> 11) {
+            return;
+        }
+        state.spins[idx] = -s;
+        let change = -2.0 * s;
+        let layout = self.layout;
+        let (from, to) = (layout.start[j], layout.start[j + 1]);
+        let field = &mut state.field[base..base + layout.n];
+        for (&k, &coupling) in layout.neighbour[from..to]
+            .iter()
+            .zip(&layout.coupling[from..to])
+        {
+            field[k as usize] += change * coupling;
+        }
+        observer.accepted(state, step, idx, delta);
     }
-    state.spins[idx] = -s;
-    let change = -2.0 * s;
-    for e in layout.start[j]..layout.start[j + 1] {
-        state.field[base + layout.neighbour[e] as usize] += change * layout.coupling[e];
+
+    fn sequential<const QUANTUM: bool, O: FlipObserver>(
+        &self,
+        state: &mut Replicas,
+        step: &Step,
+        rng: &mut Stream,
+        observer: &mut O,
+    ) {
+        let (n, replicas) = (self.layout.n, state.replicas);
+        for l in 0..replicas {
+            let offsets = ring(l, replicas, n);
+            for j in 0..n {
+                self.attempt::<QUANTUM, O>(state, offsets, j, step, rng, observer);
+            }
+        }
     }
-    observer.accepted(state, step, idx, delta);
+
+    fn random_site<const QUANTUM: bool, O: FlipObserver>(
+        &self,
+        state: &mut Replicas,
+        step: &Step,
+        rng: &mut Stream,
+        observer: &mut O,
+    ) {
+        let (n, replicas) = (self.layout.n, state.replicas);
+        for _ in 0..n * replicas {
+            let r = rng.next_u64();
+            let j = below(r >> 32, n);
+            let l = if QUANTUM {
+                below(r & 0xffff_ffff, replicas)
+            } else {
+                0
+            };
+            self.attempt::<QUANTUM, O>(state, ring(l, replicas, n), j, step, rng, observer);
+        }
+    }
 }
 
 /// Offsets of replica `l` and of its two imaginary-time neighbours (periodic).
@@ -204,79 +235,45 @@ fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize) {
     (l * n, prev * n, next * n)
 }
 
-fn sweep_sequential<const QUANTUM: bool, O: FlipObserver>(
-    layout: &Layout,
-    state: &mut Replicas,
-    step: &Step,
-    rng: &mut Xoshiro256PlusPlus,
-    observer: &mut O,
-) {
-    let (n, replicas) = (layout.n, state.replicas);
-    let inv = 1.0 / replicas as f64;
-    for l in 0..replicas {
-        let (base, prev, next) = ring(l, replicas, n);
-        for j in 0..n {
-            attempt::<QUANTUM, O>(layout, state, base, prev, next, j, step, inv, rng, observer);
-        }
-    }
-}
-
 /// Uniform integer in `0..range` from 32 random bits (multiply-high; bias below `range / 2^32`).
 #[inline(always)]
 fn below(bits32: u64, range: usize) -> usize {
     ((bits32 * range as u64) >> 32) as usize
 }
 
-fn sweep_random<const QUANTUM: bool, O: FlipObserver>(
-    layout: &Layout,
-    state: &mut Replicas,
-    step: &Step,
-    rng: &mut Xoshiro256PlusPlus,
-    observer: &mut O,
-) {
-    let (n, replicas) = (layout.n, state.replicas);
-    let inv = 1.0 / replicas as f64;
-    for _ in 0..n * replicas {
-        let r = rng.next_u64();
-        let j = below(r >> 32, n);
-        let l = if QUANTUM {
-            below(r & 0xffff_ffff, replicas)
-        } else {
-            0
-        };
-        let (base, prev, next) = ring(l, replicas, n);
-        attempt::<QUANTUM, O>(layout, state, base, prev, next, j, step, inv, rng, observer);
-    }
-}
-
 /// Runs the whole schedule on one read.
 pub(crate) fn anneal<O: FlipObserver>(
     layout: &Layout,
     state: &mut Replicas,
-    steps: &[Step],
-    sweeps_per_step: usize,
-    order: SweepOrder,
-    rng: &mut Xoshiro256PlusPlus,
+    (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
+    rng: &mut Stream,
     observer: &mut O,
 ) {
     if layout.n == 0 {
         return;
     }
     let quantum = state.replicas > 1;
+    let inv_replicas = 1.0 / state.replicas as f64;
     for step in steps {
+        let sweep = Sweep {
+            layout,
+            beta: step.beta,
+            w_plus: step.w_plus,
+            inv_replicas,
+        };
         for _ in 0..sweeps_per_step {
             match (order, quantum) {
                 (SweepOrder::Sequential, true) => {
-                    sweep_sequential::<true, O>(layout, state, step, rng, observer)
+                    sweep.sequential::<true, O>(state, step, rng, observer)
                 }
                 (SweepOrder::Sequential, false) => {
-                    sweep_sequential::<false, O>(layout, state, step, rng, observer)
+                    sweep.sequential::<false, O>(state, step, rng, observer)
                 }
                 (SweepOrder::RandomSite, true) => {
-                    sweep_random::<true, O>(layout, state, step, rng, observer)
+                    sweep.random_site::<true, O>(state, step, rng, observer)
                 }
                 (SweepOrder::RandomSite, false) => {
-                    sweep_random::<false, O>(layout, state, step, rng, observer)
+                    sweep.random_site::<false, O>(state, step, rng, observer)
                 }
             }
         }

@@ -36,8 +36,10 @@
 mod annealer;
 mod error;
 mod kernel;
+mod metropolis;
 mod params;
 mod schedule;
+mod stream;
 
 pub use annealer::Annealer;
 pub use error::{Result, SqaError};

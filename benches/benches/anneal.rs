@@ -1,0 +1,35 @@
+//! One anneal (one read, 100 steps of one sequential sweep, one thread) on random Chimera
+//! problems, for SA (1 replica) and SQA (5 Trotter slices). Throughput is in spin updates
+//! (Metropolis attempts on one spin of one replica), so criterion's "elements per second"
+//! inverts to nanoseconds per spin update.
+
+use std::hint::black_box;
+
+use benches::{bench_parameters, random_chimera_problem};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use sqa::Annealer;
+
+fn anneal(c: &mut Criterion) {
+    let steps = 100;
+    let mut group = c.benchmark_group("anneal_100_steps");
+    for (m, n) in [(1, 2), (4, 4), (16, 16)] {
+        let ising = random_chimera_problem(m, n, 7).expect("valid problem");
+        for replicas in [1, 5] {
+            let annealer =
+                Annealer::new(bench_parameters(replicas, steps, 1)).expect("valid parameters");
+            let updates = (steps * replicas * ising.num_spins()) as u64;
+            group.throughput(Throughput::Elements(updates));
+            group.bench_function(format!("chimera_{m}x{n}x4_replicas_{replicas}"), |b| {
+                let mut seed = 0u64;
+                b.iter(|| {
+                    seed += 1;
+                    annealer.anneal(black_box(&ising), seed).expect("anneal")
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, anneal);
+criterion_main!(benches);

@@ -1,0 +1,22 @@
+//! One anneal of a random Chimera problem, for instruction-level profiling:
+//! `valgrind --tool=callgrind target/release/examples/profile_anneal 16 5 100`
+//! (cells per side, replicas, steps).
+
+use benches::{bench_parameters, random_chimera_problem};
+use sqa::Annealer;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse())
+        .collect::<Result<_, _>>()?;
+    let (cells, replicas, steps) = match args.as_slice() {
+        [c, r, s] => (*c, *r, *s),
+        _ => anyhow::bail!("usage: profile_anneal CELLS REPLICAS STEPS"),
+    };
+    let ising = random_chimera_problem(cells, cells, 7)?;
+    let annealer = Annealer::new(bench_parameters(replicas, steps, 1))?;
+    let samples = annealer.anneal(&ising, 1)?;
+    println!("lowest energy {:?}", samples.lowest());
+    Ok(())
+}
