@@ -1,5 +1,6 @@
-//! One anneal (one read, 100 steps of one sequential sweep, one thread) on random Chimera
-//! problems, for SA (1 replica) and SQA (5 Trotter slices). Throughput is in spin updates
+//! Anneals (100 steps of one sequential sweep, one thread) of random Chimera problems, for SA
+//! (1 replica) and SQA (5 Trotter slices), with 1 read (the scalar kernel) and 16 reads (the
+//! paper's count; the lane kernel, 8 reads per block). Throughput is in spin updates
 //! (Metropolis attempts on one spin of one replica), so criterion's "elements per second"
 //! inverts to nanoseconds per spin update.
 
@@ -14,12 +15,13 @@ fn anneal(c: &mut Criterion) {
     let mut group = c.benchmark_group("anneal_100_steps");
     for (m, n) in [(1, 2), (4, 4), (16, 16)] {
         let ising = random_chimera_problem(m, n, 7).expect("valid problem");
-        for replicas in [1, 5] {
+        for (replicas, reads) in [(1, 1), (5, 1), (1, 16), (5, 16)] {
             let annealer =
-                Annealer::new(bench_parameters(replicas, steps, 1)).expect("valid parameters");
-            let updates = (steps * replicas * ising.num_spins()) as u64;
+                Annealer::new(bench_parameters(replicas, steps, reads)).expect("valid parameters");
+            let updates = (reads * steps * replicas * ising.num_spins()) as u64;
             group.throughput(Throughput::Elements(updates));
-            group.bench_function(format!("chimera_{m}x{n}x4_replicas_{replicas}"), |b| {
+            let name = format!("chimera_{m}x{n}x4_replicas_{replicas}_reads_{reads}");
+            group.bench_function(name, |b| {
                 let mut seed = 0u64;
                 b.iter(|| {
                     seed += 1;

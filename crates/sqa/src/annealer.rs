@@ -7,7 +7,8 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
-use crate::params::{AnnealParameters, Annealing, Step, plan};
+use crate::lanes::{LANES, LaneBlock};
+use crate::params::{AnnealParameters, Annealing, Step, SweepOrder, plan};
 use crate::stream::Stream;
 
 /// A simulated quantum annealer (or, with one replica and a temperature schedule, a simulated
@@ -48,7 +49,7 @@ impl Annealer {
 
     /// Anneals `problem` from random initial states.
     pub fn anneal(&self, problem: &Ising, seed: u64) -> Result<SampleSet> {
-        self.run(problem, seed, None, &mut || Unobserved)
+        self.run(problem, seed, None, true, &mut || Unobserved)
     }
 
     /// Anneals `problem` from the given initial state: `n` spins (copied to every replica) or a
@@ -74,7 +75,7 @@ impl Annealer {
                 stack[i]
             )));
         }
-        self.run(problem, seed, Some(&stack), &mut || Unobserved)
+        self.run(problem, seed, Some(&stack), true, &mut || Unobserved)
     }
 
     fn threads(&self) -> usize {
@@ -86,12 +87,14 @@ impl Annealer {
     }
 
     /// The whole call: per-read generators, reads split over threads in contiguous blocks,
-    /// energies from scratch at the end. `observer` makes one observer per worker (tests).
+    /// energies from scratch at the end. `lanes` allows the lane kernel (same results, faster);
+    /// observers see only scalar-kernel reads. `observer` makes one per worker (tests).
     pub(crate) fn run<O: FlipObserver + Send>(
         &self,
         problem: &Ising,
         seed: u64,
         initial: Option<&[i8]>,
+        lanes: bool,
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
         let layout = Layout::new(problem);
@@ -113,17 +116,40 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        // Anneals a contiguous block of reads with one state buffer, reused read after read.
+        let lanes = lanes && self.params.sweep == SweepOrder::Sequential && n > 0;
+        // Anneals one read from its generator with the scalar kernel.
+        let scalar =
+            |state: &mut Replicas, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
+                let mut stream = Stream::continuing(rng);
+                Self::prepare(&layout, state, initial, &mut stream);
+                kernel::anneal(&layout, state, schedule, &mut stream, obs);
+                state.write(out);
+            };
+        // Anneals a contiguous block of reads, LANES at a time where it can, with state buffers
+        // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
             let mut state = Replicas::new(replicas, n);
-            for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
-                let mut stream = Stream::continuing(rng);
-                match initial {
-                    Some(stack) => state.set(&layout, stack),
-                    None => state.randomise(&layout, &mut stream),
+            let mut lane_block = lanes.then(|| LaneBlock::new(replicas, n));
+            let group = (LANES * stack_len).max(1);
+            for (outs, group_rngs) in out.chunks_mut(group).zip(rngs.chunks(LANES)) {
+                match lane_block.as_mut() {
+                    Some(lanes) if group_rngs.len() == LANES => {
+                        for (lane, rng) in group_rngs.iter().enumerate() {
+                            let mut stream = Stream::continuing(rng);
+                            Self::prepare(&layout, &mut state, initial, &mut stream);
+                            lanes.load(lane, &state, &stream);
+                        }
+                        lanes.anneal(&layout, schedule.0, schedule.1);
+                        for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
+                            lanes.write(lane, read_out);
+                        }
+                    }
+                    _ => {
+                        for (read_out, rng) in outs.chunks_mut(stack_len.max(1)).zip(group_rngs) {
+                            scalar(&mut state, read_out, rng, obs);
+                        }
+                    }
                 }
-                kernel::anneal(&layout, &mut state, schedule, &mut stream, obs);
-                state.write(read_out);
             }
         };
         let threads = self.threads();
@@ -143,6 +169,14 @@ impl Annealer {
             });
         }
         self.sample_set(problem, spins)
+    }
+
+    /// Sets a read's initial state: given, or drawn from the read's stream.
+    fn prepare(layout: &Layout, state: &mut Replicas, initial: Option<&[i8]>, stream: &mut Stream) {
+        match initial {
+            Some(stack) => state.set(layout, stack),
+            None => state.randomise(layout, stream),
+        }
     }
 
     /// Attaches energies, recomputed from the final spins with `ising-model`'s definitions.

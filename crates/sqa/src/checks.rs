@@ -19,7 +19,7 @@ impl FlipObserver for Recompute {
     fn accepted(&mut self, state: &Replicas, step: &Step, index: usize, delta: f64) {
         let n = self.ising.num_spins();
         let after: Vec<i8> = state
-            .spins()
+            .spins
             .iter()
             .map(|&s| if s > 0.0 { 1 } else { -1 })
             .collect();
@@ -33,7 +33,7 @@ impl FlipObserver for Recompute {
             "flip {}: kernel dE {delta}, recomputed {expected}",
             self.flips
         );
-        for (k, &cached) in state.fields().iter().enumerate() {
+        for (k, &cached) in state.field.iter().enumerate() {
             let slice = &after[(k / n) * n..(k / n + 1) * n];
             let field = self.ising.local_field(slice, k % n).unwrap();
             assert!(
@@ -108,7 +108,7 @@ proptest! {
         // The observer asserts on every accepted flip; `the_check_really_runs` shows that
         // observers are called.
         let set = annealer
-            .run(&ising, seed, None, &mut || Recompute { ising: ising.clone(), replicas, flips: 0 })
+            .run(&ising, seed, None, false, &mut || Recompute { ising: ising.clone(), replicas, flips: 0 })
             .unwrap();
         prop_assert_eq!(set.num_reads(), 2);
     }
@@ -126,7 +126,7 @@ fn the_check_really_runs() {
     }
     let ising = random_problem(6, 0.5, 1);
     let annealer = Annealer::new(parameters(3, SweepOrder::Sequential, 4, 2)).unwrap();
-    annealer.run(&ising, 5, None, &mut || Count).unwrap();
+    annealer.run(&ising, 5, None, false, &mut || Count).unwrap();
     // 4 reads x 30 steps x 18 attempts, at a high transverse field early on: many flips.
     assert!(FLIPS.load(Ordering::Relaxed) > 100);
 }
@@ -184,4 +184,39 @@ fn initial_states_are_checked_and_used() {
     let set = annealer.anneal(&empty, 1).unwrap();
     assert_eq!(set.num_reads(), 3);
     assert_eq!(crate::kernel::Layout::new(&ising).num_spins(), 5);
+}
+
+#[test]
+fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
+    use crate::kernel::Unobserved;
+    let ising = random_problem(20, 0.3, 4);
+    let cold = Annealing::Temperature {
+        temperature: Schedule::Linear {
+            start: 3.0,
+            end: 0.0,
+        },
+    };
+    let configs = [
+        (1, 8, None),
+        (1, 17, Some(cold)),
+        (2, 9, None),
+        (3, 16, None),
+        (5, 24, None),
+    ];
+    for (replicas, reads, annealing) in configs {
+        let mut p = parameters(replicas, SweepOrder::Sequential, reads, 1);
+        if let Some(a) = annealing {
+            p.annealing = a;
+        }
+        let annealer = Annealer::new(p).unwrap();
+        for initial in [None, Some(vec![1i8; 20 * replicas])] {
+            let scalar = annealer
+                .run(&ising, 3, initial.as_deref(), false, &mut || Unobserved)
+                .unwrap();
+            let lanes = annealer
+                .run(&ising, 3, initial.as_deref(), true, &mut || Unobserved)
+                .unwrap();
+            assert_eq!(scalar, lanes, "{replicas} replicas, {reads} reads");
+        }
+    }
 }

@@ -23,11 +23,11 @@ use crate::stream::Stream;
 
 /// A problem laid out once per anneal call for the kernel: biases and CSR adjacency.
 pub(crate) struct Layout {
-    n: usize,
+    pub(crate) n: usize,
     h: Vec<f64>,
-    start: Vec<usize>,
-    neighbour: Vec<u32>,
-    coupling: Vec<f64>,
+    pub(crate) start: Vec<usize>,
+    pub(crate) neighbour: Vec<u32>,
+    pub(crate) coupling: Vec<f64>,
 }
 
 impl Layout {
@@ -62,9 +62,9 @@ impl Layout {
 
 /// The replica stack of one read and its cached local fields.
 pub(crate) struct Replicas {
-    replicas: usize,
-    spins: Vec<f64>,
-    field: Vec<f64>,
+    pub(crate) replicas: usize,
+    pub(crate) spins: Vec<f64>,
+    pub(crate) field: Vec<f64>,
 }
 
 impl Replicas {
@@ -115,16 +115,6 @@ impl Replicas {
             *o = if s > 0.0 { 1 } else { -1 };
         }
     }
-
-    #[cfg(test)]
-    pub(crate) fn spins(&self) -> &[f64] {
-        &self.spins
-    }
-
-    #[cfg(test)]
-    pub(crate) fn fields(&self) -> &[f64] {
-        &self.field
-    }
 }
 
 /// Watches accepted flips; the production observer does nothing and compiles away.
@@ -173,7 +163,7 @@ impl Sweep<'_> {
             -2.0 * s * state.field[idx]
         };
         // Downhill and flat moves are always accepted, without a random draw.
-        if delta > 0.0 && !accepts(self.beta * delta, rng.next_u64() >> 11) {
+        if delta > 0.0 && !accepts(self.beta * delta, rng.next_u64()) {
             return;
         }
         state.spins[idx] = -s;
@@ -229,7 +219,7 @@ impl Sweep<'_> {
 
 /// Offsets of replica `l` and of its two imaginary-time neighbours (periodic).
 #[inline(always)]
-fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize) {
+pub(crate) fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize) {
     let prev = if l == 0 { replicas - 1 } else { l - 1 };
     let next = if l + 1 == replicas { 0 } else { l + 1 };
     (l * n, prev * n, next * n)

@@ -36,6 +36,7 @@
 mod annealer;
 mod error;
 mod kernel;
+mod lanes;
 mod metropolis;
 mod params;
 mod schedule;

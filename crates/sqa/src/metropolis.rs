@@ -13,8 +13,12 @@
 /// Relative half-width of the band within which libm decides.
 const BAND: f64 = 1e-13;
 
-/// `2^-53`: turns the top 53 bits of a generator output into a uniform in [0, 1).
-pub(crate) const UNIT: f64 = 1.0 / (1u64 << 53) as f64;
+/// The uniform `u = k 2^-52` in [0, 1) of the top 52 bits of a generator output, built in the
+/// mantissa (`1.k - 1`): exact, and vectorisable without an integer-to-float conversion.
+#[inline(always)]
+pub(crate) fn uniform(bits: u64) -> f64 {
+    f64::from_bits(0x3ff0_0000_0000_0000 | (bits >> 12)) - 1.0
+}
 
 /// `1.5 * 2^52`: adding it rounds a small double to an integer held in the low mantissa bits.
 const ROUNDING: f64 = 6_755_399_441_055_744.0;
@@ -62,7 +66,7 @@ pub(crate) fn sure_decision(u: f64, p: f64) -> (bool, bool) {
 }
 
 /// `exp(-x)` approximated for any `x > 0`: evaluated at `min(x, 37.5)` (for `x > 37.5`,
-/// `exp(-x) < 2^-53`, so only `u = 0` is below either value: the decision is unchanged), and 0
+/// `exp(-x) < 2^-52`, so only `u = 0` is below either value: the decision is unchanged), and 0
 /// for `x >= 745` or `+inf` (`kT = 0`), where libm's `exp(-x)` is 0 and nothing is accepted.
 #[inline(always)]
 pub(crate) fn clamped_probability(x: f64) -> f64 {
@@ -70,11 +74,11 @@ pub(crate) fn clamped_probability(x: f64) -> f64 {
     if x < 745.0 { p } else { 0.0 }
 }
 
-/// Whether an uphill move with `x = beta dE > 0` is accepted, given the top 53 random bits:
-/// exactly `u < f64::exp(-x)` with `u = bits 2^-53`.
+/// Whether an uphill move with `x = beta dE > 0` is accepted, given a generator output:
+/// exactly `u < f64::exp(-x)` with `u = uniform(bits)`.
 #[inline(always)]
 pub(crate) fn accepts(x: f64, bits: u64) -> bool {
-    let u = bits as f64 * UNIT;
+    let u = uniform(bits);
     let (below, unsure) = sure_decision(u, clamped_probability(x));
     if unsure { u < (-x).exp() } else { below }
 }
@@ -102,9 +106,9 @@ mod tests {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            let bits = state >> 11;
+            let bits = state;
             let x = (k % 4000) as f64 * 0.01 + 1e-9;
-            let libm = (bits as f64 * UNIT) < (-x).exp();
+            let libm = uniform(bits) < (-x).exp();
             assert_eq!(accepts(x, bits), libm, "x = {x}, bits = {bits}");
             accepted += usize::from(libm);
         }
@@ -112,12 +116,14 @@ mod tests {
         // Right at the boundary, where the band hands the decision to libm.
         for x in [0.1f64, 1.0, 7.3, 30.0] {
             let p = (-x).exp();
-            let bits = (p / UNIT) as u64;
-            for b in bits.saturating_sub(2)..bits + 2 {
-                assert_eq!(accepts(x, b), (b as f64 * UNIT) < p, "x = {x}, bits = {b}");
+            let k = (p * (1u64 << 52) as f64) as u64;
+            for b in k.saturating_sub(2)..k + 2 {
+                let bits = b << 12;
+                assert_eq!(accepts(x, bits), uniform(bits) < p, "x = {x}, k = {b}");
             }
         }
+        assert_eq!(uniform(u64::MAX), 1.0 - f64::EPSILON);
         assert!(!accepts(f64::INFINITY, 0) && !accepts(800.0, 0));
-        assert!(accepts(40.0, 0) && !accepts(40.0, 1));
+        assert!(accepts(40.0, 0) && !accepts(40.0, 1 << 12) && accepts(40.0, (1 << 12) - 1));
     }
 }
