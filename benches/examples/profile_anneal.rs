@@ -15,7 +15,10 @@ fn main() -> anyhow::Result<()> {
         _ => anyhow::bail!("usage: profile_anneal CELLS REPLICAS STEPS"),
     };
     let ising = random_chimera_problem(cells, cells, 7)?;
-    let reads = std::env::var("READS").ok().and_then(|r| r.parse().ok()).unwrap_or(16);
+    let reads = std::env::var("READS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(16);
     let annealer = Annealer::new(bench_parameters(replicas, steps, reads))?;
     let samples = annealer.anneal(&ising, 1)?;
     println!("lowest energy {:?}", samples.lowest());

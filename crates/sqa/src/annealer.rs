@@ -133,8 +133,11 @@ impl Annealer {
             let group = (LANES * stack_len).max(1);
             for (outs, group_rngs) in out.chunks_mut(group).zip(rngs.chunks(LANES)) {
                 match lane_block.as_mut() {
-                    Some(lanes) if group_rngs.len() == LANES => {
-                        for (lane, rng) in group_rngs.iter().enumerate() {
+                    Some(lanes) => {
+                        // A short last group fills its spare lanes with copies of its first
+                        // read; they are annealed and thrown away (cheaper than scalar reads).
+                        for lane in 0..LANES {
+                            let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
                             let mut stream = Stream::continuing(rng);
                             Self::prepare(&layout, &mut state, initial, &mut stream);
                             lanes.load(lane, &state, &stream);
@@ -144,7 +147,7 @@ impl Annealer {
                             lanes.write(lane, read_out);
                         }
                     }
-                    _ => {
+                    None => {
                         for (read_out, rng) in outs.chunks_mut(stack_len.max(1)).zip(group_rngs) {
                             scalar(&mut state, read_out, rng, obs);
                         }

@@ -58,7 +58,7 @@ impl LaneBlock {
 
     /// One Metropolis attempt on spin `j` of the replica at `offsets`, in every lane.
     #[inline(always)]
-    fn attempt<const QUANTUM: bool>(
+    fn attempt<const QUANTUM: bool, const FMA: bool>(
         &mut self,
         layout: &Layout,
         (base, prev, next): (usize, usize, usize),
@@ -100,8 +100,10 @@ impl LaneBlock {
             s1[i] = if uphill { b2 } else { b };
             s2[i] = if uphill { c3 } else { c };
             s3[i] = if uphill { d3 } else { d };
-            let (below, unsure) =
-                sure_decision(uniform(bits[i]), clamped_probability(step.beta * delta[i]));
+            let (below, unsure) = sure_decision(
+                uniform(bits[i]),
+                clamped_probability::<FMA>(step.beta * delta[i]),
+            );
             flip[i] = f64::from(u8::from(!uphill | below));
             unsure_anywhere |= uphill & unsure;
         }
@@ -139,18 +141,28 @@ impl LaneBlock {
     }
 
     #[inline(always)]
-    fn sweep<const QUANTUM: bool>(&mut self, layout: &Layout, step: &Step, inv_replicas: f64) {
+    fn sweep<const QUANTUM: bool, const FMA: bool>(
+        &mut self,
+        layout: &Layout,
+        step: &Step,
+        inv_replicas: f64,
+    ) {
         let n = layout.n;
         for l in 0..self.replicas {
             let offsets = ring(l, self.replicas, n);
             for j in 0..n {
-                self.attempt::<QUANTUM>(layout, offsets, j, step, inv_replicas);
+                self.attempt::<QUANTUM, FMA>(layout, offsets, j, step, inv_replicas);
             }
         }
     }
 
     #[inline(always)]
-    fn anneal_body(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
+    fn anneal_body<const FMA: bool>(
+        &mut self,
+        layout: &Layout,
+        steps: &[Step],
+        sweeps_per_step: usize,
+    ) {
         if layout.n == 0 {
             return;
         }
@@ -158,24 +170,24 @@ impl LaneBlock {
         for step in steps {
             for _ in 0..sweeps_per_step {
                 if self.replicas > 1 {
-                    self.sweep::<true>(layout, step, inv_replicas);
+                    self.sweep::<true, FMA>(layout, step, inv_replicas);
                 } else {
-                    self.sweep::<false>(layout, step, inv_replicas);
+                    self.sweep::<false, FMA>(layout, step, inv_replicas);
                 }
             }
         }
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,fma")]
     fn anneal_avx512(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
-        self.anneal_body(layout, steps, sweeps_per_step);
+        self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn anneal_avx2(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
-        self.anneal_body(layout, steps, sweeps_per_step);
+        self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
     /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has.
@@ -186,15 +198,18 @@ impl LaneBlock {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
                 && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports every feature the function is compiled for.
                 return unsafe { self.anneal_avx512(layout, steps, sweeps_per_step) };
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, the only feature the function is compiled for.
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
                 return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step) };
             }
         }
-        self.anneal_body(layout, steps, sweeps_per_step);
+        self.anneal_body::<false>(layout, steps, sweeps_per_step);
     }
 }

@@ -2,16 +2,16 @@
 //! answers.
 //!
 //! Most attempts of an anneal are uphill and need `exp(-x)`. [`approx_exp_neg`] evaluates it as
-//! `2^-k exp(-t)` with `k = round(x log2 e)` and `|t| <= ln(2) / 2`, `exp(-t)` by its degree-11
-//! Taylor polynomial: truncation below `0.347^12 / 12! * e^0.35 < 1e-14`, rounding (of
-//! `x log2 e` for `x < 38`, and of the Horner steps) below `1e-14`, so a relative error below
-//! `2e-14`, checked by a test. Only when the uniform `u` falls within `1e-13` (relative) of the
-//! approximation, about once in `10^13` attempts, is libm's `exp` asked. So every decision is
-//! the one `u < f64::exp(-x)` would make, and the scalar and lane kernels, which both decide
-//! this way, agree bit for bit.
+//! `2^-k exp(-t)` with `k = round(x log2 e)` and `|t| <= ln(2) / 2`, `exp(-t)` by its degree-8
+//! Taylor polynomial in Estrin's form (a short dependency chain): truncation below
+//! `0.347^9 / 9! * e^0.35 < 3e-10`, rounding far below that, so a relative error below `3e-10`,
+//! checked by a test. Only when the uniform `u` falls within `1e-9` (relative) of the
+//! approximation, about once in `10^9` uphill attempts, is libm's `exp` asked. So every decision
+//! is the one `u < f64::exp(-x)` would make, whichever variant of the approximation ran (with
+//! or without fused multiply-adds), and the scalar and lane kernels agree bit for bit.
 
-/// Relative half-width of the band within which libm decides.
-const BAND: f64 = 1e-13;
+/// Relative half-width of the band within which libm decides (over 3 times the error bound).
+const BAND: f64 = 1e-9;
 
 /// The uniform `u = k 2^-52` in [0, 1) of the top 52 bits of a generator output, built in the
 /// mantissa (`1.k - 1`): exact, and vectorisable without an integer-to-float conversion.
@@ -23,35 +23,31 @@ pub(crate) fn uniform(bits: u64) -> f64 {
 /// `1.5 * 2^52`: adding it rounds a small double to an integer held in the low mantissa bits.
 const ROUNDING: f64 = 6_755_399_441_055_744.0;
 
-/// `1 / i!` for the Taylor polynomial, highest order first.
-const INVERSE_FACTORIALS: [f64; 12] = [
-    1.0 / 39_916_800.0,
-    1.0 / 3_628_800.0,
-    1.0 / 362_880.0,
-    1.0 / 40_320.0,
-    1.0 / 5_040.0,
-    1.0 / 720.0,
-    1.0 / 120.0,
-    1.0 / 24.0,
-    1.0 / 6.0,
-    1.0 / 2.0,
-    1.0,
-    1.0,
-];
-
-/// `exp(-x)` for `0 <= x <= 37.5`, relative error below `2e-14`, without branches or calls.
+/// `a * b + c`, fused where the caller is compiled for FMA (`FMA = true`), else two roundings.
 #[inline(always)]
-pub(crate) fn approx_exp_neg(x: f64) -> f64 {
+fn mul_add<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// `exp(-x)` for `0 <= x <= 37.5`, relative error below `3e-10`, without branches or calls.
+/// `FMA = true` only in code compiled with the `fma` target feature.
+#[inline(always)]
+pub(crate) fn approx_exp_neg<const FMA: bool>(x: f64) -> f64 {
     let y = x * std::f64::consts::LOG2_E;
     let shifted = y + ROUNDING;
     let k = shifted - ROUNDING;
-    let t = (y - k) * std::f64::consts::LN_2;
-    // exp(-t) = sum (-t)^i / i!, Horner in -t.
-    let minus_t = -t;
-    let mut poly = INVERSE_FACTORIALS[0];
-    for &c in &INVERSE_FACTORIALS[1..] {
-        poly = poly * minus_t + c;
-    }
+    let z = (k - y) * std::f64::consts::LN_2; // z = -t
+    // sum_{i <= 8} z^i / i!, Estrin: pairs, then quadruples, then the z^8 term.
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let p01 = 1.0 + z;
+    let p23 = mul_add::<FMA>(z, 1.0 / 6.0, 0.5);
+    let p45 = mul_add::<FMA>(z, 1.0 / 120.0, 1.0 / 24.0);
+    let p67 = mul_add::<FMA>(z, 1.0 / 5040.0, 1.0 / 720.0);
+    let q0 = mul_add::<FMA>(p23, z2, p01);
+    let q1 = mul_add::<FMA>(p67, z2, p45);
+    let q1 = mul_add::<FMA>(z4, 1.0 / 40320.0, q1);
+    let poly = mul_add::<FMA>(q1, z4, q0);
     let octaves = shifted.to_bits() & 0xff; // k, an integer in 0..=55
     f64::from_bits(0x3ff0_0000_0000_0000 - (octaves << 52)) * poly
 }
@@ -69,8 +65,8 @@ pub(crate) fn sure_decision(u: f64, p: f64) -> (bool, bool) {
 /// `exp(-x) < 2^-52`, so only `u = 0` is below either value: the decision is unchanged), and 0
 /// for `x >= 745` or `+inf` (`kT = 0`), where libm's `exp(-x)` is 0 and nothing is accepted.
 #[inline(always)]
-pub(crate) fn clamped_probability(x: f64) -> f64 {
-    let p = approx_exp_neg(x.min(37.5));
+pub(crate) fn clamped_probability<const FMA: bool>(x: f64) -> f64 {
+    let p = approx_exp_neg::<FMA>(x.min(37.5));
     if x < 745.0 { p } else { 0.0 }
 }
 
@@ -79,7 +75,7 @@ pub(crate) fn clamped_probability(x: f64) -> f64 {
 #[inline(always)]
 pub(crate) fn accepts(x: f64, bits: u64) -> bool {
     let u = uniform(bits);
-    let (below, unsure) = sure_decision(u, clamped_probability(x));
+    let (below, unsure) = sure_decision(u, clamped_probability::<false>(x));
     if unsure { u < (-x).exp() } else { below }
 }
 
@@ -89,13 +85,21 @@ mod tests {
 
     #[test]
     fn approximation_is_within_its_error_bound() {
-        let mut worst: f64 = 0.0;
+        let (mut worst, mut worst_fused): (f64, f64) = (0.0, 0.0);
         for k in 0..=375_000 {
             let x = k as f64 * 1e-4;
             let exact = (-x).exp();
-            worst = worst.max(((approx_exp_neg(x) - exact) / exact).abs());
+            worst = worst.max(((approx_exp_neg::<false>(x) - exact) / exact).abs());
+            worst_fused = worst_fused.max(((approx_exp_neg::<true>(x) - exact) / exact).abs());
         }
-        assert!(worst < 2e-14, "worst relative error {worst:e}");
+        assert!(
+            worst < 3e-10 && worst_fused < 3e-10,
+            "worst relative errors {worst:e}, {worst_fused:e}"
+        );
+        assert!(
+            worst > 1e-12,
+            "the bound is tight enough to be meaningful: {worst:e}"
+        );
     }
 
     #[test]

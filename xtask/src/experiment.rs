@@ -1,0 +1,49 @@
+//! `cargo xtask experiment NAME`: the paper's studies (being built).
+
+use anyhow::bail;
+
+/// The studies of the paper, by the name `cargo xtask experiment NAME` takes.
+const EXPERIMENTS: &[(&str, &str)] = &[
+    (
+        "study-a",
+        "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)",
+    ),
+    (
+        "study-b",
+        "hybrid actor-critic vs DDPG on the AWAKE electron line",
+    ),
+];
+
+/// Arguments of `experiment`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The study's name (see `cargo xtask experiments`).
+    name: String,
+    /// Its config file (default `configs/NAME.toml`).
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+}
+
+/// Prints the studies.
+pub fn list() {
+    println!("studies (cargo xtask experiment NAME):");
+    for (name, what) in EXPERIMENTS {
+        println!("  {name:<12} {what}");
+    }
+    println!(
+        "\nother commands: cargo xtask bench-peers (annealer against openjij and dwave-samplers)"
+    );
+}
+
+/// Runs a study.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if !EXPERIMENTS.iter().any(|(n, _)| *n == args.name) {
+        list();
+        bail!("unknown experiment {:?}", args.name);
+    }
+    let _ = &args.config;
+    bail!(
+        "experiment {}: not implemented yet (see the open issues)",
+        args.name
+    )
+}
