@@ -19,7 +19,12 @@ fn main() -> anyhow::Result<()> {
         .ok()
         .and_then(|r| r.parse().ok())
         .unwrap_or(16);
-    let annealer = Annealer::new(bench_parameters(replicas, steps, reads))?;
+    let mut params = bench_parameters(replicas, steps, reads);
+    params.threads = std::env::var("THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(1);
+    let annealer = Annealer::new(params)?;
     let samples = annealer.anneal(&ising, 1)?;
     println!("lowest energy {:?}", samples.lowest());
     Ok(())
