@@ -11,6 +11,14 @@
 //! Reads are independent and seeded from `(seed, read)` alone, so the numbers do not depend on
 //! the number of threads. [`Annealer`] implements [`ising_model::Sampler`].
 //!
+//! Speed: every spin's local field is cached, so a rejected attempt costs O(1); the Metropolis
+//! test uses a fast `exp` approximation with libm as the referee in a narrow band, so every
+//! decision is exactly `u < exp(-x)`; with sequential sweeps, reads run 8 at a time in vector
+//! lanes (AVX-512 or AVX2, chosen at run time), bit-identical to the scalar kernel. On one core
+//! of the development machine that is about 2.5 ns per spin update for SQA and SA, against
+//! about 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
+//! (`cargo xtask-release bench-peers` measures it).
+//!
 //! ```
 //! use ising_model::{topology::Chimera, Ising};
 //! use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
