@@ -162,8 +162,10 @@ impl Sweep<'_> {
         } else {
             -2.0 * s * state.field[idx]
         };
-        // Downhill and flat moves are always accepted, without a random draw.
-        if delta > 0.0 && !accepts(self.beta * delta, rng.next_u64()) {
+        // Downhill and flat moves are always accepted; the draw is made all the same, so that
+        // every attempt consumes one word of the stream, as in the lane kernel.
+        let bits = rng.next_u64();
+        if delta > 0.0 && !accepts(self.beta * delta, bits) {
             return;
         }
         state.spins[idx] = -s;

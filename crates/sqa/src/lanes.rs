@@ -1,8 +1,8 @@
 //! The lane kernel: `LANES` reads annealed in lockstep, one read per vector lane.
 //!
 //! Every lane runs exactly the scalar kernel's algorithm on its own read (same sweep order,
-//! same arithmetic in the same order, the same random draws: a lane draws only for uphill
-//! moves, as the scalar kernel does), so a read's result does not depend on whether it ran in
+//! same arithmetic in the same order, the same random draws: one word per attempt), so a
+//! read's result does not depend on whether it ran in
 //! a lane or alone; a test compares them bit for bit. What changes is that nothing depends on
 //! a data-dependent branch: the accept decision becomes a mask, a rejected move adds zero to
 //! the neighbours' fields, and the compiler vectorises the loops over lanes. Only sequential
@@ -80,7 +80,7 @@ impl LaneBlock {
                 delta[i] = -2.0 * s[i] * f[i];
             }
         }
-        // Xoshiro256++ in every lane; the new state is kept only where the move is uphill.
+        // Xoshiro256++ in every lane, one draw per attempt as in the scalar kernel (no blends).
         let mut bits = [0u64; LANES];
         let mut flip = [0.0; LANES];
         let mut unsure_anywhere = false;
@@ -92,14 +92,10 @@ impl LaneBlock {
             let t = b << 17;
             let c2 = c ^ a;
             let d2 = d ^ b;
-            let b2 = b ^ c2;
-            let a2 = a ^ d2;
-            let c3 = c2 ^ t;
-            let d3 = d2.rotate_left(45);
-            s0[i] = if uphill { a2 } else { a };
-            s1[i] = if uphill { b2 } else { b };
-            s2[i] = if uphill { c3 } else { c };
-            s3[i] = if uphill { d3 } else { d };
+            s1[i] = b ^ c2;
+            s0[i] = a ^ d2;
+            s2[i] = c2 ^ t;
+            s3[i] = d2.rotate_left(45);
             let (below, unsure) = sure_decision(
                 uniform(bits[i]),
                 clamped_probability::<FMA>(step.beta * delta[i]),
