@@ -1,0 +1,394 @@
+//! TT24-T4 target steering: one dipole, one BPM, one target (1-D, two discrete actions).
+//!
+//! Physics (linear optics from `data/tt24_t4_target_steering_twiss.csv`): a dipole kick
+//! angle `theta` (rad) moves the beam at the BPM by `R12_bpm theta` and at the target by
+//! `R12_target theta`, with `R12 = sqrt(beta_1 beta_2) sin(mu_2 - mu_1)`, mu taken as radians as
+//! the paper's code does (42.92 m/rad and 9.128 m/rad). The beam at the target is Gaussian with
+//! `sigma = sqrt(emittance beta_target)` (0.306 mm); the intensity on target is the fraction of
+//! it within `[-3 sigma, 3 sigma]` of the target centre.
+//!
+//! Observation: the BPM reading divided by the half-width of the observation box
+//! ([`Tt24::observation_scale_m`], `box_margin` times the BPM reading at the largest initial
+//! angle). Actions: 0 kicks by `+kick`, 1 by `-kick`. Reward: `-100 (1 - intensity)`.
+
+use rand::RngExt;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::env::{Action, Env, Space, Step, StepInfo, discrete};
+use crate::error::{EnvError, Result, invalid};
+
+const TWISS_CSV: &str = include_str!("../data/tt24_t4_target_steering_twiss.csv");
+
+/// The two linear response coefficients of the line and the beam size on target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tt24Optics {
+    /// Dipole to BPM, m/rad.
+    pub r12_bpm: f64,
+    /// Dipole to target, m/rad.
+    pub r12_target: f64,
+    /// Beta function at the target, m.
+    pub beta_target: f64,
+}
+
+impl Tt24Optics {
+    /// The optics of the paper's line (the bundled Twiss file).
+    pub fn paper() -> Result<Self> {
+        Self::from_csv(TWISS_CSV)
+    }
+
+    /// Reads the Twiss CSV (`element,beta_m,alpha,d_unused,mu_rad_as_used`, rows for the
+    /// dipole, the BPM and the target).
+    pub fn from_csv(text: &str) -> Result<Self> {
+        let mut rows = std::collections::BTreeMap::new();
+        for (number, line) in text.lines().enumerate().skip(1) {
+            let fields: Vec<&str> = line.split(',').collect();
+            if fields.len() != 5 {
+                return Err(EnvError::Parse {
+                    file: "tt24 twiss".into(),
+                    line: number + 1,
+                    message: format!("{} fields, expected 5", fields.len()),
+                });
+            }
+            let number_at = |col: usize, name: &str| -> Result<f64> {
+                fields[col].trim().parse().map_err(|_| EnvError::Parse {
+                    file: "tt24 twiss".into(),
+                    line: number + 1,
+                    message: format!("column {name}: {:?} is not a number", fields[col]),
+                })
+            };
+            rows.insert(
+                fields[0].to_owned(),
+                (number_at(1, "beta_m")?, number_at(4, "mu_rad_as_used")?),
+            );
+        }
+        let get = |name: &str| {
+            rows.get(name).copied().ok_or_else(|| EnvError::Parse {
+                file: "tt24 twiss".into(),
+                line: 0,
+                message: format!("no row {name}"),
+            })
+        };
+        let (dipole, bpm, target) = (get("MSSB_dipole")?, get("BPM")?, get("TARGET")?);
+        let r12 = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0).sqrt() * (b.1 - a.1).sin();
+        Ok(Tt24Optics {
+            r12_bpm: r12(dipole, bpm),
+            r12_target: r12(dipole, target),
+            beta_target: target.0,
+        })
+    }
+}
+
+/// Settings of the TT24-T4 environment (TOML-loadable, unknown keys rejected).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Tt24Config {
+    /// Dipole kick of one action, urad.
+    pub kick_urad: f64,
+    /// Initial angles are uniform in `[-max, max]`, urad.
+    pub max_initial_angle_urad: f64,
+    /// The observation box is this many times the BPM range of the initial angles.
+    pub box_margin: f64,
+    /// The episode succeeds when the intensity passes this fraction of its maximum.
+    pub objective_fraction: f64,
+    /// Geometric emittance, m.
+    pub emittance_m: f64,
+    /// Draw initial states only outside the objective region.
+    pub initial_outside_objective: bool,
+}
+
+impl Default for Tt24Config {
+    fn default() -> Self {
+        Tt24Config {
+            kick_urad: 15.0,
+            max_initial_angle_urad: 140.0,
+            box_margin: 1.05,
+            objective_fraction: 0.85,
+            emittance_m: 1.1725e-8,
+            initial_outside_objective: false,
+        }
+    }
+}
+
+/// The TT24-T4 target-steering environment.
+///
+/// ```
+/// use beamline_envs::{Action, Env, Tt24};
+/// use rand::SeedableRng;
+/// let mut env = Tt24::paper()?;
+/// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+/// let mut obs = env.reset(&mut rng)?;
+/// // A hand-written policy: kick towards the centre until the episode ends.
+/// for _ in 0..30 {
+///     let step = env.step(&Action::Discrete(if obs[0] > 0.0 { 1 } else { 0 }))?;
+///     obs = step.observation;
+///     if step.terminated { break; }
+/// }
+/// assert!(env.current_reward()? > -100.0 * (1.0 - 0.85 * 0.9973));
+/// # Ok::<(), beamline_envs::EnvError>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Tt24 {
+    optics: Tt24Optics,
+    config: Tt24Config,
+    sigma: f64,
+    angle: Option<f64>,
+    last_reward: f64,
+}
+
+impl Tt24 {
+    /// The paper's line with default settings.
+    pub fn paper() -> Result<Self> {
+        Self::new(Tt24Optics::paper()?, Tt24Config::default())
+    }
+
+    /// A line with the given optics and settings (validated).
+    pub fn new(optics: Tt24Optics, config: Tt24Config) -> Result<Self> {
+        for (field, value) in [
+            ("kick_urad", config.kick_urad),
+            ("max_initial_angle_urad", config.max_initial_angle_urad),
+            ("emittance_m", config.emittance_m),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(invalid(field, "must be positive and finite", value));
+            }
+        }
+        if !(config.box_margin.is_finite() && config.box_margin >= 1.0) {
+            return Err(invalid(
+                "box_margin",
+                "must be at least 1",
+                config.box_margin,
+            ));
+        }
+        if !(config.objective_fraction > 0.0 && config.objective_fraction < 1.0) {
+            return Err(invalid(
+                "objective_fraction",
+                "must be in (0, 1)",
+                config.objective_fraction,
+            ));
+        }
+        let sigma = (config.emittance_m * optics.beta_target).sqrt();
+        Ok(Tt24 {
+            optics,
+            config,
+            sigma,
+            angle: None,
+            last_reward: f64::NAN,
+        })
+    }
+
+    /// The optics.
+    pub fn optics(&self) -> Tt24Optics {
+        self.optics
+    }
+
+    /// Rms beam size on target, m.
+    pub fn sigma_m(&self) -> f64 {
+        self.sigma
+    }
+
+    /// Half-width of the observation box, m of BPM reading: observation = reading / this.
+    pub fn observation_scale_m(&self) -> f64 {
+        self.config.box_margin * self.optics.r12_bpm * self.config.max_initial_angle_urad * 1e-6
+    }
+
+    /// Fraction of the beam within 3 sigma of the target centre, for a beam centred at
+    /// `x` (m) on the target: `(erf((3 sigma - x) / (sigma sqrt 2)) + erf((3 sigma + x) / (sigma sqrt 2))) / 2`.
+    pub fn intensity_at(&self, x: f64) -> f64 {
+        let s = self.sigma * std::f64::consts::SQRT_2;
+        0.5 * (erf((3.0 * self.sigma - x) / s) + erf((3.0 * self.sigma + x) / s))
+    }
+
+    /// The largest intensity, `erf(3 / sqrt 2)` (0.9973).
+    pub fn max_intensity(&self) -> f64 {
+        self.intensity_at(0.0)
+    }
+
+    fn intensity_of_angle(&self, angle: f64) -> f64 {
+        self.intensity_at(self.optics.r12_target * angle)
+    }
+
+    fn reached(&self, angle: f64) -> bool {
+        self.intensity_of_angle(angle) >= self.config.objective_fraction * self.max_intensity()
+    }
+
+    fn observe(&self, angle: f64) -> Vec<f64> {
+        vec![self.optics.r12_bpm * angle / self.observation_scale_m()]
+    }
+
+    /// The dipole angle (rad) of a normalised observation.
+    pub fn angle_of_observation(&self, observation: f64) -> f64 {
+        observation * self.observation_scale_m() / self.optics.r12_bpm
+    }
+
+    /// The share of states from which `policy` takes the optimal action: `states` observations
+    /// evenly spread over the observation box; of those outside the objective region, the
+    /// optimal action is the one that moves the beam towards the target centre (for `x > 0`,
+    /// action 1). States inside the objective region are not counted.
+    pub fn optimality(&self, states: usize, mut policy: impl FnMut(&[f64]) -> usize) -> f64 {
+        let (mut counted, mut optimal) = (0usize, 0usize);
+        for k in 0..states {
+            let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
+            let angle = self.angle_of_observation(observation);
+            if self.reached(angle) {
+                continue;
+            }
+            counted += 1;
+            let best = if angle > 0.0 { 1 } else { 0 };
+            optimal += usize::from(policy(&[observation]) == best);
+        }
+        if counted == 0 {
+            1.0
+        } else {
+            optimal as f64 / counted as f64
+        }
+    }
+}
+
+impl Env for Tt24 {
+    fn observation_space(&self) -> Space {
+        Space::unit_box(1)
+    }
+
+    fn action_space(&self) -> Space {
+        Space::Discrete(2)
+    }
+
+    fn reset(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<Vec<f64>> {
+        let max = self.config.max_initial_angle_urad * 1e-6;
+        for _ in 0..10_000 {
+            let angle = rng.random_range(-max..=max);
+            if !(self.config.initial_outside_objective && self.reached(angle)) {
+                self.angle = Some(angle);
+                return Ok(self.observe(angle));
+            }
+        }
+        Err(invalid(
+            "initial_outside_objective",
+            "needs initial angles outside the objective region",
+            "none found in 10000 draws",
+        ))
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        let a = discrete(action, 2)?;
+        let angle = self.angle.ok_or(EnvError::NeedsReset(
+            "before reset or after the episode ended",
+        ))?;
+        let kick = self.config.kick_urad * 1e-6 * if a == 0 { 1.0 } else { -1.0 };
+        let angle = angle + kick;
+        let observation = self.observe(angle);
+        let reward = -100.0 * (1.0 - self.intensity_of_angle(angle));
+        let info = if observation[0].abs() > 1.0 {
+            StepInfo::BeamLost
+        } else if self.reached(angle) {
+            StepInfo::ObjectiveReached
+        } else {
+            StepInfo::Running
+        };
+        let terminated = info != StepInfo::Running;
+        self.angle = if terminated { None } else { Some(angle) };
+        self.last_reward = reward;
+        Ok(Step {
+            observation,
+            reward,
+            terminated,
+            truncated: false,
+            info,
+        })
+    }
+
+    fn current_reward(&self) -> Result<f64> {
+        match self.angle {
+            Some(angle) => Ok(-100.0 * (1.0 - self.intensity_of_angle(angle))),
+            None if self.last_reward.is_nan() => {
+                Err(EnvError::NeedsReset("before the first reset"))
+            }
+            None => Ok(self.last_reward),
+        }
+    }
+}
+
+/// The error function, to about 1e-14: its Taylor series below 2.5 (terms shrink after the
+/// sixth; the cancellation costs at most two digits there), and `1 - erfc` above, with `erfc`
+/// from its continued fraction `exp(-x^2) / (sqrt(pi) (x + (1/2) / (x + 1 / (x + (3/2) / ...))))`,
+/// evaluated bottom-up over 120 levels (converged to rounding for `x >= 2.5`).
+pub fn erf(x: f64) -> f64 {
+    let z = x.abs();
+    let value = if z < 2.5 {
+        let (mut term, mut sum, mut n) = (z, z, 0.0);
+        while term.abs() > 1e-17 * sum.abs() {
+            n += 1.0;
+            term *= -z * z / n;
+            sum += term / (2.0 * n + 1.0);
+        }
+        sum * 2.0 / std::f64::consts::PI.sqrt()
+    } else {
+        let mut fraction = z;
+        for k in (1..=120).rev() {
+            fraction = z + (f64::from(k) / 2.0) / fraction;
+        }
+        1.0 - (-z * z).exp() / (std::f64::consts::PI.sqrt() * fraction)
+    };
+    value.copysign(x)
+}
+
+/// The binary-discrete variant of the paper's appendix: the normalised BPM reading binned into
+/// `2^bits` equal bins over the observation box and observed as `bits` bits (most significant
+/// first, each 0.0 or 1.0).
+#[derive(Debug, Clone)]
+pub struct Tt24Binary {
+    env: Tt24,
+    bits: usize,
+}
+
+impl Tt24Binary {
+    /// Wraps a TT24 environment; `bits` in 1..=16 (the paper: 8).
+    pub fn new(env: Tt24, bits: usize) -> Result<Self> {
+        if !(1..=16).contains(&bits) {
+            return Err(invalid("bits", "must be in 1..=16", bits));
+        }
+        Ok(Tt24Binary { env, bits })
+    }
+
+    /// The wrapped continuous environment.
+    pub fn inner(&self) -> &Tt24 {
+        &self.env
+    }
+
+    /// The bits of a normalised observation.
+    pub fn encode(&self, observation: f64) -> Vec<f64> {
+        let bins = 1usize << self.bits;
+        let bin =
+            (((observation + 1.0) / 2.0 * bins as f64).floor().max(0.0) as usize).min(bins - 1);
+        (0..self.bits)
+            .rev()
+            .map(|b| ((bin >> b) & 1) as f64)
+            .collect()
+    }
+}
+
+impl Env for Tt24Binary {
+    fn observation_space(&self) -> Space {
+        Space::MultiBinary(self.bits)
+    }
+
+    fn action_space(&self) -> Space {
+        Space::Discrete(2)
+    }
+
+    fn reset(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<Vec<f64>> {
+        let observation = self.env.reset(rng)?;
+        Ok(self.encode(observation[0]))
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        let mut step = self.env.step(action)?;
+        step.observation = self.encode(step.observation[0]);
+        Ok(step)
+    }
+
+    fn current_reward(&self) -> Result<f64> {
+        self.env.current_reward()
+    }
+}
