@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{Action, Env, Space, Step, StepInfo, discrete};
 use crate::error::{EnvError, Result, invalid};
+use crate::wrappers::StepLimit;
 
 const TWISS_CSV: &str = include_str!("../data/tt24_t4_target_steering_twiss.csv");
 
@@ -95,6 +96,8 @@ pub struct Tt24Config {
     pub emittance_m: f64,
     /// Draw initial states only outside the objective region.
     pub initial_outside_objective: bool,
+    /// Episodes are truncated after this many steps (the paper's FERL runs: 15).
+    pub max_steps: usize,
 }
 
 impl Default for Tt24Config {
@@ -106,6 +109,7 @@ impl Default for Tt24Config {
             objective_fraction: 0.85,
             emittance_m: 1.1725e-8,
             initial_outside_objective: false,
+            max_steps: 15,
         }
     }
 }
@@ -119,10 +123,10 @@ impl Default for Tt24Config {
 /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
 /// let mut obs = env.reset(&mut rng)?;
 /// // A hand-written policy: kick towards the centre until the episode ends.
-/// for _ in 0..30 {
+/// loop {
 ///     let step = env.step(&Action::Discrete(if obs[0] > 0.0 { 1 } else { 0 }))?;
 ///     obs = step.observation;
-///     if step.terminated { break; }
+///     if step.terminated || step.truncated { break; }
 /// }
 /// assert!(env.current_reward()? > -100.0 * (1.0 - 0.85 * 0.9973));
 /// # Ok::<(), beamline_envs::EnvError>(())
@@ -134,6 +138,7 @@ pub struct Tt24 {
     sigma: f64,
     angle: Option<f64>,
     last_reward: f64,
+    limit: StepLimit,
 }
 
 impl Tt24 {
@@ -168,12 +173,14 @@ impl Tt24 {
             ));
         }
         let sigma = (config.emittance_m * optics.beta_target).sqrt();
+        let limit = StepLimit::new("max_steps", config.max_steps)?;
         Ok(Tt24 {
             optics,
             config,
             sigma,
             angle: None,
             last_reward: f64::NAN,
+            limit,
         })
     }
 
@@ -260,6 +267,7 @@ impl Env for Tt24 {
             let angle = rng.random_range(-max..=max);
             if !(self.config.initial_outside_objective && self.reached(angle)) {
                 self.angle = Some(angle);
+                self.limit.steps = 0;
                 return Ok(self.observe(angle));
             }
         }
@@ -287,15 +295,21 @@ impl Env for Tt24 {
             StepInfo::Running
         };
         let terminated = info != StepInfo::Running;
-        self.angle = if terminated { None } else { Some(angle) };
-        self.last_reward = reward;
-        Ok(Step {
+        let mut step = Step {
             observation,
             reward,
             terminated,
             truncated: false,
             info,
-        })
+        };
+        self.limit.count(&mut step);
+        self.angle = if terminated || step.truncated {
+            None
+        } else {
+            Some(angle)
+        };
+        self.last_reward = reward;
+        Ok(step)
     }
 
     fn current_reward(&self) -> Result<f64> {

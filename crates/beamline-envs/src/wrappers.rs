@@ -5,25 +5,50 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use crate::env::{Action, Env, Space, Step, StepInfo};
 use crate::error::{EnvError, Result};
 
+/// Counts the steps of an episode and truncates it at a limit: the one place where truncation
+/// is decided, for [`TimeLimit`] and for the environments' own default limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct StepLimit {
+    pub(crate) max_steps: usize,
+    pub(crate) steps: usize,
+}
+
+impl StepLimit {
+    pub(crate) fn new(field: &str, max_steps: usize) -> Result<Self> {
+        if max_steps == 0 {
+            return Err(crate::error::invalid(field, "must be at least 1", 0));
+        }
+        Ok(StepLimit {
+            max_steps,
+            steps: 0,
+        })
+    }
+
+    /// Counts `step`; marks it truncated when it is the last one allowed and not terminal.
+    pub(crate) fn count(&mut self, step: &mut Step) {
+        self.steps += 1;
+        if !step.terminated && self.steps >= self.max_steps {
+            step.truncated = true;
+            step.info = StepInfo::StepLimit;
+        }
+    }
+}
+
 /// Truncates episodes after `max_steps` steps (Gymnasium's `TimeLimit`).
 #[derive(Debug, Clone)]
 pub struct TimeLimit<E> {
     env: E,
-    max_steps: usize,
-    steps: usize,
+    limit: StepLimit,
     ended: bool,
 }
 
 impl<E: Env> TimeLimit<E> {
     /// Wraps `env`; `max_steps` must be at least 1.
     pub fn new(env: E, max_steps: usize) -> Result<Self> {
-        if max_steps == 0 {
-            return Err(crate::error::invalid("max_steps", "must be at least 1", 0));
-        }
+        let limit = StepLimit::new("max_steps", max_steps)?;
         Ok(TimeLimit {
             env,
-            max_steps,
-            steps: 0,
+            limit,
             ended: true,
         })
     }
@@ -35,7 +60,7 @@ impl<E: Env> TimeLimit<E> {
 
     /// Steps taken in the current episode.
     pub fn steps(&self) -> usize {
-        self.steps
+        self.limit.steps
     }
 }
 
@@ -49,7 +74,7 @@ impl<E: Env> Env for TimeLimit<E> {
     }
 
     fn reset(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<Vec<f64>> {
-        self.steps = 0;
+        self.limit.steps = 0;
         self.ended = false;
         self.env.reset(rng)
     }
@@ -59,11 +84,7 @@ impl<E: Env> Env for TimeLimit<E> {
             return Err(EnvError::NeedsReset("after the episode ended"));
         }
         let mut step = self.env.step(action)?;
-        self.steps += 1;
-        if !step.terminated && self.steps >= self.max_steps {
-            step.truncated = true;
-            step.info = StepInfo::StepLimit;
-        }
+        self.limit.count(&mut step);
         self.ended = step.terminated || step.truncated;
         Ok(step)
     }

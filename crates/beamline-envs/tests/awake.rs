@@ -213,3 +213,48 @@ fn svd_degrades_gracefully_on_the_machine_stand_in() {
         last_rate = rate;
     }
 }
+
+#[test]
+fn default_step_limit_and_seeding() {
+    let run = |seed: u64| {
+        let mut env = Awake::new(AwakeConfig::default()).unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut trace = env.reset(&mut rng).unwrap();
+        let mut steps = 0;
+        loop {
+            let step = env.step(&Action::Continuous(vec![0.0; 10])).unwrap();
+            steps += 1;
+            trace.extend(step.observation);
+            if step.terminated || step.truncated {
+                assert!(step.terminated || (steps == 10 && step.info == StepInfo::StepLimit));
+                break;
+            }
+        }
+        assert!(matches!(
+            env.step(&Action::Continuous(vec![0.0; 10])),
+            Err(EnvError::NeedsReset(_))
+        ));
+        trace
+    };
+    assert_eq!(run(5), run(5));
+    assert_ne!(run(5), run(6));
+    // With noise, the same seed still gives the same episode.
+    let noisy = |seed: u64| {
+        let errors = MachineErrors {
+            bpm_noise_mm: 0.3,
+            seed: 1,
+            ..MachineErrors::default()
+        };
+        let mut env = Awake::new(AwakeConfig {
+            errors,
+            ..AwakeConfig::default()
+        })
+        .unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        env.reset(&mut rng).unwrap();
+        env.step(&Action::Continuous(vec![0.1; 10]))
+            .unwrap()
+            .observation
+    };
+    assert_eq!(noisy(3), noisy(3));
+}

@@ -225,3 +225,30 @@ fn the_recorder_keeps_initial_and_final_rewards() {
     }
     assert_eq!(env.episodes().len(), 5);
 }
+
+#[test]
+fn default_episodes_are_truncated_after_fifteen_steps() {
+    let config = Tt24Config {
+        initial_outside_objective: true,
+        ..Tt24Config::default()
+    };
+    let mut env = Tt24::new(Tt24Optics::paper().unwrap(), config).unwrap();
+    env.reset(&mut rng(21)).unwrap();
+    // Alternating kicks from outside the objective (seeded: it stays outside and in the box).
+    let mut steps = 0;
+    loop {
+        let step = env.step(&Action::Discrete(steps % 2)).unwrap();
+        steps += 1;
+        if step.terminated || step.truncated {
+            assert!(
+                step.truncated && steps == 15 && step.info == StepInfo::StepLimit,
+                "{step:?} after {steps}"
+            );
+            break;
+        }
+    }
+    assert!(matches!(
+        env.step(&Action::Discrete(0)),
+        Err(EnvError::NeedsReset(_))
+    ));
+}

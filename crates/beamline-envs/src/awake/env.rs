@@ -6,7 +6,8 @@
 //! [`Awake::observation_scale_m`] (the largest reading reachable from initial settings, so
 //! initial observations lie in [-1, 1]) and clipped to [-1, 1]. Action: `a` in [-1, 1]^10 adds
 //! `a * max_kick` to the settings. Reward: `-rms(readings)` in mm (scale factor 1). The episode
-//! terminates when the rms falls below the objective or rises above `loss_factor` times it.
+//! terminates when the rms falls below the objective or rises above `loss_factor` times it, and
+//! is truncated after `max_steps` (10) steps.
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -15,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::optics::{AwakeLine, Plane, ResponseMatrix};
 use crate::env::{Action, Env, Space, Step, StepInfo, continuous};
 use crate::error::{EnvError, Result, invalid};
+use crate::wrappers::StepLimit;
 
 /// Errors of the "real machine" stand-in, drawn once from `seed` (Gaussian, relative sigmas).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -46,6 +48,8 @@ pub struct AwakeConfig {
     pub max_kick_urad: f64,
     /// Draw initial states only with an rms worse than the objective.
     pub initial_worse_than_objective: bool,
+    /// Episodes are truncated after this many steps.
+    pub max_steps: usize,
     /// Machine errors (all zero: the nominal line).
     pub errors: MachineErrors,
 }
@@ -58,6 +62,7 @@ impl Default for AwakeConfig {
             loss_factor: 15.0,
             max_kick_urad: 300.0,
             initial_worse_than_objective: false,
+            max_steps: 10,
             errors: MachineErrors::default(),
         }
     }
@@ -95,6 +100,7 @@ pub struct Awake {
     settings: Option<Vec<f64>>,
     noise: Xoshiro256PlusPlus,
     readings: Vec<f64>,
+    limit: StepLimit,
 }
 
 impl Awake {
@@ -129,6 +135,7 @@ impl Awake {
                 return Err(invalid(field, "must be non-negative and finite", value));
             }
         }
+        let limit = StepLimit::new("max_steps", config.max_steps)?;
         let line = AwakeLine::tt43(config.plane)?;
         let nominal = line.response();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(e.seed);
@@ -165,6 +172,7 @@ impl Awake {
             settings: None,
             noise: Xoshiro256PlusPlus::seed_from_u64(0),
             readings: Vec::new(),
+            limit,
         })
     }
 
@@ -244,6 +252,7 @@ impl Env for Awake {
             {
                 self.readings = readings;
                 self.settings = Some(settings);
+                self.limit.steps = 0;
                 return Ok(self.observe());
             }
         }
@@ -273,16 +282,19 @@ impl Env for Awake {
             StepInfo::Running
         };
         let terminated = info != StepInfo::Running;
-        if !terminated {
-            self.settings = Some(settings);
-        }
-        Ok(Step {
-            observation: self.observe(),
+        let observation = self.observe();
+        let mut step = Step {
+            observation,
             reward: -rms,
             terminated,
             truncated: false,
             info,
-        })
+        };
+        self.limit.count(&mut step);
+        if !(terminated || step.truncated) {
+            self.settings = Some(settings);
+        }
+        Ok(step)
     }
 
     fn current_reward(&self) -> Result<f64> {
