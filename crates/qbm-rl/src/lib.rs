@@ -1,8 +1,28 @@
 //! Free-energy-based reinforcement learning with quantum Boltzmann machines.
 //!
-//! This crate will own the clamped QBM (its Q-function is the negative free energy estimated
-//! from the samples of any [`ising_model::Sampler`]), FERL Q-learning, the hybrid actor-critic
-//! (classical actor, QBM critic), their classical twins DQN and DDPG, replay buffers, the small
-//! MLPs they share, and the evaluation metrics of the studies.
+//! * [`ClampedQbm`] on a [`QbmLayout`] (hidden units on a Chimera graph, the paper's coupling
+//!   pattern or full coupling): clamping a state-action input gives an Ising problem for any
+//!   [`ising_model::Sampler`];
+//! * [`FreeEnergy`]: the estimate `F = <H_eff> - S / beta` from samples (natural logs), the
+//!   Q-value `-F`, and the sample means of the TD update.
 //!
-//! Nothing is implemented yet; the crate exists so that the workspace has its final shape.
+//! ```
+//! use qbm_rl::{ClampedQbm, CouplingPattern, QbmLayout};
+//! use rand::SeedableRng;
+//! // The paper's FERL network: 1 x 2 Chimera cells, one state and one action input: 52 weights.
+//! let layout = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Shores)?;
+//! assert_eq!(layout.num_weights(), 52);
+//! let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+//! let qbm = ClampedQbm::random(layout, 0.1, &mut rng)?;
+//! let problem = qbm.clamp(&[0.3, -1.0])?; // state 0.3, action -1
+//! assert_eq!(problem.num_spins(), 16);
+//! # Ok::<(), qbm_rl::RlError>(())
+//! ```
+
+mod error;
+mod free_energy;
+mod qbm;
+
+pub use error::{Result, RlError};
+pub use free_energy::FreeEnergy;
+pub use qbm::{ClampedQbm, CouplingPattern, QbmLayout};

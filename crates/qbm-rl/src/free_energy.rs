@@ -1,0 +1,90 @@
+//! The free energy of a clamped QBM from samples, and the statistics its gradient needs.
+//!
+//! With R reads, each a replica stack `c`, at the annealer's final `beta` and `Gamma`:
+//!
+//! ```text
+//! <H_eff> = mean over reads of H_eff(c)
+//! S       = -sum_c P(c) ln P(c),      P(c) the empirical frequency of the distinct stacks
+//! F       = <H_eff> - S / beta,       Q = -F
+//! ```
+//!
+//! Natural logarithms throughout (the paper's code used base 10 for both `w_plus` and `S`).
+//! For samples drawn exactly from the Boltzmann distribution of `H_eff`, this plug-in estimate
+//! equals `F + KL(P || p) / beta`: never below the true free energy, and above it by about
+//! `(K - 1) / (2 R beta)` for `K` states of non-negligible weight.
+
+use std::collections::HashMap;
+
+use ising_model::{Ising, SampleSet, TrotterHamiltonian};
+
+use crate::error::Result;
+
+/// The estimate and the sample means the TD update uses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeEnergy {
+    /// `F = <H_eff> - S / beta`.
+    pub value: f64,
+    /// `<H_eff>`.
+    pub mean_energy: f64,
+    /// `S`, natural log.
+    pub entropy: f64,
+    /// `<h_j>` over reads and replicas, per hidden unit.
+    pub mean_hidden: Vec<f64>,
+    /// `<h_j h_k>` over reads and replicas, per hidden pair of the layout.
+    pub mean_hidden_pairs: Vec<f64>,
+}
+
+impl FreeEnergy {
+    /// The Q-value, `-F`.
+    pub fn q(&self) -> f64 {
+        -self.value
+    }
+
+    /// Estimates from `samples` of `problem` at the final `beta`, `gamma` of the anneal;
+    /// occurrence counts (aggregated answers) weigh their reads.
+    pub fn estimate(
+        problem: &Ising,
+        samples: &SampleSet,
+        beta: f64,
+        gamma: f64,
+        hidden_pairs: &[(usize, usize)],
+    ) -> Result<Self> {
+        ising_model::sampler::check_matches(samples, problem)?;
+        let (replicas, n) = (samples.num_replicas(), samples.num_spins());
+        let trotter = TrotterHamiltonian::new(problem, replicas, beta, gamma)?;
+        let total = samples.total_occurrences() as f64;
+        let mut counts: HashMap<&[i8], u64> = HashMap::new();
+        let mut mean_energy = 0.0;
+        let mut mean_hidden = vec![0.0; n];
+        let mut mean_hidden_pairs = vec![0.0; hidden_pairs.len()];
+        for (r, stack) in samples.reads().enumerate() {
+            let weight = samples.occurrences(r);
+            *counts.entry(stack).or_default() += weight;
+            let w = weight as f64 / total;
+            mean_energy += w * trotter.energy(stack)?;
+            let per_replica = w / replicas as f64;
+            for slice in stack.chunks_exact(n.max(1)) {
+                for (m, &s) in mean_hidden.iter_mut().zip(slice) {
+                    *m += per_replica * f64::from(s);
+                }
+                for (m, &(j, k)) in mean_hidden_pairs.iter_mut().zip(hidden_pairs) {
+                    *m += per_replica * f64::from(slice[j] * slice[k]);
+                }
+            }
+        }
+        let entropy = -counts
+            .values()
+            .map(|&c| {
+                let p = c as f64 / total;
+                p * p.ln()
+            })
+            .sum::<f64>();
+        Ok(FreeEnergy {
+            value: mean_energy - entropy / beta,
+            mean_energy,
+            entropy,
+            mean_hidden,
+            mean_hidden_pairs,
+        })
+    }
+}

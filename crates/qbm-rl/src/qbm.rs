@@ -1,0 +1,236 @@
+//! The clamped quantum Boltzmann machine: hidden units on a Chimera graph, visible units (the
+//! normalised state and action) coupled to them.
+//!
+//! Sign convention (DESIGN.md): the paper writes `H(v) = -sum w_ij v_i h_j - sum w_jk h_j h_k`,
+//! so in D-Wave's convention the clamped problem is `h_j = -sum_i w_ij v_i`, `J_jk = -w_jk`.
+
+use ising_model::Ising;
+use ising_model::topology::Chimera;
+use rand::RngExt;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, invalid};
+
+/// Which hidden units each visible unit couples to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CouplingPattern {
+    /// The paper's code: in unit cell `i`, the shore `8i + 4 (i mod 2) + {0..3}` takes every
+    /// state input and the other shore every action input.
+    #[default]
+    Shores,
+    /// Every visible unit to every hidden unit.
+    Full,
+}
+
+/// The shape of a clamped QBM: its hidden graph and which visible unit couples where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QbmLayout {
+    hidden: usize,
+    /// `(visible, hidden)` pairs with a weight, in weight order.
+    visible_pairs: Vec<(usize, usize)>,
+    /// Hidden-hidden couplers `(j, k)`, in weight order after the visible pairs.
+    hidden_pairs: Vec<(usize, usize)>,
+    state_dim: usize,
+    action_dim: usize,
+}
+
+impl QbmLayout {
+    /// Hidden units on `chimera(rows, cols, 4)`, `state_dim` state inputs, `action_dim` action
+    /// inputs (visible index `i < state_dim` is a state input, the rest actions).
+    pub fn chimera(
+        rows: usize,
+        cols: usize,
+        state_dim: usize,
+        action_dim: usize,
+        pattern: CouplingPattern,
+    ) -> Result<Self> {
+        let graph = Chimera::new(rows, cols, 4)?.graph();
+        let hidden = graph.nodes().len();
+        let mut visible_pairs = Vec::new();
+        for v in 0..state_dim + action_dim {
+            let is_state = v < state_dim;
+            for cell in 0..rows * cols {
+                let state_shore = 8 * cell + 4 * (cell % 2);
+                let action_shore = 8 * cell + 4 * (1 - cell % 2);
+                match pattern {
+                    CouplingPattern::Shores => {
+                        let shore = if is_state { state_shore } else { action_shore };
+                        visible_pairs.extend((shore..shore + 4).map(|h| (v, h)));
+                    }
+                    CouplingPattern::Full => {
+                        visible_pairs.extend((8 * cell..8 * cell + 8).map(|h| (v, h)))
+                    }
+                }
+            }
+        }
+        if state_dim + action_dim == 0 {
+            return Err(invalid("state_dim + action_dim", "must be at least 1", 0));
+        }
+        Ok(QbmLayout {
+            hidden,
+            visible_pairs,
+            hidden_pairs: graph.edges().to_vec(),
+            state_dim,
+            action_dim,
+        })
+    }
+
+    /// Hidden units.
+    pub fn num_hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// Visible units (state then action).
+    pub fn num_visible(&self) -> usize {
+        self.state_dim + self.action_dim
+    }
+
+    /// State inputs.
+    pub fn state_dim(&self) -> usize {
+        self.state_dim
+    }
+
+    /// Weights: visible-hidden then hidden-hidden.
+    pub fn num_weights(&self) -> usize {
+        self.visible_pairs.len() + self.hidden_pairs.len()
+    }
+
+    /// The visible-hidden pairs.
+    pub fn visible_pairs(&self) -> &[(usize, usize)] {
+        &self.visible_pairs
+    }
+
+    /// The hidden-hidden pairs.
+    pub fn hidden_pairs(&self) -> &[(usize, usize)] {
+        &self.hidden_pairs
+    }
+}
+
+/// A clamped QBM: a layout and its weights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClampedQbm {
+    layout: QbmLayout,
+    weights: Vec<f64>,
+}
+
+impl ClampedQbm {
+    /// Weights uniform in `[-scale, scale]` from `rng`.
+    pub fn random(layout: QbmLayout, scale: f64, rng: &mut Xoshiro256PlusPlus) -> Result<Self> {
+        if !(scale.is_finite() && scale >= 0.0) {
+            return Err(invalid(
+                "weight scale",
+                "must be non-negative and finite",
+                scale,
+            ));
+        }
+        let weights = (0..layout.num_weights())
+            .map(|_| rng.random_range(-scale..=scale))
+            .collect();
+        Ok(ClampedQbm { layout, weights })
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> &QbmLayout {
+        &self.layout
+    }
+
+    /// All weights (visible-hidden then hidden-hidden).
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// The Ising problem of the hidden units with the visible units clamped to `visible`:
+    /// `h_j = -sum_i w_ij v_i`, `J_jk = -w_jk`.
+    pub fn clamp(&self, visible: &[f64]) -> Result<Ising> {
+        if visible.len() != self.layout.num_visible() {
+            return Err(invalid(
+                "visible input",
+                &format!("must have {} values", self.layout.num_visible()),
+                visible.len(),
+            ));
+        }
+        if let Some(i) = visible.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(
+                &format!("visible[{i}]"),
+                "must be finite",
+                visible[i],
+            ));
+        }
+        let mut h = vec![0.0; self.layout.hidden];
+        for (&(v, j), w) in self.layout.visible_pairs.iter().zip(&self.weights) {
+            h[j] -= w * visible[v];
+        }
+        let offset = self.layout.visible_pairs.len();
+        let couplings = self
+            .layout
+            .hidden_pairs
+            .iter()
+            .zip(&self.weights[offset..])
+            .map(|(&(j, k), w)| (j, k, -w));
+        Ok(Ising::new(h, couplings)?)
+    }
+
+    /// Moves every weight towards `other`'s: `w = (1 - tau) w + tau w_other` (Polyak).
+    pub fn polyak_towards(&mut self, other: &ClampedQbm, tau: f64) {
+        for (w, o) in self.weights.iter_mut().zip(&other.weights) {
+            *w = (1.0 - tau) * *w + tau * o;
+        }
+    }
+
+    /// Adds `step[k]` to weight `k`, each clipped to `[-clip, clip]` first.
+    pub fn apply_update(&mut self, step: &[f64], clip: f64) {
+        for (w, s) in self.weights.iter_mut().zip(step) {
+            *w += s.clamp(-clip, clip);
+        }
+    }
+}
+
+impl ClampedQbm {
+    /// Anneals the clamped problem of `visible` with `sampler` and estimates its free energy at
+    /// the anneal's final point `(beta, gamma)`.
+    pub fn free_energy(
+        &self,
+        visible: &[f64],
+        sampler: &dyn ising_model::Sampler,
+        seed: u64,
+        (beta, gamma): (f64, f64),
+    ) -> Result<crate::FreeEnergy> {
+        let problem = self.clamp(visible)?;
+        let samples = sampler.sample(&problem, seed)?;
+        crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
+    }
+
+    /// `dQ/dw` at `visible` from a free-energy estimate: `v_i <h_j>` for a visible-hidden
+    /// weight, `<h_j h_k>` for a hidden-hidden one (Q = -F and dF/dw = <dH/dw>).
+    pub fn q_gradient(&self, visible: &[f64], estimate: &crate::FreeEnergy) -> Vec<f64> {
+        let mut gradient = Vec::with_capacity(self.weights.len());
+        gradient.extend(
+            self.layout
+                .visible_pairs
+                .iter()
+                .map(|&(v, j)| visible[v] * estimate.mean_hidden[j]),
+        );
+        gradient.extend_from_slice(&estimate.mean_hidden_pairs);
+        gradient
+    }
+
+    /// The TD update of the paper (eq. 9): `w += lr * td_error * dQ/dw`, each weight's step
+    /// clipped to `[-clip, clip]`.
+    pub fn td_update(
+        &mut self,
+        visible: &[f64],
+        estimate: &crate::FreeEnergy,
+        td_error: f64,
+        lr: f64,
+        clip: f64,
+    ) {
+        let step: Vec<f64> = self
+            .q_gradient(visible, estimate)
+            .iter()
+            .map(|g| lr * td_error * g)
+            .collect();
+        self.apply_update(&step, clip);
+    }
+}

@@ -1,0 +1,168 @@
+//! The clamped QBM: layout, clamping signs, the free-energy estimator against the exact free
+//! energy, and the TD update.
+
+#![allow(clippy::unwrap_used)]
+
+use ising_model::exact::{BoltzmannDistribution, free_energy};
+use qbm_rl::{ClampedQbm, CouplingPattern, FreeEnergy, QbmLayout};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
+
+fn rng(seed: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+#[test]
+fn paper_layout_has_52_weights_on_the_right_shores() {
+    let layout = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Shores).unwrap();
+    assert_eq!((layout.num_hidden(), layout.num_weights()), (16, 52));
+    let state: Vec<usize> = layout
+        .visible_pairs()
+        .iter()
+        .filter(|p| p.0 == 0)
+        .map(|p| p.1)
+        .collect();
+    let action: Vec<usize> = layout
+        .visible_pairs()
+        .iter()
+        .filter(|p| p.0 == 1)
+        .map(|p| p.1)
+        .collect();
+    assert_eq!(state, vec![0, 1, 2, 3, 12, 13, 14, 15]);
+    assert_eq!(action, vec![4, 5, 6, 7, 8, 9, 10, 11]);
+    let full = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Full).unwrap();
+    assert_eq!(full.num_weights(), 2 * 16 + 36);
+}
+
+#[test]
+fn clamping_follows_the_sign_convention() {
+    let layout = QbmLayout::chimera(1, 1, 1, 1, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 0.5, &mut rng(3)).unwrap();
+    let visible = [0.4, -1.0];
+    let problem = qbm.clamp(&visible).unwrap();
+    let layout = qbm.layout();
+    let mut h = vec![0.0; 8];
+    for (&(v, j), w) in layout.visible_pairs().iter().zip(qbm.weights()) {
+        h[j] -= w * visible[v];
+    }
+    assert_eq!(problem.h(), h.as_slice());
+    let offset = layout.visible_pairs().len();
+    for (&(j, k), w) in layout.hidden_pairs().iter().zip(&qbm.weights()[offset..]) {
+        assert_eq!(problem.coupling(j, k), Some(-w));
+    }
+    assert!(qbm.clamp(&[0.1]).is_err());
+    assert!(
+        qbm.clamp(&[f64::NAN, 1.0])
+            .unwrap_err()
+            .to_string()
+            .starts_with("visible[0]")
+    );
+}
+
+/// An annealer that holds `beta` fixed: an equilibrium sampler of the classical problem.
+fn equilibrium_sampler(beta: f64, reads: usize) -> Annealer {
+    Annealer::new(AnnealParameters {
+        num_reads: reads,
+        replicas: 1,
+        steps: 60,
+        sweeps_per_step: 1,
+        sweep: SweepOrder::Sequential,
+        threads: 0,
+        annealing: Annealing::InverseTemperature {
+            beta: Schedule::Linear {
+                start: beta,
+                end: beta,
+            },
+        },
+    })
+    .unwrap()
+}
+
+#[test]
+fn estimate_matches_the_exact_classical_free_energy() {
+    // One Chimera cell (8 hidden units, 256 states) at N_r = 1, beta = 1. For exact Boltzmann
+    // samples the plug-in estimate is F + KL(P_hat || p) / beta >= F, and KL is about
+    // (K - 1) / (2 R) = 255 / 400000 = 6.4e-4 with a standard deviation of about
+    // sqrt(2 (K - 1)) / (2 R) = 5.6e-5; allow [F - 1e-9, F + 3 (K - 1) / (2 R beta)].
+    let layout = QbmLayout::chimera(1, 1, 1, 1, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 0.6, &mut rng(5)).unwrap();
+    let visible = [0.35, 1.0];
+    let beta = 1.0;
+    let reads = 200_000;
+    let estimate = qbm
+        .free_energy(&visible, &equilibrium_sampler(beta, reads), 11, (beta, 0.0))
+        .unwrap();
+    let exact = free_energy(&qbm.clamp(&visible).unwrap(), beta).unwrap();
+    let bias = 255.0 / (2.0 * reads as f64 * beta);
+    let excess = estimate.value - exact;
+    eprintln!(
+        "F estimate {:.6}, exact {exact:.6}, excess {excess:.2e} (expected about {bias:.2e})",
+        estimate.value
+    );
+    assert!(
+        excess > -1e-9 && excess < 3.0 * bias,
+        "excess {excess:e}, bias scale {bias:e}"
+    );
+    // Base-10 logarithms would be off by S (1 - 1 / ln 10), far outside that band.
+    assert!(estimate.entropy * (1.0 - 1.0 / std::f64::consts::LN_10) > 100.0 * bias);
+    // The sample means agree with the exact ones too (5 standard errors of a +-1 mean).
+    let dist = BoltzmannDistribution::of_ising(&qbm.clamp(&visible).unwrap(), beta).unwrap();
+    let mut spins = [0i8; 8];
+    for j in 0..8 {
+        let exact_mean: f64 = dist
+            .probabilities()
+            .iter()
+            .enumerate()
+            .map(|(b, p)| {
+                ising_model::exact::spins_of_index(b, &mut spins);
+                p * f64::from(spins[j])
+            })
+            .sum();
+        assert!(
+            (estimate.mean_hidden[j] - exact_mean).abs() < 5.0 / (reads as f64).sqrt(),
+            "<h_{j}>"
+        );
+    }
+}
+
+#[test]
+fn occurrence_counts_weigh_reads() {
+    let ising = ising_model::Ising::new(vec![1.0, -1.0], [(0, 1, 0.5)]).unwrap();
+    let plain =
+        ising_model::SampleSet::new(1, 2, vec![1, 1, 1, 1, -1, 1], vec![1.0, 1.0, -1.5]).unwrap();
+    let counted = ising_model::SampleSet::new(1, 2, vec![1, 1, -1, 1], vec![1.0, -1.5])
+        .unwrap()
+        .with_occurrences(vec![2, 1])
+        .unwrap();
+    let a = FreeEnergy::estimate(&ising, &plain, 1.0, 0.0, &[(0, 1)]).unwrap();
+    let b = FreeEnergy::estimate(&ising, &counted, 1.0, 0.0, &[(0, 1)]).unwrap();
+    assert!(
+        (a.value - b.value).abs() < 1e-12
+            && (a.entropy - (1.5f64.ln() * 2.0 / 3.0 + 3f64.ln() / 3.0)).abs() < 1e-12
+    );
+    assert_eq!(a.mean_hidden, b.mean_hidden);
+}
+
+#[test]
+fn td_update_moves_q_towards_its_target() {
+    // A fixed transition; Q before and after the update is evaluated with the same seed
+    // (common random numbers), so the change is the update's, not the sampler's noise.
+    let layout = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Shores).unwrap();
+    let mut qbm = ClampedQbm::random(layout, 0.2, &mut rng(8)).unwrap();
+    let sampler = equilibrium_sampler(0.746, 4000);
+    let visible = [0.5, 1.0];
+    for target in [5.0, -5.0] {
+        let before = qbm
+            .free_energy(&visible, &sampler, 1, (0.746, 0.0))
+            .unwrap();
+        let mut updated = qbm.clone();
+        updated.td_update(&visible, &before, target - before.q(), 0.01, 10.0);
+        let after = updated
+            .free_energy(&visible, &sampler, 1, (0.746, 0.0))
+            .unwrap();
+        eprintln!("target {target}: Q {:.4} -> {:.4}", before.q(), after.q());
+        assert!((target - after.q()).abs() < (target - before.q()).abs());
+        qbm = updated;
+    }
+}
