@@ -22,6 +22,9 @@ pub struct Args {
     /// Its config file (default `configs/NAME.toml`).
     #[arg(long)]
     config: Option<std::path::PathBuf>,
+    /// Output folder (default `results/NAME`); an existing one is resumed.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
 }
 
 /// Prints the studies.
@@ -41,9 +44,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         list();
         bail!("unknown experiment {:?}", args.name);
     }
-    let _ = &args.config;
-    bail!(
-        "experiment {}: not implemented yet (see the open issues)",
-        args.name
-    )
+    let config_path = args
+        .config
+        .clone()
+        .unwrap_or_else(|| format!("configs/{}.toml", args.name).into());
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::study_a::default_out(&args.name));
+    match args.name.as_str() {
+        "study-a" => {
+            let config = crate::study_a::load(&config_path)?;
+            let start = std::time::Instant::now();
+            crate::study_a::run(&config, &out)?;
+            let summary = std::fs::read_to_string(out.join("summary.md"))?;
+            println!(
+                "{summary}\nwritten to {} in {:.0} s",
+                out.display(),
+                start.elapsed().as_secs_f64()
+            );
+            Ok(())
+        }
+        other => bail!("experiment {other}: not implemented yet (see the open issues)"),
+    }
 }

@@ -5,6 +5,8 @@
 
 mod bench_peers;
 mod experiment;
+mod study_a;
+mod svg;
 
 use clap::{Parser, Subcommand};
 

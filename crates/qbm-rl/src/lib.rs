@@ -4,7 +4,10 @@
 //!   pattern or full coupling): clamping a state-action input gives an Ising problem for any
 //!   [`ising_model::Sampler`];
 //! * [`FreeEnergy`]: the estimate `F = <H_eff> - S / beta` from samples (natural logs), the
-//!   Q-value `-F`, and the sample means of the TD update.
+//!   Q-value `-F`, and the sample means of the TD update;
+//! * [`FerlAgent`]: FERL Q-learning (epsilon-greedy, target QBM with Polyak updates, replay),
+//!   with [`ReplayBuffer`] and [`linear_schedule`];
+//! * [`DqnAgent`]: the classical twin (Stable-Baselines3's DQN) on our own [`Mlp`] and [`Adam`].
 //!
 //! ```
 //! use qbm_rl::{ClampedQbm, CouplingPattern, QbmLayout};
@@ -19,10 +22,18 @@
 //! # Ok::<(), qbm_rl::RlError>(())
 //! ```
 
+mod dqn;
 mod error;
+mod ferl;
 mod free_energy;
+mod mlp;
 mod qbm;
+mod replay;
 
+pub use dqn::{DqnAgent, DqnConfig};
 pub use error::{Result, RlError};
+pub use ferl::{FerlAgent, FerlConfig, TrainingLog, agent_rng, argmax};
 pub use free_energy::FreeEnergy;
+pub use mlp::{Activation, Adam, Mlp};
 pub use qbm::{ClampedQbm, CouplingPattern, QbmLayout};
+pub use replay::{ReplayBuffer, Transition, linear_schedule};

@@ -1,0 +1,33 @@
+//! Trains one FERL agent on TT24-T4 with the paper code's simulated annealer and prints its
+//! optimality: `cargo run --release -p qbm-rl --example ferl_tt24 -- STEPS [replay]`.
+
+use beamline_envs::Tt24;
+use qbm_rl::{FerlAgent, FerlConfig, agent_rng};
+use sqa::{AnnealParameters, Annealer};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let steps: usize = args.first().map_or(Ok(100), |s| s.parse())?;
+    let replay = args.get(1).is_none_or(|s| s == "replay");
+    let sampler = Annealer::new(AnnealParameters::paper_ferl_simulated_annealing())?;
+    let config = FerlConfig {
+        replay,
+        ..FerlConfig::default()
+    };
+    let start = std::time::Instant::now();
+    for run in 0..3 {
+        let mut rng = agent_rng(2022, run);
+        let mut env = Tt24::paper()?;
+        let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
+        let log = agent.train(&mut env, &sampler, steps, &mut rng)?;
+        let optimality = env.optimality(200, |s| {
+            agent.greedy_action(s, &sampler, &mut rng).unwrap_or(0)
+        });
+        println!(
+            "run {run}: {} steps, {} episodes, {} anneals, optimality {:.3}",
+            log.steps, log.episodes, log.anneals, optimality
+        );
+    }
+    println!("{:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}

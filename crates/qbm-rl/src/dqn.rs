@@ -1,0 +1,208 @@
+//! DQN with Stable-Baselines3's semantics: an MLP Q-network, Adam, Huber loss, replay, a
+//! target network updated by Polyak averaging every `target_update_interval` steps, a linear
+//! epsilon schedule, `learning_starts` and `train_freq`, gradient norm clipping.
+
+use beamline_envs::{Action, Env};
+use rand::RngExt;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, invalid};
+use crate::ferl::{TrainingLog, argmax};
+use crate::mlp::{Activation, Adam, Mlp};
+use crate::replay::{ReplayBuffer, Transition, linear_schedule};
+
+/// Settings of a DQN agent (TOML, unknown keys rejected). Defaults: the paper authors' code.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DqnConfig {
+    /// Hidden layer widths (ReLU).
+    pub layers: Vec<usize>,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Discount.
+    pub discount: f64,
+    /// Polyak factor of the target update.
+    pub tau: f64,
+    /// Target update every this many environment steps.
+    pub target_update_interval: usize,
+    /// Replay batch size.
+    pub batch_size: usize,
+    /// Replay capacity (1 with batch 1: no replay, the latest transition only).
+    pub buffer_size: usize,
+    /// Steps before learning starts.
+    pub learning_starts: usize,
+    /// Learn every this many steps.
+    pub train_freq: usize,
+    /// Exploration: epsilon over this fraction of training.
+    pub exploration_fraction: f64,
+    /// Initial epsilon.
+    pub epsilon_start: f64,
+    /// Final epsilon.
+    pub epsilon_end: f64,
+    /// Gradient norm clip.
+    pub max_grad_norm: f64,
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        DqnConfig {
+            layers: vec![8, 8],
+            lr: 0.0286,
+            discount: 0.759,
+            tau: 1.3e-4,
+            target_update_interval: 30,
+            batch_size: 80,
+            buffer_size: 10_000,
+            learning_starts: 0,
+            train_freq: 1,
+            exploration_fraction: 0.989,
+            epsilon_start: 1.0,
+            epsilon_end: 0.05,
+            max_grad_norm: 10.0,
+        }
+    }
+}
+
+/// A DQN agent for discrete actions.
+#[derive(Debug, Clone)]
+pub struct DqnAgent {
+    config: DqnConfig,
+    q: Mlp,
+    target: Mlp,
+    adam: Adam,
+    num_actions: usize,
+}
+
+impl DqnAgent {
+    /// A fresh agent.
+    pub fn new(
+        config: DqnConfig,
+        state_dim: usize,
+        num_actions: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Self> {
+        if config.batch_size == 0 || config.train_freq == 0 || config.target_update_interval == 0 {
+            return Err(invalid(
+                "batch_size, train_freq, target_update_interval",
+                "must be at least 1",
+                0,
+            ));
+        }
+        let mut sizes = vec![state_dim];
+        sizes.extend(&config.layers);
+        sizes.push(num_actions);
+        let mut activations = vec![Activation::Relu; config.layers.len()];
+        activations.push(Activation::Identity);
+        let q = Mlp::new(&sizes, &activations, rng)?;
+        let adam = Adam::new(q.num_params(), config.lr);
+        Ok(DqnAgent {
+            target: q.clone(),
+            q,
+            adam,
+            config,
+            num_actions,
+        })
+    }
+
+    /// Number of weights and biases of the Q-network.
+    pub fn num_params(&self) -> usize {
+        self.q.num_params()
+    }
+
+    /// The greedy action.
+    pub fn greedy_action(&mut self, state: &[f64]) -> usize {
+        argmax(self.q.forward(state, 1))
+    }
+
+    /// Trains for `steps` environment steps.
+    pub fn train(
+        &mut self,
+        env: &mut dyn Env,
+        steps: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<TrainingLog> {
+        let mut log = TrainingLog::default();
+        let mut buffer = ReplayBuffer::new(self.config.buffer_size);
+        let mut state: Option<Vec<f64>> = None;
+        for t in 0..steps {
+            let s = match state.take() {
+                Some(s) => s,
+                None => env.reset(rng)?,
+            };
+            let epsilon = linear_schedule(
+                self.config.epsilon_start,
+                self.config.epsilon_end,
+                self.config.exploration_fraction,
+                t,
+                steps,
+            );
+            let action = if rng.random::<f64>() < epsilon {
+                rng.random_range(0..self.num_actions)
+            } else {
+                self.greedy_action(&s)
+            };
+            let step = env.step(&Action::Discrete(action))?;
+            buffer.push(Transition {
+                state: s,
+                action,
+                reward: step.reward,
+                next_state: step.observation.clone(),
+                terminal: step.terminated,
+            });
+            if step.terminated || step.truncated {
+                log.episodes += 1;
+            } else {
+                state = Some(step.observation);
+            }
+            if t + 1 > self.config.learning_starts && (t + 1) % self.config.train_freq == 0 {
+                self.learn(&buffer, rng);
+            }
+            if (t + 1) % self.config.target_update_interval == 0 {
+                self.target.polyak_towards(&self.q, self.config.tau);
+            }
+            log.steps += 1;
+        }
+        Ok(log)
+    }
+
+    /// One gradient step on the Huber loss of a batch.
+    fn learn(&mut self, buffer: &ReplayBuffer, rng: &mut Xoshiro256PlusPlus) {
+        let batch = buffer.sample(self.config.batch_size, rng);
+        let (n, dim) = (batch.len(), self.q.input_size());
+        let next: Vec<f64> = batch
+            .iter()
+            .flat_map(|t| t.next_state.iter().copied())
+            .collect();
+        let next_q = self.target.forward(&next, n).to_vec();
+        let targets: Vec<f64> = batch
+            .iter()
+            .zip(next_q.chunks_exact(self.num_actions))
+            .map(|(t, q)| {
+                t.reward
+                    + if t.terminal {
+                        0.0
+                    } else {
+                        self.config.discount * q.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                    }
+            })
+            .collect();
+        let states: Vec<f64> = batch.iter().flat_map(|t| t.state.iter().copied()).collect();
+        debug_assert_eq!(states.len(), n * dim);
+        let q = self.q.forward(&states, n).to_vec();
+        // Huber loss (delta 1), mean over the batch: dL/dq = clip(q - target, -1, 1) / n.
+        let mut output_gradient = vec![0.0; q.len()];
+        for (k, (t, target)) in batch.iter().zip(&targets).enumerate() {
+            let i = k * self.num_actions + t.action;
+            output_gradient[i] = (q[i] - target).clamp(-1.0, 1.0) / n as f64;
+        }
+        let mut gradient = vec![0.0; self.q.num_params()];
+        self.q.backward(&output_gradient, &mut gradient);
+        let norm = gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+        if norm > self.config.max_grad_norm {
+            let scale = self.config.max_grad_norm / norm;
+            gradient.iter_mut().for_each(|g| *g *= scale);
+        }
+        self.adam.step(self.q.params_mut(), &gradient);
+    }
+}

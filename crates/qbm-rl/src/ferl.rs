@@ -1,0 +1,341 @@
+//! FERL Q-learning: the Q-function is the negative free energy of a clamped QBM.
+
+use beamline_envs::{Action, Env};
+use ising_model::Sampler;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, invalid};
+use crate::free_energy::FreeEnergy;
+use crate::qbm::{ClampedQbm, CouplingPattern, QbmLayout};
+use crate::replay::{ReplayBuffer, Transition, linear_schedule};
+
+/// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: the paper authors' tuned
+/// set as their code computes it (see `configs/study-a.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FerlConfig {
+    /// Chimera unit-cell rows of the hidden graph.
+    pub cell_rows: usize,
+    /// Chimera unit-cell columns.
+    pub cell_cols: usize,
+    /// How visible units couple to hidden ones.
+    pub pattern: CouplingPattern,
+    /// Initial weights uniform in `[-scale, scale]`.
+    pub weight_scale: f64,
+    /// Learning rate at the start and the end (linear over training).
+    pub lr_start: f64,
+    /// Learning rate at the end of training.
+    pub lr_end: f64,
+    /// Discount.
+    pub discount: f64,
+    /// Exploration: epsilon from `epsilon_start` to `epsilon_end` over this fraction of training.
+    pub exploration_fraction: f64,
+    /// Initial epsilon.
+    pub epsilon_start: f64,
+    /// Final epsilon.
+    pub epsilon_end: f64,
+    /// Polyak factor of the target QBM update.
+    pub tau: f64,
+    /// Target update every this many steps.
+    pub target_update_every: usize,
+    /// Experience replay (uniform batches) or the latest transition only.
+    pub replay: bool,
+    /// Replay capacity.
+    pub buffer_size: usize,
+    /// Replay batch size.
+    pub batch_size: usize,
+    /// Read every Q-value (action choice, current and next) from the target QBM, as the
+    /// paper's code does; otherwise action choice and current Q from the online QBM.
+    pub q_from_target: bool,
+    /// Bootstrap from terminal states too (the paper's code ignored the terminal flag).
+    pub bootstrap_terminal: bool,
+    /// Per-weight update clip.
+    pub clip: f64,
+    /// The inverse temperature of the free energy.
+    pub free_energy_beta: f64,
+    /// The transverse field of the free energy's replica Hamiltonian (0 for SA).
+    pub free_energy_gamma: f64,
+}
+
+impl Default for FerlConfig {
+    fn default() -> Self {
+        FerlConfig {
+            cell_rows: 1,
+            cell_cols: 2,
+            pattern: CouplingPattern::Shores,
+            weight_scale: 0.1,
+            lr_start: 0.0478,
+            lr_end: 0.0002,
+            discount: 0.756,
+            exploration_fraction: 0.766,
+            epsilon_start: 1.0,
+            epsilon_end: 0.0,
+            tau: 0.4008,
+            target_update_every: 1,
+            replay: true,
+            buffer_size: 10_000,
+            batch_size: 32,
+            q_from_target: true,
+            bootstrap_terminal: false,
+            clip: 10.0,
+            free_energy_beta: 0.746,
+            free_energy_gamma: 0.0,
+        }
+    }
+}
+
+impl FerlConfig {
+    fn check(&self) -> Result<()> {
+        for (field, v) in [
+            ("discount", self.discount),
+            ("exploration_fraction", self.exploration_fraction),
+            ("tau", self.tau),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(invalid(field, "must be in [0, 1]", v));
+            }
+        }
+        if !(self.free_energy_beta.is_finite() && self.free_energy_beta > 0.0) {
+            return Err(invalid(
+                "free_energy_beta",
+                "must be positive and finite",
+                self.free_energy_beta,
+            ));
+        }
+        for (field, v) in [
+            ("batch_size", self.batch_size),
+            ("target_update_every", self.target_update_every),
+            ("buffer_size", self.buffer_size),
+        ] {
+            if v == 0 {
+                return Err(invalid(field, "must be at least 1", 0));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A FERL Q-learning agent for discrete actions.
+#[derive(Debug, Clone)]
+pub struct FerlAgent {
+    config: FerlConfig,
+    online: ClampedQbm,
+    target: ClampedQbm,
+    num_actions: usize,
+}
+
+/// What training reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrainingLog {
+    /// Environment steps taken.
+    pub steps: usize,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Sampler calls (anneals) made.
+    pub anneals: usize,
+}
+
+impl FerlAgent {
+    /// A fresh agent for `state_dim` observations and `num_actions` discrete actions (encoded as
+    /// one visible unit from -1 to +1).
+    pub fn new(
+        config: FerlConfig,
+        state_dim: usize,
+        num_actions: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Self> {
+        config.check()?;
+        if num_actions < 2 {
+            return Err(invalid("num_actions", "must be at least 2", num_actions));
+        }
+        let layout = QbmLayout::chimera(
+            config.cell_rows,
+            config.cell_cols,
+            state_dim,
+            1,
+            config.pattern,
+        )?;
+        let online = ClampedQbm::random(layout, config.weight_scale, rng)?;
+        Ok(FerlAgent {
+            target: online.clone(),
+            online,
+            config,
+            num_actions,
+        })
+    }
+
+    /// The online QBM.
+    pub fn qbm(&self) -> &ClampedQbm {
+        &self.online
+    }
+
+    fn visible(&self, state: &[f64], action: usize) -> Vec<f64> {
+        let mut v = state.to_vec();
+        v.push(-1.0 + 2.0 * action as f64 / (self.num_actions - 1) as f64);
+        v
+    }
+
+    fn point(&self) -> (f64, f64) {
+        (self.config.free_energy_beta, self.config.free_energy_gamma)
+    }
+
+    fn evaluate(
+        &self,
+        qbm: &ClampedQbm,
+        state: &[f64],
+        action: usize,
+        sampler: &dyn Sampler,
+        seed: u64,
+    ) -> Result<FreeEnergy> {
+        qbm.free_energy(&self.visible(state, action), sampler, seed, self.point())
+    }
+
+    /// Q-values of every action in `state`, from the QBM the configuration reads them from.
+    pub fn q_values(
+        &self,
+        state: &[f64],
+        sampler: &dyn Sampler,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Vec<f64>> {
+        let qbm = if self.config.q_from_target {
+            &self.target
+        } else {
+            &self.online
+        };
+        (0..self.num_actions)
+            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q()))
+            .collect()
+    }
+
+    /// The greedy action (ties to the lowest index).
+    pub fn greedy_action(
+        &self,
+        state: &[f64],
+        sampler: &dyn Sampler,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<usize> {
+        let q = self.q_values(state, sampler, rng)?;
+        Ok(argmax(&q))
+    }
+
+    /// Trains for `steps` environment steps.
+    pub fn train(
+        &mut self,
+        env: &mut dyn Env,
+        sampler: &dyn Sampler,
+        steps: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<TrainingLog> {
+        let mut log = TrainingLog::default();
+        let mut buffer = ReplayBuffer::new(self.config.buffer_size);
+        let mut state: Option<Vec<f64>> = None;
+        for t in 0..steps {
+            let s = match state.take() {
+                Some(s) => s,
+                None => env.reset(rng)?,
+            };
+            let epsilon = linear_schedule(
+                self.config.epsilon_start,
+                self.config.epsilon_end,
+                self.config.exploration_fraction,
+                t,
+                steps,
+            );
+            let action = if rng.random::<f64>() < epsilon {
+                rng.random_range(0..self.num_actions)
+            } else {
+                log.anneals += self.num_actions;
+                self.greedy_action(&s, sampler, rng)?
+            };
+            let step = env.step(&Action::Discrete(action))?;
+            buffer.push(Transition {
+                state: s,
+                action,
+                reward: step.reward,
+                next_state: step.observation.clone(),
+                terminal: step.terminated,
+            });
+            if step.terminated || step.truncated {
+                log.episodes += 1;
+            } else {
+                state = Some(step.observation);
+            }
+            let lr = linear_schedule(self.config.lr_start, self.config.lr_end, 1.0, t, steps);
+            log.anneals += self.learn(&buffer, sampler, lr, rng)?;
+            if (t + 1) % self.config.target_update_every == 0 {
+                self.target.polyak_towards(&self.online, self.config.tau);
+            }
+            log.steps += 1;
+        }
+        Ok(log)
+    }
+
+    /// One TD update over a batch (or the latest transition); returns the anneals made.
+    fn learn(
+        &mut self,
+        buffer: &ReplayBuffer,
+        sampler: &dyn Sampler,
+        lr: f64,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<usize> {
+        let batch: Vec<Transition> = if self.config.replay {
+            buffer
+                .sample(self.config.batch_size, rng)
+                .into_iter()
+                .cloned()
+                .collect()
+        } else {
+            buffer.last().cloned().into_iter().collect()
+        };
+        let mut anneals = 0;
+        for t in &batch {
+            let current_qbm = if self.config.q_from_target {
+                &self.target
+            } else {
+                &self.online
+            };
+            let current = self.evaluate(current_qbm, &t.state, t.action, sampler, rng.random())?;
+            anneals += 1;
+            let future = if t.terminal && !self.config.bootstrap_terminal {
+                0.0
+            } else {
+                let mut best = f64::NEG_INFINITY;
+                for a in 0..self.num_actions {
+                    best = best.max(
+                        self.evaluate(&self.target, &t.next_state, a, sampler, rng.random())?
+                            .q(),
+                    );
+                    anneals += 1;
+                }
+                best
+            };
+            let td_error = t.reward + self.config.discount * future - current.q();
+            let visible = self.visible(&t.state, t.action);
+            self.online
+                .td_update(&visible, &current, td_error, lr, self.config.clip);
+        }
+        Ok(anneals)
+    }
+}
+
+/// Index of the largest value (ties to the lowest index; NaN never wins).
+pub fn argmax(values: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// A reproducible stream for an agent from a study seed and a run index.
+pub fn agent_rng(seed: u64, run: u64) -> Xoshiro256PlusPlus {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    for _ in 0..run {
+        rng.jump();
+    }
+    rng
+}

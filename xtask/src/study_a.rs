@@ -1,0 +1,526 @@
+//! Study A: FERL Q-learning against DQN on TT24-T4 target steering (the paper's Fig. 6).
+//!
+//! For each number of training steps, `runs` agents per algorithm and replay setting are trained
+//! from scratch and their optimality measured. Every finished run is appended to
+//! `runs.jsonl` at once, so a killed study resumes where it stopped; each run draws from its
+//! own stream (the study seed mixed with the run's key), so the numbers do not depend on the
+//! number of threads or on the order of the runs.
+
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use beamline_envs::{Env, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
+use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
+use serde::{Deserialize, Serialize};
+use sqa::{AnnealParameters, Annealer};
+
+/// The study's configuration (`configs/study-a.toml`; unknown keys rejected).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Study seed.
+    pub seed: u64,
+    /// Agents per algorithm, setting and training length.
+    pub runs: usize,
+    /// Training lengths (environment steps).
+    pub training_steps: Vec<usize>,
+    /// States of the optimality grid.
+    pub optimality_states: usize,
+    /// Worker threads (0: all cores).
+    #[serde(default)]
+    pub threads: usize,
+    /// Algorithms: `ferl`, `dqn`.
+    pub algorithms: Vec<String>,
+    /// Replay settings to run.
+    pub replay: Vec<bool>,
+    /// `continuous` (the BPM reading) or `binary` (the appendix's 8 bits).
+    #[serde(default = "continuous")]
+    pub variant: String,
+    /// Episode length of the DQN runs (the authors' code: 13; FERL's is `tt24.max_steps`).
+    pub dqn_max_steps: usize,
+    /// The environment.
+    #[serde(default)]
+    pub tt24: Tt24Config,
+    /// The annealer of the FERL agents.
+    pub annealer: AnnealParameters,
+    /// FERL settings (`replay` is overridden by the study's `replay` list).
+    pub ferl: FerlConfig,
+    /// DQN settings (without replay: a buffer and batch of 1).
+    pub dqn: DqnConfig,
+}
+
+fn continuous() -> String {
+    "continuous".into()
+}
+
+/// One training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// `ferl` or `dqn`.
+    pub algorithm: String,
+    /// Replay on or off.
+    pub replay: bool,
+    /// Training steps.
+    pub steps: usize,
+    /// Run index.
+    pub run: usize,
+    /// Optimality of the trained agent.
+    pub optimality: f64,
+    /// Episodes during training.
+    pub episodes: usize,
+    /// Sampler calls during training (FERL).
+    pub anneals: usize,
+    /// Wall time of training and evaluation, s.
+    pub seconds: f64,
+}
+
+impl RunResult {
+    fn key(&self) -> (String, bool, usize, usize) {
+        (self.algorithm.clone(), self.replay, self.steps, self.run)
+    }
+}
+
+/// A run's own seed: the study seed mixed with its key (FNV-1a), so that adding or reordering
+/// runs does not change the others.
+fn run_seed(seed: u64, key: &(String, bool, usize, usize)) -> u64 {
+    let text = format!("{}|{}|{}|{}", key.0, key.1, key.2, key.3);
+    text.bytes().fold(seed ^ 0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+fn environment(config: &StudyConfig, max_steps: usize) -> anyhow::Result<Box<dyn Env>> {
+    let env = Tt24::new(
+        Tt24Optics::paper()?,
+        Tt24Config {
+            max_steps,
+            ..config.tt24.clone()
+        },
+    )?;
+    Ok(match config.variant.as_str() {
+        "continuous" => Box::new(env),
+        "binary" => Box::new(Tt24Binary::new(env, 8)?),
+        other => bail!("variant must be continuous or binary, got {other:?}"),
+    })
+}
+
+/// Optimality over the continuous observation grid; the binary variant sees the bits of it.
+fn optimality(
+    config: &StudyConfig,
+    mut policy: impl FnMut(&[f64]) -> usize,
+) -> anyhow::Result<f64> {
+    let env = Tt24::new(Tt24Optics::paper()?, config.tt24.clone())?;
+    let binary = Tt24Binary::new(env.clone(), 8)?;
+    let is_binary = config.variant == "binary";
+    Ok(env.optimality(config.optimality_states, |s| {
+        if is_binary {
+            policy(&binary.encode(s[0]))
+        } else {
+            policy(s)
+        }
+    }))
+}
+
+fn train_one(
+    config: &StudyConfig,
+    key: &(String, bool, usize, usize),
+) -> anyhow::Result<RunResult> {
+    let start = Instant::now();
+    let (algorithm, replay, steps, run) = key.clone();
+    let mut rng = agent_rng(run_seed(config.seed, key), 0);
+    let state_dim = if config.variant == "binary" { 8 } else { 1 };
+    let (optimality, log) = match algorithm.as_str() {
+        "ferl" => {
+            let sampler = Annealer::new(AnnealParameters {
+                threads: 1,
+                ..config.annealer.clone()
+            })?;
+            let mut env = environment(config, config.tt24.max_steps)?;
+            let mut agent = FerlAgent::new(
+                FerlConfig {
+                    replay,
+                    ..config.ferl.clone()
+                },
+                state_dim,
+                2,
+                &mut rng,
+            )?;
+            let log = agent.train(env.as_mut(), &sampler, steps, &mut rng)?;
+            let mut failure = None;
+            let o = optimality(config, |s| {
+                agent
+                    .greedy_action(s, &sampler, &mut rng)
+                    .unwrap_or_else(|e| {
+                        failure = Some(e);
+                        0
+                    })
+            })?;
+            if let Some(e) = failure {
+                return Err(e.into());
+            }
+            (o, log)
+        }
+        "dqn" => {
+            let dqn = if replay {
+                config.dqn.clone()
+            } else {
+                DqnConfig {
+                    buffer_size: 1,
+                    batch_size: 1,
+                    ..config.dqn.clone()
+                }
+            };
+            let mut env = environment(config, config.dqn_max_steps)?;
+            let mut agent = DqnAgent::new(dqn, state_dim, 2, &mut rng)?;
+            let log = agent.train(env.as_mut(), steps, &mut rng)?;
+            (optimality(config, |s| agent.greedy_action(s))?, log)
+        }
+        other => bail!("unknown algorithm {other:?} (ferl or dqn)"),
+    };
+    Ok(RunResult {
+        algorithm,
+        replay,
+        steps,
+        run,
+        optimality,
+        episodes: log.episodes,
+        anneals: log.anneals,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Reads the runs already in `runs.jsonl` (a torn last line from a kill is ignored).
+fn finished_runs(path: &Path) -> anyhow::Result<Vec<RunResult>> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(Vec::new());
+    };
+    Ok(text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect())
+}
+
+/// Runs (or resumes) the study into `out`.
+pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join("config.toml"), toml::to_string(config)?)?;
+    let runs_path = out.join("runs.jsonl");
+    let mut results = finished_runs(&runs_path)?;
+    let done: BTreeSet<_> = results.iter().map(RunResult::key).collect();
+    let mut jobs = Vec::new();
+    for algorithm in &config.algorithms {
+        for &replay in &config.replay {
+            for &steps in &config.training_steps {
+                for run in 0..config.runs {
+                    let key = (algorithm.clone(), replay, steps, run);
+                    if !done.contains(&key) {
+                        jobs.push(key);
+                    }
+                }
+            }
+        }
+    }
+    // Longest runs first, so that the threads finish together.
+    jobs.sort_by_key(|k| std::cmp::Reverse((k.0 == "ferl" && k.1, k.2)));
+    let total = jobs.len();
+    eprintln!("study-a: {} runs done before, {total} to go", done.len());
+    let file = Mutex::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&runs_path)?,
+    );
+    let next = AtomicUsize::new(0);
+    let fresh = Mutex::new(Vec::new());
+    let failure = Mutex::new(None);
+    let threads = match config.threads {
+        0 => std::thread::available_parallelism().map_or(1, usize::from),
+        t => t,
+    };
+    let start = Instant::now();
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(total.max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
+                        break;
+                    }
+                    match train_one(config, &jobs[i]) {
+                        Ok(result) => {
+                            let line = serde_json::to_string(&result).unwrap_or_default();
+                            if let Ok(mut f) = file.lock() {
+                                let _ = writeln!(f, "{line}").and_then(|()| f.flush());
+                            }
+                            eprintln!(
+                                "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3}",
+                                i + 1,
+                                start.elapsed().as_secs_f64(),
+                                result.algorithm,
+                                result.replay,
+                                result.steps,
+                                result.run,
+                                result.optimality
+                            );
+                            if let Ok(mut v) = fresh.lock() {
+                                v.push(result);
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut f) = failure.lock() {
+                                *f = Some(e);
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        return Err(e.context("a study run failed; finished runs are kept in runs.jsonl"));
+    }
+    results.extend(fresh.into_inner().unwrap_or_default());
+    results.sort_by_key(RunResult::key);
+    let summary = summarise(config, &results);
+    std::fs::write(out.join("summary.md"), summary.markdown(config))?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    std::fs::write(
+        out.join("optimality.svg"),
+        crate::svg::loglog_panels(&summary.panels(), "training steps", "optimality"),
+    )?;
+    Ok(results)
+}
+
+/// Mean and standard error of the optimality per algorithm, replay setting and length.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// `(algorithm, replay, steps, runs, mean, standard error)`.
+    pub rows: Vec<(String, bool, usize, usize, f64, f64)>,
+}
+
+fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary {
+    let mut rows = Vec::new();
+    for algorithm in &config.algorithms {
+        for &replay in &config.replay {
+            for &steps in &config.training_steps {
+                let values: Vec<f64> = results
+                    .iter()
+                    .filter(|r| &r.algorithm == algorithm && r.replay == replay && r.steps == steps)
+                    .map(|r| r.optimality)
+                    .collect();
+                if values.is_empty() {
+                    continue;
+                }
+                let n = values.len() as f64;
+                let mean = values.iter().sum::<f64>() / n;
+                let var =
+                    values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+                rows.push((
+                    algorithm.clone(),
+                    replay,
+                    steps,
+                    values.len(),
+                    mean,
+                    (var / n).sqrt(),
+                ));
+            }
+        }
+    }
+    Summary { rows }
+}
+
+impl Summary {
+    /// The shortest training length from which every run (and every longer length's) reached
+    /// 100 % optimality: "reliably reaches 100 %".
+    pub fn reliable_steps(&self, algorithm: &str, replay: bool) -> Option<usize> {
+        let rows: Vec<_> = self
+            .rows
+            .iter()
+            .filter(|r| r.0 == algorithm && r.1 == replay)
+            .collect();
+        let mut answer = None;
+        for row in rows.iter().rev() {
+            if row.4 >= 1.0 - 1e-12 {
+                answer = Some(row.2);
+            } else {
+                break;
+            }
+        }
+        answer
+    }
+
+    fn panels(&self) -> Vec<crate::svg::Panel> {
+        [true, false]
+            .into_iter()
+            .map(|replay| crate::svg::Panel {
+                title: if replay {
+                    "with experience replay".into()
+                } else {
+                    "without experience replay".into()
+                },
+                series: ["ferl", "dqn"]
+                    .into_iter()
+                    .map(|a| crate::svg::Series {
+                        label: a.to_uppercase(),
+                        points: self
+                            .rows
+                            .iter()
+                            .filter(|r| r.0 == a && r.1 == replay)
+                            .map(|r| (r.2 as f64, r.4, r.5))
+                            .collect(),
+                    })
+                    .filter(|s| !s.points.is_empty())
+                    .collect(),
+            })
+            .filter(|p| !p.series.is_empty())
+            .collect()
+    }
+
+    /// The Markdown summary: the table beside the paper's numbers, then every row.
+    pub fn markdown(&self, config: &StudyConfig) -> String {
+        let mut text = format!(
+            "# Study A: FERL vs DQN on TT24-T4 ({} variant)\n\n{} runs per point, optimality over {} states; seed {}.\n\n",
+            config.variant, config.runs, config.optimality_states, config.seed
+        );
+        let paper = |a: &str, replay: bool| match (config.variant.as_str(), a, replay) {
+            ("continuous", "ferl", true) => "10",
+            ("continuous", "dqn", true) => "380",
+            ("continuous", "ferl", false) => "~100 (10x replay gain)",
+            ("continuous", "dqn", false) => "~150000 (400x replay gain)",
+            ("binary", "ferl", _) => "~100",
+            ("binary", "dqn", _) => "~220",
+            _ => "-",
+        };
+        text.push_str("| algorithm | replay | steps to reliably reach 100 % (ours) | paper |\n|---|---|---:|---:|\n");
+        for a in &config.algorithms {
+            for &r in &config.replay {
+                let ours = self.reliable_steps(a, r).map_or_else(
+                    || {
+                        format!(
+                            "> {}",
+                            config.training_steps.iter().max().copied().unwrap_or(0)
+                        )
+                    },
+                    |s| s.to_string(),
+                );
+                let _ = writeln!(text, "| {a} | {r} | {ours} | {} |", paper(a, r));
+            }
+        }
+        text.push_str("\n| algorithm | replay | steps | runs | mean optimality | standard error |\n|---|---|---:|---:|---:|---:|\n");
+        for (a, r, s, n, m, e) in &self.rows {
+            let _ = writeln!(text, "| {a} | {r} | {s} | {n} | {m:.3} | {e:.3} |");
+        }
+        text
+    }
+}
+
+/// Loads a config file, naming it in errors.
+pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// The default output folder of a study.
+pub fn default_out(name: &str) -> PathBuf {
+    PathBuf::from("results").join(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> StudyConfig {
+        let mut config =
+            load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"))
+                .unwrap();
+        config.runs = 2;
+        config.training_steps = vec![3, 6];
+        config.optimality_states = 20;
+        config.threads = 2;
+        config.ferl.batch_size = 4;
+        config.annealer.steps = 30;
+        config
+    }
+
+    #[test]
+    fn a_tiny_study_writes_its_files_and_resumes() {
+        let out = std::env::temp_dir().join(format!("qbm-rl-study-a-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let config = tiny();
+        let first = run(&config, &out).unwrap();
+        assert_eq!(first.len(), 2 * 2 * 2 * 2);
+        for file in [
+            "config.toml",
+            "runs.jsonl",
+            "summary.md",
+            "summary.json",
+            "optimality.svg",
+        ] {
+            assert!(out.join(file).exists(), "{file}");
+        }
+        let resolved: StudyConfig =
+            toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
+        assert_eq!(resolved, config);
+        assert!(
+            std::fs::read_to_string(out.join("summary.md"))
+                .unwrap()
+                .contains("| ferl | true |")
+        );
+        assert!(
+            std::fs::read_to_string(out.join("optimality.svg"))
+                .unwrap()
+                .starts_with("<svg")
+        );
+        // Resume: drop half the lines and a torn one; the rerun redoes exactly those, with the
+        // same numbers.
+        let lines: Vec<String> = std::fs::read_to_string(out.join("runs.jsonl"))
+            .unwrap()
+            .lines()
+            .map(str::to_owned)
+            .collect();
+        let kept = lines[..8].join("\n") + "\n{\"algorithm\": \"fe";
+        std::fs::write(out.join("runs.jsonl"), kept).unwrap();
+        let second = run(&config, &out).unwrap();
+        assert_eq!(second.len(), first.len());
+        for (a, b) in first.iter().zip(&second) {
+            assert_eq!(
+                (a.key(), a.optimality, a.episodes),
+                (b.key(), b.optimality, b.episodes)
+            );
+        }
+        // One thread gives the same numbers.
+        let out1 = out.join("one-thread");
+        let single = run(
+            &StudyConfig {
+                threads: 1,
+                ..config
+            },
+            &out1,
+        )
+        .unwrap();
+        for (a, b) in first.iter().zip(&single) {
+            assert_eq!((a.key(), a.optimality), (b.key(), b.optimality));
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn bad_configs_are_rejected_by_name() {
+        let text = std::fs::read_to_string(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
+        )
+        .unwrap();
+        let err = toml::from_str::<StudyConfig>(&format!("{text}\nrunz = 3\n")).unwrap_err();
+        assert!(err.to_string().contains("runz"), "{err}");
+    }
+}
