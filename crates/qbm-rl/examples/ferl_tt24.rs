@@ -1,5 +1,7 @@
 //! Trains one FERL agent on TT24-T4 with the paper code's simulated annealer and prints its
 //! optimality: `cargo run --release -p qbm-rl --example ferl_tt24 -- STEPS [replay]`.
+//! The environment variables `LR` (initial learning rate), `SCALE` (initial weight scale) and
+//! `ONLINE` (read action choices and current Q from the online QBM) vary the settings.
 
 use beamline_envs::Tt24;
 use qbm_rl::{FerlAgent, FerlConfig, agent_rng};
@@ -10,8 +12,20 @@ fn main() -> anyhow::Result<()> {
     let steps: usize = args.first().map_or(Ok(100), |s| s.parse())?;
     let replay = args.get(1).is_none_or(|s| s == "replay");
     let sampler = Annealer::new(AnnealParameters::paper_ferl_simulated_annealing())?;
+    let lr: f64 = std::env::var("LR")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.005);
+    let scale: f64 = std::env::var("SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1.0);
+    let q_from_target = std::env::var("ONLINE").is_err();
     let config = FerlConfig {
         replay,
+        lr_start: lr,
+        weight_scale: scale,
+        q_from_target,
         ..FerlConfig::default()
     };
     let start = std::time::Instant::now();
@@ -19,6 +33,10 @@ fn main() -> anyhow::Result<()> {
         let mut rng = agent_rng(2022, run);
         let mut env = Tt24::paper()?;
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
+        eprintln!(
+            "before: q {:?}",
+            agent.q_values(&[0.3], &sampler, &mut rng)?
+        );
         let log = agent.train(&mut env, &sampler, steps, &mut rng)?;
         let optimality = env.optimality(200, |s| {
             agent.greedy_action(s, &sampler, &mut rng).unwrap_or(0)

@@ -12,7 +12,8 @@ use crate::qbm::{ClampedQbm, CouplingPattern, QbmLayout};
 use crate::replay::{ReplayBuffer, Transition, linear_schedule};
 
 /// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: the paper authors' tuned
-/// set as their code computes it (see `configs/study-a.toml`).
+/// set as their code computes it, except `lr_start` (0.005 instead of 0.0478) and
+/// `learn_offset`, which this self-consistent QBM needs (see `configs/study-a.toml`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FerlConfig {
@@ -40,7 +41,8 @@ pub struct FerlConfig {
     pub tau: f64,
     /// Target update every this many steps.
     pub target_update_every: usize,
-    /// Experience replay (uniform batches) or the latest transition only.
+    /// Experience replay (batches of distinct transitions, uniformly drawn, as the paper's
+    /// code) or the latest transition only.
     pub replay: bool,
     /// Replay capacity.
     pub buffer_size: usize,
@@ -57,6 +59,11 @@ pub struct FerlConfig {
     pub free_energy_beta: f64,
     /// The transverse field of the free energy's replica Hamiltonian (0 for SA).
     pub free_energy_gamma: f64,
+    /// Learn a constant added to every Q-value (`Q = -F + b`, `b += lr * td_error`). Without it
+    /// Q is never below `S / beta >= 0` (the minimum of an Ising energy without offset is <= 0),
+    /// so negative returns, as TT24's, cannot be represented; the paper's code escaped this only
+    /// by sampling a different Hamiltonian (its QUBO) than the one its free energy evaluates.
+    pub learn_offset: bool,
 }
 
 impl Default for FerlConfig {
@@ -65,8 +72,8 @@ impl Default for FerlConfig {
             cell_rows: 1,
             cell_cols: 2,
             pattern: CouplingPattern::Shores,
-            weight_scale: 0.1,
-            lr_start: 0.0478,
+            weight_scale: 1.0,
+            lr_start: 0.005,
             lr_end: 0.0002,
             discount: 0.756,
             exploration_fraction: 0.766,
@@ -82,6 +89,7 @@ impl Default for FerlConfig {
             clip: 10.0,
             free_energy_beta: 0.746,
             free_energy_gamma: 0.0,
+            learn_offset: true,
         }
     }
 }
@@ -123,6 +131,8 @@ pub struct FerlAgent {
     config: FerlConfig,
     online: ClampedQbm,
     target: ClampedQbm,
+    offset: f64,
+    target_offset: f64,
     num_actions: usize,
 }
 
@@ -163,6 +173,8 @@ impl FerlAgent {
             online,
             config,
             num_actions,
+            offset: 0.0,
+            target_offset: 0.0,
         })
     }
 
@@ -175,6 +187,15 @@ impl FerlAgent {
         let mut v = state.to_vec();
         v.push(-1.0 + 2.0 * action as f64 / (self.num_actions - 1) as f64);
         v
+    }
+
+    /// The QBM and offset that Q-values for actions and current estimates are read from.
+    fn reader(&self) -> (&ClampedQbm, f64) {
+        if self.config.q_from_target {
+            (&self.target, self.target_offset)
+        } else {
+            (&self.online, self.offset)
+        }
     }
 
     fn point(&self) -> (f64, f64) {
@@ -199,13 +220,9 @@ impl FerlAgent {
         sampler: &dyn Sampler,
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Vec<f64>> {
-        let qbm = if self.config.q_from_target {
-            &self.target
-        } else {
-            &self.online
-        };
+        let (qbm, offset) = self.reader();
         (0..self.num_actions)
-            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q()))
+            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q() + offset))
             .collect()
     }
 
@@ -266,6 +283,8 @@ impl FerlAgent {
             log.anneals += self.learn(&buffer, sampler, lr, rng)?;
             if (t + 1) % self.config.target_update_every == 0 {
                 self.target.polyak_towards(&self.online, self.config.tau);
+                self.target_offset =
+                    (1.0 - self.config.tau) * self.target_offset + self.config.tau * self.offset;
             }
             log.steps += 1;
         }
@@ -282,7 +301,7 @@ impl FerlAgent {
     ) -> Result<usize> {
         let batch: Vec<Transition> = if self.config.replay {
             buffer
-                .sample(self.config.batch_size, rng)
+                .sample_distinct(self.config.batch_size, rng)
                 .into_iter()
                 .cloned()
                 .collect()
@@ -291,11 +310,7 @@ impl FerlAgent {
         };
         let mut anneals = 0;
         for t in &batch {
-            let current_qbm = if self.config.q_from_target {
-                &self.target
-            } else {
-                &self.online
-            };
+            let (current_qbm, current_offset) = self.reader();
             let current = self.evaluate(current_qbm, &t.state, t.action, sampler, rng.random())?;
             anneals += 1;
             let future = if t.terminal && !self.config.bootstrap_terminal {
@@ -303,18 +318,22 @@ impl FerlAgent {
             } else {
                 let mut best = f64::NEG_INFINITY;
                 for a in 0..self.num_actions {
-                    best = best.max(
-                        self.evaluate(&self.target, &t.next_state, a, sampler, rng.random())?
-                            .q(),
-                    );
+                    let q = self
+                        .evaluate(&self.target, &t.next_state, a, sampler, rng.random())?
+                        .q();
+                    best = best.max(q + self.target_offset);
                     anneals += 1;
                 }
                 best
             };
-            let td_error = t.reward + self.config.discount * future - current.q();
+            let td_error =
+                t.reward + self.config.discount * future - (current.q() + current_offset);
             let visible = self.visible(&t.state, t.action);
             self.online
                 .td_update(&visible, &current, td_error, lr, self.config.clip);
+            if self.config.learn_offset {
+                self.offset += (lr * td_error).clamp(-self.config.clip, self.config.clip);
+            }
         }
         Ok(anneals)
     }

@@ -66,6 +66,19 @@ impl ReplayBuffer {
             .collect()
     }
 
+    /// `min(size, len)` distinct transitions, uniformly without replacement (the paper code's
+    /// `random.sample`).
+    pub fn sample_distinct(&self, size: usize, rng: &mut Xoshiro256PlusPlus) -> Vec<&Transition> {
+        let n = self.items.len();
+        let mut indices: Vec<usize> = (0..n).collect();
+        let take = size.min(n);
+        for k in 0..take {
+            let pick = rng.random_range(k..n);
+            indices.swap(k, pick);
+        }
+        indices[..take].iter().map(|&i| &self.items[i]).collect()
+    }
+
     /// The most recent transition.
     pub fn last(&self) -> Option<&Transition> {
         if self.items.is_empty() {
@@ -112,6 +125,14 @@ mod tests {
         let drawn: Vec<usize> = b.sample(100, &mut rng).iter().map(|t| t.action).collect();
         assert!(drawn.iter().all(|a| (2..5).contains(a)));
         assert!((2..5).all(|a| drawn.contains(&a)));
+        let mut distinct: Vec<usize> = b
+            .sample_distinct(10, &mut rng)
+            .iter()
+            .map(|t| t.action)
+            .collect();
+        distinct.sort_unstable();
+        assert_eq!(distinct, vec![2, 3, 4]);
+        assert_eq!(b.sample_distinct(2, &mut rng).len(), 2);
     }
 
     #[test]
