@@ -33,10 +33,6 @@ fn main() -> anyhow::Result<()> {
         let mut rng = agent_rng(2022, run);
         let mut env = Tt24::paper()?;
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
-        eprintln!(
-            "before: q {:?}",
-            agent.q_values(&[0.3], &sampler, &mut rng)?
-        );
         let log = agent.train(&mut env, &sampler, steps, &mut rng)?;
         let optimality = env.optimality(200, |s| {
             agent.greedy_action(s, &sampler, &mut rng).unwrap_or(0)
