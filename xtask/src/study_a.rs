@@ -515,6 +515,22 @@ mod tests {
     }
 
     #[test]
+    fn every_study_a_config_loads() {
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let mut loaded = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with("study-a") && name.ends_with(".toml") {
+                let config = load(&path).unwrap();
+                Annealer::new(config.annealer.clone()).unwrap();
+                loaded += 1;
+            }
+        }
+        assert!(loaded >= 3, "{loaded}");
+    }
+
+    #[test]
     fn bad_configs_are_rejected_by_name() {
         let text = std::fs::read_to_string(
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
