@@ -2,15 +2,14 @@
 //! target network updated by Polyak averaging every `target_update_interval` steps, a linear
 //! epsilon schedule, `learning_starts` and `train_freq`, gradient norm clipping.
 
-use beamline_envs::{Action, Env};
-use rand::RngExt;
+use beamline_envs::Env;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, invalid};
 use crate::ferl::{TrainingLog, argmax};
 use crate::mlp::{Activation, Adam, Mlp};
-use crate::replay::{ReplayBuffer, Transition, linear_schedule};
+use crate::replay::{Interaction, ReplayBuffer, epsilon_greedy, linear_schedule};
 
 /// Settings of a DQN agent (TOML, unknown keys rejected). Defaults: the paper authors' code.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -124,37 +123,20 @@ impl DqnAgent {
     ) -> Result<TrainingLog> {
         let mut log = TrainingLog::default();
         let mut buffer = ReplayBuffer::new(self.config.buffer_size);
-        let mut state: Option<Vec<f64>> = None;
+        let mut interaction = Interaction::default();
         for t in 0..steps {
-            let s = match state.take() {
-                Some(s) => s,
-                None => env.reset(rng)?,
-            };
+            let c = &self.config;
             let epsilon = linear_schedule(
-                self.config.epsilon_start,
-                self.config.epsilon_end,
-                self.config.exploration_fraction,
+                c.epsilon_start,
+                c.epsilon_end,
+                c.exploration_fraction,
                 t,
                 steps,
             );
-            let action = if rng.random::<f64>() < epsilon {
-                rng.random_range(0..self.num_actions)
-            } else {
-                self.greedy_action(&s)
-            };
-            let step = env.step(&Action::Discrete(action))?;
-            buffer.push(Transition {
-                state: s,
-                action,
-                reward: step.reward,
-                next_state: step.observation.clone(),
-                terminal: step.terminated,
-            });
-            if step.terminated || step.truncated {
-                log.episodes += 1;
-            } else {
-                state = Some(step.observation);
-            }
+            let n = self.num_actions;
+            interaction.step(env, &mut buffer, rng, |s, rng| {
+                epsilon_greedy(epsilon, n, rng, |_| Ok(self.greedy_action(s)))
+            })?;
             if t + 1 > self.config.learning_starts && (t + 1) % self.config.train_freq == 0 {
                 self.learn(&buffer, rng);
             }
@@ -163,6 +145,7 @@ impl DqnAgent {
             }
             log.steps += 1;
         }
+        log.episodes = interaction.episodes;
         Ok(log)
     }
 

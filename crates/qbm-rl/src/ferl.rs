@@ -1,6 +1,6 @@
 //! FERL Q-learning: the Q-function is the negative free energy of a clamped QBM.
 
-use beamline_envs::{Action, Env};
+use beamline_envs::Env;
 use ising_model::Sampler;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, invalid};
 use crate::free_energy::FreeEnergy;
 use crate::qbm::{ClampedQbm, CouplingPattern, QbmLayout};
-use crate::replay::{ReplayBuffer, Transition, linear_schedule};
+use crate::replay::{Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule};
 
 /// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: the paper authors' tuned
 /// set as their code computes it, except `lr_start` (0.005 instead of 0.0478) and
@@ -247,38 +247,22 @@ impl FerlAgent {
     ) -> Result<TrainingLog> {
         let mut log = TrainingLog::default();
         let mut buffer = ReplayBuffer::new(self.config.buffer_size);
-        let mut state: Option<Vec<f64>> = None;
+        let mut interaction = Interaction::default();
         for t in 0..steps {
-            let s = match state.take() {
-                Some(s) => s,
-                None => env.reset(rng)?,
-            };
+            let c = &self.config;
             let epsilon = linear_schedule(
-                self.config.epsilon_start,
-                self.config.epsilon_end,
-                self.config.exploration_fraction,
+                c.epsilon_start,
+                c.epsilon_end,
+                c.exploration_fraction,
                 t,
                 steps,
             );
-            let action = if rng.random::<f64>() < epsilon {
-                rng.random_range(0..self.num_actions)
-            } else {
-                log.anneals += self.num_actions;
-                self.greedy_action(&s, sampler, rng)?
-            };
-            let step = env.step(&Action::Discrete(action))?;
-            buffer.push(Transition {
-                state: s,
-                action,
-                reward: step.reward,
-                next_state: step.observation.clone(),
-                terminal: step.terminated,
-            });
-            if step.terminated || step.truncated {
-                log.episodes += 1;
-            } else {
-                state = Some(step.observation);
-            }
+            interaction.step(env, &mut buffer, rng, |s, rng| {
+                epsilon_greedy(epsilon, self.num_actions, rng, |rng| {
+                    log.anneals += self.num_actions;
+                    self.greedy_action(s, sampler, rng)
+                })
+            })?;
             let lr = linear_schedule(self.config.lr_start, self.config.lr_end, 1.0, t, steps);
             log.anneals += self.learn(&buffer, sampler, lr, rng)?;
             if (t + 1) % self.config.target_update_every == 0 {
@@ -288,6 +272,7 @@ impl FerlAgent {
             }
             log.steps += 1;
         }
+        log.episodes = interaction.episodes;
         Ok(log)
     }
 

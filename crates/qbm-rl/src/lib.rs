@@ -36,4 +36,4 @@ pub use ferl::{FerlAgent, FerlConfig, TrainingLog, agent_rng, argmax};
 pub use free_energy::FreeEnergy;
 pub use mlp::{Activation, Adam, Mlp};
 pub use qbm::{ClampedQbm, CouplingPattern, QbmLayout};
-pub use replay::{ReplayBuffer, Transition, linear_schedule};
+pub use replay::{Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule};

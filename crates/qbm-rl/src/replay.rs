@@ -90,6 +90,60 @@ impl ReplayBuffer {
     }
 }
 
+/// The interaction loop FERL and DQN share: one environment step at a time, a reset whenever
+/// an episode has ended, every transition stored.
+#[derive(Debug, Clone, Default)]
+pub struct Interaction {
+    state: Option<Vec<f64>>,
+    /// Episodes finished so far.
+    pub episodes: usize,
+}
+
+impl Interaction {
+    /// Takes one step with the action `choose` picks for the current observation.
+    pub fn step(
+        &mut self,
+        env: &mut dyn beamline_envs::Env,
+        buffer: &mut ReplayBuffer,
+        rng: &mut Xoshiro256PlusPlus,
+        choose: impl FnOnce(&[f64], &mut Xoshiro256PlusPlus) -> crate::Result<usize>,
+    ) -> crate::Result<()> {
+        let state = match self.state.take() {
+            Some(s) => s,
+            None => env.reset(rng)?,
+        };
+        let action = choose(&state, rng)?;
+        let step = env.step(&beamline_envs::Action::Discrete(action))?;
+        if step.terminated || step.truncated {
+            self.episodes += 1;
+        } else {
+            self.state = Some(step.observation.clone());
+        }
+        buffer.push(Transition {
+            state,
+            action,
+            reward: step.reward,
+            next_state: step.observation,
+            terminal: step.terminated,
+        });
+        Ok(())
+    }
+}
+
+/// With probability `epsilon` a uniformly random action of `n`, else `greedy()`'s.
+pub fn epsilon_greedy(
+    epsilon: f64,
+    n: usize,
+    rng: &mut Xoshiro256PlusPlus,
+    greedy: impl FnOnce(&mut Xoshiro256PlusPlus) -> crate::Result<usize>,
+) -> crate::Result<usize> {
+    if rng.random::<f64>() < epsilon {
+        Ok(rng.random_range(0..n))
+    } else {
+        greedy(rng)
+    }
+}
+
 /// A value moving linearly from `start` to `end` over the first `fraction` of `total` steps,
 /// then staying at `end`.
 pub fn linear_schedule(start: f64, end: f64, fraction: f64, step: usize, total: usize) -> f64 {
