@@ -84,7 +84,7 @@ pub fn loglog_panels(panels: &[Panel], x_label: &str, y_label: &str) -> String {
                 h - margin + 15.0
             );
         }
-        for tick in [0.01f64, 0.03, 0.1, 0.3, 1.0] {
+        for tick in [0.01f64, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0] {
             if tick.log10() >= ly0 && tick.log10() <= ly1 {
                 let _ = writeln!(
                     svg,
