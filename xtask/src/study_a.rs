@@ -53,6 +53,51 @@ pub struct StudyConfig {
     pub ferl: FerlConfig,
     /// DQN settings (without replay: a buffer and batch of 1).
     pub dqn: DqnConfig,
+    /// The descriptive-power scan (the paper's Fig. 7), if wanted.
+    #[serde(default)]
+    pub capacity: Option<CapacityScan>,
+}
+
+/// DQN with every layer count and width, with replay, otherwise the `dqn` settings; each
+/// network is named `dqn-LxW` in `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CapacityScan {
+    /// Hidden layer counts.
+    pub layers: Vec<usize>,
+    /// Widths (every hidden layer of a network has the same width).
+    pub widths: Vec<usize>,
+}
+
+/// Every algorithm of the study with the replay settings it runs with.
+fn algorithms(config: &StudyConfig) -> Vec<(String, Vec<bool>)> {
+    let mut list: Vec<(String, Vec<bool>)> = config
+        .algorithms
+        .iter()
+        .map(|a| (a.clone(), config.replay.clone()))
+        .collect();
+    if let Some(scan) = &config.capacity {
+        for &l in &scan.layers {
+            for &w in &scan.widths {
+                list.push((format!("dqn-{l}x{w}"), vec![true]));
+            }
+        }
+    }
+    list
+}
+
+/// The hidden layers of a `dqn-LxW` name.
+fn capacity_layers(name: &str) -> Option<Vec<usize>> {
+    let (l, w) = name.strip_prefix("dqn-")?.split_once('x')?;
+    Some(vec![w.parse().ok()?; l.parse().ok()?])
+}
+
+/// Weights and biases of a DQN with these hidden layers on TT24 (1 input, 2 outputs).
+fn dqn_weights(state_dim: usize, layers: &[usize]) -> usize {
+    let mut sizes = vec![state_dim];
+    sizes.extend(layers);
+    sizes.push(2);
+    sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
 }
 
 fn continuous() -> String {
@@ -166,14 +211,19 @@ fn train_one(
             }
             (o, log)
         }
-        "dqn" => {
+        name if name.starts_with("dqn") => {
+            let mut dqn = config.dqn.clone();
+            if name != "dqn" {
+                dqn.layers = capacity_layers(name)
+                    .with_context(|| format!("algorithm {name:?} is not dqn-LxW"))?;
+            }
             let dqn = if replay {
-                config.dqn.clone()
+                dqn
             } else {
                 DqnConfig {
                     buffer_size: 1,
                     batch_size: 1,
-                    ..config.dqn.clone()
+                    ..dqn
                 }
             };
             let mut env = environment(config, config.dqn_max_steps)?;
@@ -214,8 +264,8 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
     let mut results = finished_runs(&runs_path)?;
     let done: BTreeSet<_> = results.iter().map(RunResult::key).collect();
     let mut jobs = Vec::new();
-    for algorithm in &config.algorithms {
-        for &replay in &config.replay {
+    for (algorithm, replays) in algorithms(config) {
+        for replay in replays {
             for &steps in &config.training_steps {
                 for run in 0..config.runs {
                     let key = (algorithm.clone(), replay, steps, run);
@@ -297,6 +347,10 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
         out.join("optimality.svg"),
         crate::svg::loglog_panels(&summary.panels(), "training steps", "optimality"),
     )?;
+    if let Some(panel) = summary.capacity_panel(config) {
+        let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
+        std::fs::write(out.join("capacity.svg"), svg)?;
+    }
     Ok(results)
 }
 
@@ -309,12 +363,12 @@ pub struct Summary {
 
 fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary {
     let mut rows = Vec::new();
-    for algorithm in &config.algorithms {
-        for &replay in &config.replay {
+    for (algorithm, replays) in algorithms(config) {
+        for replay in replays {
             for &steps in &config.training_steps {
                 let values: Vec<f64> = results
                     .iter()
-                    .filter(|r| &r.algorithm == algorithm && r.replay == replay && r.steps == steps)
+                    .filter(|r| r.algorithm == algorithm && r.replay == replay && r.steps == steps)
                     .map(|r| r.optimality)
                     .collect();
                 if values.is_empty() {
@@ -416,11 +470,86 @@ impl Summary {
             }
         }
         text.push_str("\n| algorithm | replay | steps | runs | mean optimality | standard error |\n|---|---|---:|---:|---:|---:|\n");
+        if let Some(scan) = &config.capacity {
+            text.push_str("\n## Descriptive power (the paper's Fig. 7)\n\nSteps to reliably reach 100 % optimality with replay, against the number of weights.\n\n| network | weights | steps |\n|---|---:|---:|\n");
+            let steps = |name: &str| {
+                self.reliable_steps(name, true)
+                    .map_or_else(|| "> max".to_owned(), |s| s.to_string())
+            };
+            let ferl_weights = ferl_weights(config);
+            if config.algorithms.iter().any(|a| a == "ferl") {
+                let _ = writeln!(
+                    text,
+                    "| FERL QBM {}x{} cells | {} | {} |",
+                    config.ferl.cell_rows,
+                    config.ferl.cell_cols,
+                    ferl_weights,
+                    steps("ferl")
+                );
+            }
+            for &l in &scan.layers {
+                for &w in &scan.widths {
+                    let name = format!("dqn-{l}x{w}");
+                    let _ = writeln!(
+                        text,
+                        "| DQN {l} x {w} | {} | {} |",
+                        dqn_weights(state_dim(config), &vec![w; l]),
+                        steps(&name)
+                    );
+                }
+            }
+        }
+        text.push_str("\n| algorithm | replay | steps | runs | mean optimality | standard error |\n|---|---|---:|---:|---:|---:|\n");
         for (a, r, s, n, m, e) in &self.rows {
             let _ = writeln!(text, "| {a} | {r} | {s} | {n} | {m:.3} | {e:.3} |");
         }
         text
     }
+
+    /// Steps to 100 % against weights: one series per layer count, and the FERL point.
+    fn capacity_panel(&self, config: &StudyConfig) -> Option<crate::svg::Panel> {
+        let scan = config.capacity.as_ref()?;
+        let mut series: Vec<crate::svg::Series> = scan
+            .layers
+            .iter()
+            .map(|&l| crate::svg::Series {
+                label: format!("DQN, {l} hidden layer{}", if l == 1 { "" } else { "s" }),
+                points: scan
+                    .widths
+                    .iter()
+                    .filter_map(|&w| {
+                        let steps = self.reliable_steps(&format!("dqn-{l}x{w}"), true)?;
+                        Some((
+                            dqn_weights(state_dim(config), &vec![w; l]) as f64,
+                            steps as f64,
+                            0.0,
+                        ))
+                    })
+                    .collect(),
+            })
+            .collect();
+        if let Some(steps) = self.reliable_steps("ferl", true) {
+            series.push(crate::svg::Series {
+                label: "FERL (52 weights)".into(),
+                points: vec![(52.0, steps as f64, 0.0)],
+            });
+        }
+        Some(crate::svg::Panel {
+            title: "descriptive power".into(),
+            series,
+        })
+    }
+}
+
+/// Weights of the study's FERL QBM.
+fn ferl_weights(config: &StudyConfig) -> usize {
+    let f = &config.ferl;
+    qbm_rl::QbmLayout::chimera(f.cell_rows, f.cell_cols, state_dim(config), 1, f.pattern)
+        .map_or(0, |l| l.num_weights())
+}
+
+fn state_dim(config: &StudyConfig) -> usize {
+    if config.variant == "binary" { 8 } else { 1 }
 }
 
 /// Loads a config file, naming it in errors.
@@ -457,8 +586,20 @@ mod tests {
         let out = std::env::temp_dir().join(format!("qbm-rl-study-a-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         let config = tiny();
+        let mut config = config;
+        config.capacity = Some(CapacityScan {
+            layers: vec![1],
+            widths: vec![4],
+        });
         let first = run(&config, &out).unwrap();
-        assert_eq!(first.len(), 2 * 2 * 2 * 2);
+        // ferl and dqn with and without replay, and dqn-1x4 with replay; 2 lengths, 2 runs.
+        assert_eq!(first.len(), (2 * 2 + 1) * 2 * 2);
+        assert!(out.join("capacity.svg").exists());
+        assert!(
+            std::fs::read_to_string(out.join("summary.md"))
+                .unwrap()
+                .contains("| DQN 1 x 4 | 18 |")
+        );
         for file in [
             "config.toml",
             "runs.jsonl",

@@ -84,7 +84,14 @@ pub fn loglog_panels(panels: &[Panel], x_label: &str, y_label: &str) -> String {
                 h - margin + 15.0
             );
         }
-        for tick in [0.01f64, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0] {
+        let ticks: Vec<f64> = if y1 > 1.5 {
+            (-2..=6)
+                .flat_map(|d| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(d)))
+                .collect()
+        } else {
+            vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
+        };
+        for tick in ticks {
             if tick.log10() >= ly0 && tick.log10() <= ly1 {
                 let _ = writeln!(
                     svg,
