@@ -20,6 +20,9 @@ fn main() -> anyhow::Result<()> {
         .and_then(|r| r.parse().ok())
         .unwrap_or(16);
     let mut params = bench_parameters(replicas, steps, reads);
+    if std::env::var("SWEEP").is_ok_and(|s| s == "random-site") {
+        params.sweep = sqa::SweepOrder::RandomSite;
+    }
     params.threads = std::env::var("THREADS")
         .ok()
         .and_then(|t| t.parse().ok())
