@@ -130,8 +130,8 @@ pub fn loglog_panels(panels: &[Panel], x_label: &str, y_label: &str) -> String {
             }
             let _ = writeln!(
                 svg,
-                "<text x=\"{}\" y=\"{}\" fill=\"{colour}\">{}</text>",
-                w - 1.5 * margin,
+                "<text x=\"{}\" y=\"{}\" text-anchor=\"end\" fill=\"{colour}\">{}</text>",
+                w - margin / 2.0 - 6.0,
                 margin / 2.0 + 18.0 * (k as f64 + 1.0),
                 series.label
             );

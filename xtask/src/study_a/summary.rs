@@ -183,8 +183,8 @@ impl Summary {
             .collect();
         if let Some(steps) = self.reliable_steps("ferl", true) {
             series.push(crate::svg::Series {
-                label: "FERL (52 weights)".into(),
-                points: vec![(52.0, steps as f64, 0.0)],
+                label: format!("FERL ({} weights)", ferl_weights(config)),
+                points: vec![(ferl_weights(config) as f64, steps as f64, 0.0)],
             });
         }
         Some(crate::svg::Panel {
