@@ -295,6 +295,14 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
         0 => std::thread::available_parallelism().map_or(1, usize::from),
         t => t,
     };
+    // The bar draws on a terminal only; each finished run is also printed above it, so a log
+    // file (or CI) keeps a line per run.
+    let bar = indicatif::ProgressBar::new(total as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} left",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let start = Instant::now();
     std::thread::scope(|scope| {
         for _ in 0..threads.min(total.max(1)) {
@@ -310,7 +318,8 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                             if let Ok(mut f) = file.lock() {
                                 let _ = writeln!(f, "{line}").and_then(|()| f.flush());
                             }
-                            eprintln!(
+                            bar.inc(1);
+                            bar.suspend(|| eprintln!(
                                 "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3}",
                                 i + 1,
                                 start.elapsed().as_secs_f64(),
@@ -319,7 +328,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                                 result.steps,
                                 result.run,
                                 result.optimality
-                            );
+                            ));
                             if let Ok(mut v) = fresh.lock() {
                                 v.push(result);
                             }
@@ -334,6 +343,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
             });
         }
     });
+    bar.finish_and_clear();
     if let Some(e) = failure.into_inner().ok().flatten() {
         return Err(e.context("a study run failed; finished runs are kept in runs.jsonl"));
     }
