@@ -64,6 +64,9 @@ pub struct FerlConfig {
     /// so negative returns, as TT24's, cannot be represented; the paper's code escaped this only
     /// by sampling a different Hamiltonian (its QUBO) than the one its free energy evaluates.
     pub learn_offset: bool,
+    /// Sample the QUBO with the weights' coefficients, as the paper's code did, while
+    /// evaluating this QBM's Hamiltonian (see `ClampedQbm::paper_code_free_energy`).
+    pub paper_code_sampling: bool,
 }
 
 impl Default for FerlConfig {
@@ -90,6 +93,7 @@ impl Default for FerlConfig {
             free_energy_beta: 0.746,
             free_energy_gamma: 0.0,
             learn_offset: true,
+            paper_code_sampling: false,
         }
     }
 }
@@ -210,7 +214,12 @@ impl FerlAgent {
         sampler: &dyn Sampler,
         seed: u64,
     ) -> Result<FreeEnergy> {
-        qbm.free_energy(&self.visible(state, action), sampler, seed, self.point())
+        let visible = self.visible(state, action);
+        if self.config.paper_code_sampling {
+            qbm.paper_code_free_energy(&visible, sampler, seed, self.point())
+        } else {
+            qbm.free_energy(&visible, sampler, seed, self.point())
+        }
     }
 
     /// Q-values of every action in `state`, from the QBM the configuration reads them from.

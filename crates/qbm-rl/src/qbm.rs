@@ -202,6 +202,28 @@ impl ClampedQbm {
         crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
     }
 
+    /// As the paper authors' code computes it: the sampler gets the QUBO
+    /// `sum w_jk x_j x_k + sum_j (sum_i w_ij v_i) x_j` (x in {0, 1}, the same coefficients with
+    /// the opposite sign convention), and the returned spins are evaluated with this QBM's
+    /// Hamiltonian. The two Hamiltonians differ, so this is not a free energy of anything the
+    /// sampler sampled; it exists to compare with the paper's numbers.
+    pub fn paper_code_free_energy(
+        &self,
+        visible: &[f64],
+        sampler: &dyn ising_model::Sampler,
+        seed: u64,
+        (beta, gamma): (f64, f64),
+    ) -> Result<crate::FreeEnergy> {
+        let problem = self.clamp(visible)?;
+        // The clamped Ising problem has h = -(sum w v) and J = -w: the QUBO's coefficients are
+        // their negatives.
+        let linear = problem.h().iter().map(|h| -h).collect();
+        let quadratic = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
+        let sampled = ising_model::Qubo::new(linear, quadratic)?.to_ising()?;
+        let samples = sampler.sample(&sampled, seed)?;
+        crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
+    }
+
     /// `dQ/dw` at `visible` from a free-energy estimate: `v_i <h_j>` for a visible-hidden
     /// weight, `<h_j h_k>` for a hidden-hidden one (Q = -F and dF/dw = <dH/dw>).
     pub fn q_gradient(&self, visible: &[f64], estimate: &crate::FreeEnergy) -> Vec<f64> {

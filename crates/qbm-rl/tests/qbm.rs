@@ -166,3 +166,51 @@ fn td_update_moves_q_towards_its_target() {
         qbm = updated;
     }
 }
+
+#[test]
+fn paper_code_sampling_samples_the_qubo_and_evaluates_the_ising_qbm() {
+    // At low temperature the paper code's sampler finds the QUBO's ground state x*, whose spins
+    // s = 2x* - 1 are generally not the Ising QBM's ground state: the estimate's mean energy is
+    // the QBM's energy of those spins, at or above the QBM's own ground-state energy.
+    let layout = QbmLayout::chimera(1, 1, 1, 1, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 1.0, &mut rng(12)).unwrap();
+    let visible = [0.2, -1.0];
+    let cold = Annealer::new(AnnealParameters {
+        num_reads: 64,
+        replicas: 1,
+        steps: 400,
+        sweeps_per_step: 1,
+        sweep: SweepOrder::Sequential,
+        threads: 1,
+        annealing: Annealing::InverseTemperature {
+            beta: Schedule::Geometric {
+                start: 0.1,
+                end: 20.0,
+            },
+        },
+    })
+    .unwrap();
+    let own = qbm.free_energy(&visible, &cold, 3, (20.0, 0.0)).unwrap();
+    let paper = qbm
+        .paper_code_free_energy(&visible, &cold, 3, (20.0, 0.0))
+        .unwrap();
+    let ground = ising_model::exact::ground_states(&qbm.clamp(&visible).unwrap())
+        .unwrap()
+        .energy;
+    eprintln!(
+        "ground {ground:.4}, own <E> {:.4}, paper-code <E> {:.4}",
+        own.mean_energy, paper.mean_energy
+    );
+    // Own samples sit at (or thermally just above) the QBM's ground state; the paper code's
+    // sit where the QUBO is low, far above it in the QBM's energy.
+    assert!(
+        own.mean_energy - ground < 0.1,
+        "{} vs {ground}",
+        own.mean_energy
+    );
+    assert!(
+        paper.mean_energy - ground > 1.0,
+        "{} vs {ground}",
+        paper.mean_energy
+    );
+}
