@@ -197,9 +197,9 @@ impl ClampedQbm {
         seed: u64,
         (beta, gamma): (f64, f64),
     ) -> Result<crate::FreeEnergy> {
-        let problem = self.clamp(visible)?;
-        let samples = sampler.sample(&problem, seed)?;
-        crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
+        self.estimate(visible, sampler, seed, (beta, gamma), |problem| {
+            Ok(problem.clone())
+        })
     }
 
     /// As the paper authors' code computes it: the sampler gets the QUBO
@@ -214,13 +214,27 @@ impl ClampedQbm {
         seed: u64,
         (beta, gamma): (f64, f64),
     ) -> Result<crate::FreeEnergy> {
+        self.estimate(visible, sampler, seed, (beta, gamma), |problem| {
+            // The clamped Ising problem has h = -(sum w v) and J = -w: the QUBO's coefficients
+            // are their negatives.
+            let linear = problem.h().iter().map(|h| -h).collect();
+            let quadratic = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
+            Ok(ising_model::Qubo::new(linear, quadratic)?.to_ising()?)
+        })
+    }
+
+    /// Clamps, samples the problem `sampled` makes of the clamped one, and estimates the
+    /// clamped problem's free energy from those samples.
+    fn estimate(
+        &self,
+        visible: &[f64],
+        sampler: &dyn ising_model::Sampler,
+        seed: u64,
+        (beta, gamma): (f64, f64),
+        sampled: impl FnOnce(&Ising) -> Result<Ising>,
+    ) -> Result<crate::FreeEnergy> {
         let problem = self.clamp(visible)?;
-        // The clamped Ising problem has h = -(sum w v) and J = -w: the QUBO's coefficients are
-        // their negatives.
-        let linear = problem.h().iter().map(|h| -h).collect();
-        let quadratic = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
-        let sampled = ising_model::Qubo::new(linear, quadratic)?.to_ising()?;
-        let samples = sampler.sample(&sampled, seed)?;
+        let samples = sampler.sample(&sampled(&problem)?, seed)?;
         crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
     }
 
