@@ -197,9 +197,7 @@ impl ClampedQbm {
         seed: u64,
         (beta, gamma): (f64, f64),
     ) -> Result<crate::FreeEnergy> {
-        self.estimate(visible, sampler, seed, (beta, gamma), |problem| {
-            Ok(problem.clone())
-        })
+        self.estimate(visible, sampler, seed, (beta, gamma), |_| Ok(None))
     }
 
     /// As the paper authors' code computes it: the sampler gets the QUBO
@@ -219,22 +217,25 @@ impl ClampedQbm {
             // are their negatives.
             let linear = problem.h().iter().map(|h| -h).collect();
             let quadratic = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
-            Ok(ising_model::Qubo::new(linear, quadratic)?.to_ising()?)
+            Ok(Some(ising_model::Qubo::new(linear, quadratic)?.to_ising()?))
         })
     }
 
-    /// Clamps, samples the problem `sampled` makes of the clamped one, and estimates the
-    /// clamped problem's free energy from those samples.
+    /// Clamps, samples the problem `sampled` makes of the clamped one (`None`: the clamped one
+    /// itself), and estimates the clamped problem's free energy from those samples.
     fn estimate(
         &self,
         visible: &[f64],
         sampler: &dyn ising_model::Sampler,
         seed: u64,
         (beta, gamma): (f64, f64),
-        sampled: impl FnOnce(&Ising) -> Result<Ising>,
+        sampled: impl FnOnce(&Ising) -> Result<Option<Ising>>,
     ) -> Result<crate::FreeEnergy> {
         let problem = self.clamp(visible)?;
-        let samples = sampler.sample(&sampled(&problem)?, seed)?;
+        let samples = match sampled(&problem)? {
+            Some(other) => sampler.sample(&other, seed)?,
+            None => sampler.sample(&problem, seed)?,
+        };
         crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
     }
 
