@@ -78,20 +78,10 @@ fn parameters(
     }
 }
 
-fn random_problem(n: usize, density: f64, seed: u64) -> Ising {
-    use rand::{RngExt, SeedableRng};
-    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-    let h = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let mut couplings = Vec::new();
-    for i in 0..n {
-        for j in i + 1..n {
-            if rng.random_bool(density) {
-                couplings.push((i, j, rng.random_range(-1.0..1.0)));
-            }
-        }
-    }
-    Ising::new(h, couplings).unwrap()
-}
+/// The statistical tests' helpers, shared with the unit tests here.
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::random_problem;
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]

@@ -57,3 +57,7 @@ pub use schedule::Schedule;
 
 #[cfg(test)]
 mod checks;
+
+// Lets the shared test helpers (`tests/common`) name this crate `sqa` from its unit tests too.
+#[cfg(test)]
+extern crate self as sqa;
