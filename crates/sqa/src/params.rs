@@ -144,14 +144,7 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
                     beta,
                 ));
             }
-            let gammas = gamma.values(p.steps, "annealing.gamma")?;
-            if let Some(i) = gammas.iter().position(|g| *g < 0.0) {
-                return Err(invalid(
-                    &format!("annealing.gamma (step {i})"),
-                    "must be non-negative",
-                    gammas[i],
-                ));
-            }
+            let gammas = non_negative(gamma, p.steps, "annealing.gamma")?;
             Ok(gammas
                 .iter()
                 .map(|&g| Step {
@@ -163,14 +156,7 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
         }
         Annealing::InverseTemperature { beta } => {
             classical_only(p)?;
-            let betas = beta.values(p.steps, "annealing.beta")?;
-            if let Some(i) = betas.iter().position(|b| *b < 0.0) {
-                return Err(invalid(
-                    &format!("annealing.beta (step {i})"),
-                    "must be non-negative",
-                    betas[i],
-                ));
-            }
+            let betas = non_negative(beta, p.steps, "annealing.beta")?;
             Ok(betas
                 .into_iter()
                 .map(|beta| Step {
@@ -182,14 +168,7 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
         }
         Annealing::Temperature { temperature } => {
             classical_only(p)?;
-            let temps = temperature.values(p.steps, "annealing.temperature")?;
-            if let Some(i) = temps.iter().position(|t| *t < 0.0) {
-                return Err(invalid(
-                    &format!("annealing.temperature (step {i})"),
-                    "must be non-negative",
-                    temps[i],
-                ));
-            }
+            let temps = non_negative(temperature, p.steps, "annealing.temperature")?;
             Ok(temps
                 .into_iter()
                 .map(|kt| Step {
@@ -199,6 +178,19 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
                 })
                 .collect())
         }
+    }
+}
+
+/// The schedule's values, each required to be non-negative (the error names the step).
+fn non_negative(schedule: &Schedule, steps: usize, field: &str) -> Result<Vec<f64>> {
+    let values = schedule.values(steps, field)?;
+    match values.iter().position(|v| *v < 0.0) {
+        Some(i) => Err(invalid(
+            &format!("{field} (step {i})"),
+            "must be non-negative",
+            values[i],
+        )),
+        None => Ok(values),
     }
 }
 
