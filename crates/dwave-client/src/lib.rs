@@ -29,6 +29,7 @@ pub mod codec;
 mod config;
 mod error;
 pub mod media;
+pub mod server;
 mod solver;
 
 pub use client::{Client, Job, ProblemStatus, decode_answer};

@@ -1,0 +1,175 @@
+//! What the simulated QPU does with one problem: the `qp` data becomes an Ising problem on the
+//! active qubits (ascending), `sqa` anneals it, and the reads become a `qp` answer.
+//!
+//! Reads: a call for `num_reads` reads runs `ceil(num_reads / N_r)` annealer reads of the
+//! solver's annealer (`N_r` its replicas) and returns their replica slices in order, read by
+//! read, truncated to `num_reads`. With one replica that is one annealer read per QPU read; with
+//! `N_r` replicas, `N_r` consecutive QPU reads are one annealer read's slices, so a client that
+//! stacks consecutive reads as replicas (as the paper's code did on hardware) gets exactly the
+//! replica stacks the annealer would give it directly.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use ising_model::Ising;
+use sqa::{AnnealParameters, Annealer};
+
+use crate::codec::{Answer, ProblemType, StructuredProblem};
+use ising_model::Qubo;
+
+/// Sampling parameters the server reads (others are accepted and ignored).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Sampling {
+    pub num_reads: usize,
+    pub histogram: bool,
+    pub auto_scale: bool,
+    pub seed: u64,
+    pub annealing_time_us: f64,
+}
+
+/// Anneals `problem` and builds the answer over its active qubits.
+pub(crate) fn solve(
+    problem: &StructuredProblem,
+    base: &AnnealParameters,
+    sampling: &Sampling,
+    h_max: f64,
+    j_max: f64,
+    num_variables: usize,
+) -> Result<Answer, String> {
+    let started = Instant::now();
+    let active: Vec<usize> = problem.active().into_iter().collect();
+    let index = |q: usize| active.binary_search(&q).unwrap_or(0);
+    let h: Vec<f64> = active
+        .iter()
+        .map(|q| problem.linear().get(q).copied().unwrap_or(0.0))
+        .collect();
+    let couplings: Vec<(usize, usize, f64)> = problem
+        .quadratic()
+        .iter()
+        .map(|(&(a, b), &j)| (index(a), index(b), j))
+        .collect();
+    let qubo = match problem.problem_type {
+        ProblemType::Ising => None,
+        ProblemType::Qubo => {
+            Some(Qubo::new(h.clone(), couplings.clone()).map_err(|e| e.to_string())?)
+        }
+    };
+    let ising = match &qubo {
+        None => Ising::new(h, couplings).map_err(|e| e.to_string())?,
+        Some(qubo) => qubo.to_ising().map_err(|e| e.to_string())?,
+    };
+    let annealed = if sampling.auto_scale {
+        scaled(&ising, h_max, j_max)?
+    } else {
+        ising.clone()
+    };
+    let replicas = base.replicas;
+    let mut params = base.clone();
+    params.num_reads = sampling.num_reads.div_ceil(replicas);
+    let annealer = Annealer::new(params).map_err(|e| e.to_string())?;
+    let set = annealer
+        .anneal(&annealed, sampling.seed)
+        .map_err(|e| e.to_string())?;
+    let n = active.len();
+    let mut rows: Vec<Vec<i8>> = Vec::with_capacity(sampling.num_reads);
+    'reads: for r in 0..set.num_reads() {
+        for l in 0..replicas {
+            if rows.len() == sampling.num_reads {
+                break 'reads;
+            }
+            rows.push(set.replica(r, l).to_vec());
+        }
+    }
+    // Energies of the submitted problem, without its offset (the client adds it).
+    let energy = |spins: &[i8]| -> f64 {
+        match &qubo {
+            None => ising.energy(spins).map_or(f64::NAN, |e| e - ising.offset()),
+            Some(qubo) => {
+                let bits: Vec<u8> = spins.iter().map(|&s| u8::from(s > 0)).collect();
+                qubo.energy(&bits).unwrap_or(f64::NAN)
+            }
+        }
+    };
+    let (rows, energies, counts) = if sampling.histogram {
+        histogram(rows, energy)
+    } else {
+        let energies = rows.iter().map(|s| energy(s)).collect();
+        let counts = vec![1; rows.len()];
+        (rows, energies, counts)
+    };
+    let values = match problem.problem_type {
+        ProblemType::Ising => rows.concat(),
+        ProblemType::Qubo => rows.concat().into_iter().map(|s| (s + 1) / 2).collect(),
+    };
+    let micros = started.elapsed().as_secs_f64() * 1e6;
+    let timing = BTreeMap::from([
+        (
+            "qpu_anneal_time_per_sample".to_string(),
+            sampling.annealing_time_us,
+        ),
+        (
+            "qpu_sampling_time".to_string(),
+            sampling.annealing_time_us * sampling.num_reads as f64,
+        ),
+        ("qpu_access_time".to_string(), micros),
+        ("run_time".to_string(), micros),
+    ]);
+    debug_assert_eq!(values.len(), energies.len() * n);
+    Ok(Answer {
+        num_variables,
+        active_variables: active,
+        values,
+        energies,
+        num_occurrences: counts,
+        timing,
+        offset: None,
+    })
+}
+
+/// The problem scaled into the solver's ranges, as `auto_scale` does on hardware.
+fn scaled(ising: &Ising, h_max: f64, j_max: f64) -> Result<Ising, String> {
+    let h_ratio = ising.h().iter().fold(0.0f64, |m, h| m.max(h.abs())) / h_max;
+    let j_ratio = ising
+        .couplings()
+        .iter()
+        .fold(0.0f64, |m, c| m.max(c.value.abs()))
+        / j_max;
+    let ratio = h_ratio.max(j_ratio);
+    if ratio == 0.0 || ratio == 1.0 {
+        return Ok(ising.clone());
+    }
+    Ising::new(
+        ising.h().iter().map(|h| h / ratio).collect(),
+        ising
+            .couplings()
+            .iter()
+            .map(|c| (c.i, c.j, c.value / ratio)),
+    )
+    .map_err(|e| e.to_string())
+}
+
+type Rows = (Vec<Vec<i8>>, Vec<f64>, Vec<u64>);
+
+/// Unique solutions with counts, sorted by increasing energy (first seen first among equals).
+fn histogram(rows: Vec<Vec<i8>>, energy: impl Fn(&[i8]) -> f64) -> Rows {
+    let mut unique: Vec<(Vec<i8>, f64, u64)> = Vec::new();
+    let mut seen: BTreeMap<Vec<i8>, usize> = BTreeMap::new();
+    for row in rows {
+        match seen.get(&row) {
+            Some(&at) => unique[at].2 += 1,
+            None => {
+                seen.insert(row.clone(), unique.len());
+                let e = energy(&row);
+                unique.push((row, e, 1));
+            }
+        }
+    }
+    unique.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
+    for (row, e, c) in unique {
+        out.0.push(row);
+        out.1.push(e);
+        out.2.push(c);
+    }
+    out
+}

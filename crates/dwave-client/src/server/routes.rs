@@ -1,0 +1,482 @@
+//! The HTTP side: routes, authentication, decompression, media types, fault injection, and
+//! the worker that anneals queued problems.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use axum::body::{Body, Bytes};
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use serde_json::{Value, json};
+use tokio::sync::mpsc;
+
+use crate::codec::{ProblemType, QpData, decode_problem};
+use crate::media::{self, MediaType};
+
+use super::anneal::{Sampling, solve};
+use super::faults::{Fault, Route};
+use super::state::{Lifecycle, Record, now_iso8601};
+use super::{Served, Shared, next};
+
+type App = State<Arc<Shared>>;
+
+pub(crate) fn router(shared: Arc<Shared>) -> Router {
+    Router::new()
+        .route("/sapi/v2/solvers/remote/", get(list_solvers))
+        .route("/sapi/v2/solvers/remote/{name}", get(one_solver))
+        .route(
+            "/sapi/v2/problems/",
+            get(get_problems)
+                .post(post_problems)
+                .delete(delete_problems),
+        )
+        .route("/sapi/v2/problems/{id}/", get(get_problem))
+        .route("/sapi/v2/problems/{id}", get(get_problem))
+        .route("/sapi/v2/problems/{id}/answer", get(get_answer))
+        .with_state(shared)
+}
+
+/// SAPI's error body.
+fn error(status: StatusCode, message: &str) -> Response {
+    let body = json!({"error_code": status.as_u16(), "error_msg": message});
+    (
+        status,
+        [(header::CONTENT_TYPE, "application/json")],
+        body.to_string(),
+    )
+        .into_response()
+}
+
+fn authorised(shared: &Shared, headers: &HeaderMap) -> Result<(), Response> {
+    let Some(expected) = &shared.token else {
+        return Ok(());
+    };
+    match headers.get("x-auth-token").and_then(|v| v.to_str().ok()) {
+        Some(token) if token == expected => Ok(()),
+        _ => Err(error(
+            StatusCode::UNAUTHORIZED,
+            "Invalid token or access denied",
+        )),
+    }
+}
+
+/// The faults that replace the answer before anything is done.
+fn refuse(fault: &Option<Fault>) -> Option<Response> {
+    match fault {
+        Some(Fault::RateLimited { retry_after_s }) => {
+            let mut response = error(StatusCode::TOO_MANY_REQUESTS, "Too many requests");
+            if let Ok(value) = retry_after_s.to_string().parse() {
+                response.headers_mut().insert(header::RETRY_AFTER, value);
+            }
+            Some(response)
+        }
+        Some(Fault::ServerError { status }) => Some(error(
+            StatusCode::from_u16(*status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR),
+            "Internal server error (injected)",
+        )),
+        _ => None,
+    }
+}
+
+/// A 2xx answer in `media`, spoiled as the fault says.
+fn reply(media: MediaType, value: &Value, fault: &Option<Fault>) -> Response {
+    let text = value.to_string();
+    let content_type = [(header::CONTENT_TYPE, media.content_type())];
+    match fault {
+        Some(Fault::MalformedBody) => {
+            (StatusCode::OK, content_type, "{\"status\": [unterminated").into_response()
+        }
+        Some(Fault::TruncatedBody) | Some(Fault::DropAfterAccept) => {
+            let keep = if matches!(fault, Some(Fault::TruncatedBody)) {
+                text.len() / 2
+            } else {
+                0
+            };
+            let head = Bytes::from(text.into_bytes()).slice(..keep);
+            let chunks: Vec<Result<Bytes, std::io::Error>> = vec![
+                Ok(head),
+                Err(std::io::Error::other("connection cut (injected)")),
+            ];
+            let body = Body::from_stream(futures_util::stream::iter(chunks));
+            (StatusCode::OK, content_type, body).into_response()
+        }
+        _ => (StatusCode::OK, content_type, text).into_response(),
+    }
+}
+
+/// Runs a handler body with authentication and the route's faults.
+fn guarded(shared: &Shared, headers: &HeaderMap, route: Route) -> Result<Option<Fault>, Response> {
+    authorised(shared, headers)?;
+    let fault = shared.faults.fire(route);
+    match refuse(&fault) {
+        Some(response) => Err(response),
+        None => Ok(fault),
+    }
+}
+
+async fn list_solvers(State(shared): App, headers: HeaderMap) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Solvers) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    let list: Vec<&crate::solver::SolverDescription> =
+        shared.solvers.iter().map(|s| &s.description).collect();
+    reply(media::SOLVER_LIST, &json!(list), &fault)
+}
+
+async fn one_solver(State(shared): App, headers: HeaderMap, Path(name): Path<String>) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Solvers) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    match shared.solvers.iter().find(|s| s.description.name() == name) {
+        Some(served) => reply(media::SOLVER, &json!(served.description), &fault),
+        None => error(StatusCode::NOT_FOUND, &format!("Solver {name:?} not found")),
+    }
+}
+
+fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, String> {
+    let encoding = headers
+        .get(header::CONTENT_ENCODING)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("identity");
+    match encoding.trim().to_ascii_lowercase().as_str() {
+        "identity" => Ok(body.to_vec()),
+        "deflate" => {
+            let mut out = Vec::new();
+            flate2::read::ZlibDecoder::new(body)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("body is not a zlib stream: {e}"))?;
+            Ok(out)
+        }
+        other => Err(format!("unsupported Content-Encoding {other:?}")),
+    }
+}
+
+async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Submit) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    let jobs: Vec<Value> = match inflate(&headers, &body).and_then(|b| {
+        serde_json::from_slice(&b).map_err(|e| format!("body is not a JSON array: {e}"))
+    }) {
+        Ok(jobs) => jobs,
+        Err(message) => return error(StatusCode::BAD_REQUEST, &message),
+    };
+    let items: Vec<Value> = jobs
+        .iter()
+        .map(|job| match accept(&shared, job, &fault) {
+            Ok(record) => {
+                let status = record.status(false);
+                let label = record.label.clone().unwrap_or_default();
+                if let Ok(mut received) = shared.received.lock() {
+                    *received.entry(label).or_insert(0) += 1;
+                }
+                let id = record.id.clone();
+                shared.store.insert(record);
+                let _ = shared.queue.send(id);
+                status
+            }
+            Err(message) => json!({"error_code": 400, "error_msg": message}),
+        })
+        .collect();
+    reply(media::PROBLEMS, &json!(items), &fault)
+}
+
+/// Validates one job and makes its record.
+fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record, String> {
+    let name = match &job["solver"] {
+        Value::String(s) => s.clone(),
+        other => other["name"]
+            .as_str()
+            .ok_or("job has no solver")?
+            .to_string(),
+    };
+    let served: &Served = shared
+        .solvers
+        .iter()
+        .find(|s| s.description.name() == name)
+        .ok_or_else(|| format!("Solver {name:?} not found"))?;
+    let problem_type = match job["type"].as_str() {
+        Some("ising") => ProblemType::Ising,
+        Some("qubo") => ProblemType::Qubo,
+        other => return Err(format!("unsupported problem type {other:?}")),
+    };
+    let data: QpData = serde_json::from_value(job["data"].clone())
+        .map_err(|e| format!("data is not a qp problem: {e}"))?;
+    let properties = &served.description.properties;
+    let problem = decode_problem(
+        &data,
+        problem_type,
+        &properties.qubits,
+        &properties.couplers,
+    )
+    .map_err(|e| e.to_string())?;
+    let params: BTreeMap<String, Value> = match &job["params"] {
+        Value::Null => BTreeMap::new(),
+        v => serde_json::from_value(v.clone()).map_err(|e| format!("params: {e}"))?,
+    };
+    let sampling = sampling(shared, served, &params)?;
+    let (fail_with, delay) = match fault {
+        Some(Fault::FailProblem { message }) => (Some(message.clone()), Duration::ZERO),
+        Some(Fault::SlowAnneal { delay }) => (None, *delay),
+        _ => (None, Duration::ZERO),
+    };
+    Ok(Record {
+        id: format!(
+            "{:08x}-sim-{:012x}",
+            next(&shared.next_id),
+            rand::random::<u64>() >> 16
+        ),
+        solver: served.description.identity.clone(),
+        problem_type,
+        label: job["label"].as_str().map(str::to_string),
+        submitted_on: now_iso8601(),
+        solved_on: None,
+        lifecycle: Lifecycle::Pending,
+        answer: None,
+        error_message: None,
+        problem,
+        sampling,
+        fail_with,
+        delay,
+    })
+}
+
+fn sampling(
+    shared: &Shared,
+    served: &Served,
+    params: &BTreeMap<String, Value>,
+) -> Result<Sampling, String> {
+    let known = &served.description.properties.parameters;
+    if let Some(name) = params.keys().find(|k| !known.contains_key(*k)) {
+        return Err(format!("Unknown parameter {name:?}"));
+    }
+    let num_reads = match params.get("num_reads") {
+        None => 1,
+        Some(v) => v
+            .as_u64()
+            .filter(|n| (1..=10_000).contains(n))
+            .ok_or_else(|| format!("num_reads = {v} is outside [1, 10000]"))?
+            as usize,
+    };
+    let histogram = match params.get("answer_mode").map(|v| v.as_str()) {
+        None | Some(Some("histogram")) => true,
+        Some(Some("raw")) => false,
+        Some(other) => return Err(format!("answer_mode {other:?} is not raw or histogram")),
+    };
+    let auto_scale = match params.get("auto_scale") {
+        None => true,
+        Some(v) => v
+            .as_bool()
+            .ok_or_else(|| format!("auto_scale = {v} is not a boolean"))?,
+    };
+    let seed = match params.get("x_seed") {
+        None => next(&shared.next_seed),
+        Some(v) => v
+            .as_u64()
+            .ok_or_else(|| format!("x_seed = {v} is not an unsigned integer"))?,
+    };
+    let annealing_time_us = match params.get("annealing_time") {
+        None => 20.0,
+        Some(v) => v
+            .as_f64()
+            .filter(|t| (0.5..=2000.0).contains(t))
+            .ok_or_else(|| format!("annealing_time = {v} is outside [0.5, 2000]"))?,
+    };
+    Ok(Sampling {
+        num_reads,
+        histogram,
+        auto_scale,
+        seed,
+        annealing_time_us,
+    })
+}
+
+async fn get_problems(
+    State(shared): App,
+    headers: HeaderMap,
+    Query(query): Query<HashMap<String, String>>,
+) -> Response {
+    let route = if query.contains_key("id") {
+        Route::Poll
+    } else {
+        Route::List
+    };
+    let fault = match guarded(&shared, &headers, route) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    let Some(ids) = query.get("id") else {
+        let max = query
+            .get("max_results")
+            .and_then(|m| m.parse().ok())
+            .unwrap_or(1000usize);
+        let listed: Vec<Value> = shared
+            .store
+            .list(|r| {
+                query
+                    .get("label")
+                    .is_none_or(|l| r.label.as_ref() == Some(l))
+                    && query
+                        .get("status")
+                        .is_none_or(|s| r.status(false)["status"] == **s)
+            })
+            .iter()
+            .take(max)
+            .map(|r| r.status(false))
+            .collect();
+        return reply(media::PROBLEMS, &json!(listed), &fault);
+    };
+    let ids: Vec<&str> = ids.split(',').filter(|s| !s.is_empty()).collect();
+    let wait = query
+        .get("timeout")
+        .and_then(|t| t.parse::<f64>().ok())
+        .filter(|t| t.is_finite() && *t > 0.0)
+        .map(|t| Duration::from_secs_f64(t.min(300.0)));
+    if let Some(wait) = wait {
+        let until = tokio::time::Instant::now() + wait;
+        loop {
+            let changed = shared.store.changed.notified();
+            tokio::pin!(changed);
+            changed.as_mut().enable();
+            let any_done = ids.iter().any(|id| {
+                shared
+                    .store
+                    .get(id)
+                    .is_some_and(|r| r.lifecycle.is_terminal())
+            });
+            if any_done || tokio::time::timeout_at(until, changed).await.is_err() {
+                break;
+            }
+        }
+    }
+    let statuses: Vec<Value> = ids
+        .iter()
+        .map(|id| match shared.store.get(id) {
+            Some(record) => record.status(false),
+            None => json!({"error_code": 404, "error_msg": format!("Problem {id} not found")}),
+        })
+        .collect();
+    reply(media::PROBLEMS, &json!(statuses), &fault)
+}
+
+async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
+    if let Err(r) = authorised(&shared, &headers) {
+        return r;
+    }
+    let ids: Vec<String> = match inflate(&headers, &body).and_then(|b| {
+        serde_json::from_slice(&b).map_err(|e| format!("body is not a JSON array of ids: {e}"))
+    }) {
+        Ok(ids) => ids,
+        Err(message) => return error(StatusCode::BAD_REQUEST, &message),
+    };
+    let items: Vec<Value> = ids
+        .iter()
+        .map(|id| {
+            let found = shared.store.update(id, |r| {
+                if !r.lifecycle.is_terminal() {
+                    r.lifecycle = Lifecycle::Cancelled;
+                }
+            });
+            match shared.store.get(id) {
+                Some(record) if found => record.status(false),
+                _ => json!({"error_code": 404, "error_msg": format!("Problem {id} not found")}),
+            }
+        })
+        .collect();
+    reply(media::PROBLEMS, &json!(items), &None)
+}
+
+async fn get_problem(State(shared): App, headers: HeaderMap, Path(id): Path<String>) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Answer) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    match shared.store.get(&id) {
+        Some(record) => reply(media::PROBLEM, &record.status(true), &fault),
+        None => error(StatusCode::NOT_FOUND, &format!("Problem {id} not found")),
+    }
+}
+
+async fn get_answer(State(shared): App, headers: HeaderMap, Path(id): Path<String>) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Answer) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    match shared.store.get(&id).map(|r| r.answer) {
+        Some(Some(answer)) => reply(media::ANSWER, &json!({"answer": answer}), &fault),
+        Some(None) => error(StatusCode::CONFLICT, &format!("Problem {id} has no answer")),
+        None => error(StatusCode::NOT_FOUND, &format!("Problem {id} not found")),
+    }
+}
+
+/// The job queue: problems are annealed one at a time, in submission order.
+pub(crate) async fn work(shared: Arc<Shared>, mut jobs: mpsc::UnboundedReceiver<String>) {
+    while let Some(id) = jobs.recv().await {
+        let Some(record) = shared.store.get(&id) else {
+            continue;
+        };
+        if !record.delay.is_zero() {
+            tokio::time::sleep(record.delay).await;
+        }
+        let started = shared.store.update(&id, |r| {
+            if r.lifecycle == Lifecycle::Pending {
+                r.lifecycle = Lifecycle::InProgress;
+            }
+        });
+        if !started || shared.store.get(&id).map(|r| r.lifecycle) != Some(Lifecycle::InProgress) {
+            continue;
+        }
+        let outcome = match &record.fail_with {
+            Some(message) => Err(message.clone()),
+            None => {
+                let Some(served) = shared
+                    .solvers
+                    .iter()
+                    .find(|s| s.description.identity == record.solver)
+                else {
+                    continue;
+                };
+                let solver = served.solver.clone();
+                let num_variables = served.description.properties.num_qubits.unwrap_or(0);
+                let (problem, sampling) = (record.problem.clone(), record.sampling.clone());
+                tokio::task::spawn_blocking(move || {
+                    solve(
+                        &problem,
+                        &solver.anneal,
+                        &sampling,
+                        solver.h_max,
+                        solver.j_max,
+                        num_variables,
+                    )
+                    .and_then(|a| a.encode(problem.problem_type).map_err(|e| e.to_string()))
+                })
+                .await
+                .unwrap_or_else(|e| Err(format!("annealer task failed: {e}")))
+            }
+        };
+        shared.store.update(&id, |r| {
+            if r.lifecycle != Lifecycle::InProgress {
+                return; // cancelled meanwhile
+            }
+            r.solved_on = Some(now_iso8601());
+            match outcome {
+                Ok(answer) => {
+                    r.lifecycle = Lifecycle::Completed;
+                    r.answer = serde_json::to_value(answer).ok();
+                }
+                Err(message) => {
+                    r.lifecycle = Lifecycle::Failed;
+                    r.error_message = Some(message);
+                }
+            }
+        });
+    }
+}

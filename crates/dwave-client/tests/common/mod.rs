@@ -1,0 +1,26 @@
+#![allow(clippy::unwrap_used, dead_code)]
+//! Shared set-up of the integration tests: a local server with one small Chimera solver.
+
+use dwave_client::server::{LocalSapi, ServerConfig, SimulatedSolver};
+use dwave_client::{ApiToken, Client, ClientConfig};
+
+/// The token the test server accepts.
+pub const TOKEN: &str = "TEST-TOKEN-do-not-log-7f3a";
+
+/// A server with a chimera(2) and a pegasus(2) solver, requiring [`TOKEN`].
+pub async fn server() -> LocalSapi {
+    let mut config = ServerConfig::new(vec![
+        SimulatedSolver::chimera("sim_chimera_2", 2).unwrap(),
+        SimulatedSolver::pegasus("sim_pegasus_2", 2).unwrap(),
+    ]);
+    config.token = Some(TOKEN.into());
+    LocalSapi::start(config).await.unwrap()
+}
+
+/// A client of `server` with short timeouts.
+pub fn client(server: &LocalSapi) -> Client {
+    let mut config = ClientConfig::with_endpoint(&server.endpoint(), ApiToken::new(TOKEN)).unwrap();
+    config.request_timeout = std::time::Duration::from_secs(5);
+    config.poll_wait = std::time::Duration::from_secs(1);
+    Client::new(config).unwrap()
+}

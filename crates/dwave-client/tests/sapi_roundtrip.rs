@@ -1,0 +1,126 @@
+#![allow(clippy::unwrap_used)]
+//! The Rust client against the local server, without faults.
+
+mod common;
+
+use dwave_client::codec::{ProblemType, StructuredProblem};
+use dwave_client::{ClientError, Job, SolverFilter};
+use ising_model::exact;
+
+/// A frustrated 8-spin problem on one Chimera cell (qubits 0..8), small enough for brute force.
+fn cell_problem() -> StructuredProblem {
+    let couplers: Vec<(usize, usize, f64)> = (0..4)
+        .flat_map(|a| (4..8).map(move |b| (a, b, if (a + b) % 3 == 0 { 0.8 } else { -0.6 })))
+        .collect();
+    StructuredProblem::new(
+        ProblemType::Ising,
+        (0..8).map(|q| (q, 0.1 * q as f64 - 0.3)),
+        couplers,
+        1.5,
+    )
+    .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn solvers_are_listed_and_selected() {
+    let server = common::server().await;
+    let client = common::client(&server);
+    let solvers = client.solvers().await.unwrap();
+    assert_eq!(solvers.len(), 2);
+    let pegasus = client
+        .select_solver(&SolverFilter {
+            topology: Some("pegasus".into()),
+            ..SolverFilter::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!(pegasus.name(), "sim_pegasus_2");
+    assert_eq!(pegasus.working_graph().unwrap().nodes().len(), 40);
+    let err = client.solver("no_such_solver").await.unwrap_err();
+    assert!(matches!(err, ClientError::SolverNotFound { .. }), "{err}");
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn raw_and_histogram_answers_decode_to_the_ground_state() {
+    let server = common::server().await;
+    let client = common::client(&server);
+    let solver = client.solver("sim_chimera_2").await.unwrap();
+    let problem = cell_problem();
+    // The exact ground state energy by enumeration (active qubits 0..8 map to spins 0..8).
+    let ising = ising_model::Ising::new(
+        (0..8).map(|q| problem.linear()[&q]).collect(),
+        problem.quadratic().iter().map(|(&(a, b), &j)| (a, b, j)),
+    )
+    .unwrap()
+    .with_offset(problem.offset)
+    .unwrap();
+    let ground = exact::ground_states(&ising).unwrap().energy;
+    let jobs = [
+        Job::new(problem.clone())
+            .param("num_reads", 50)
+            .param("answer_mode", "raw")
+            .param("x_seed", 1),
+        Job::new(problem.clone())
+            .param("num_reads", 50)
+            .param("answer_mode", "histogram")
+            .label("hist"),
+    ];
+    let answers = client.sample(&solver, &jobs, None).await.unwrap();
+    let raw = answers[0].as_ref().unwrap();
+    assert_eq!(raw.num_solutions(), 50);
+    assert_eq!(raw.active_variables, (0..8).collect::<Vec<_>>());
+    assert_eq!(raw.num_variables, 32);
+    // Energies as sent exclude the offset; each matches its solution.
+    for r in 0..raw.num_solutions() {
+        let e = problem.energy(&raw.active_variables, raw.solution(r)) - problem.offset;
+        assert!((e - raw.energies[r]).abs() < 1e-12);
+    }
+    let hist = answers[1].as_ref().unwrap();
+    assert_eq!(hist.num_occurrences.iter().sum::<u64>(), 50);
+    assert!(hist.energies.windows(2).all(|w| w[0] <= w[1]));
+    // The paper's SA schedule (180 steps, kT -> 0) finds the 8-spin ground state.
+    assert!(
+        (hist.energies[0] + problem.offset - ground).abs() < 1e-9,
+        "{} vs {ground}",
+        hist.energies[0]
+    );
+    assert_eq!(server.received()["hist"], 1);
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn local_checks_and_server_errors_are_typed() {
+    let server = common::server().await;
+    let client = common::client(&server);
+    let solver = client.solver("sim_chimera_2").await.unwrap();
+    let bad_param = Job::new(cell_problem()).param("anneal_schedule", "[]");
+    let err = client
+        .sample(&solver, &[bad_param], None)
+        .await
+        .unwrap_err();
+    assert!(matches!(err, ClientError::UnknownParameter { .. }), "{err}");
+    let too_many = Job::new(cell_problem()).param("num_reads", 20_000);
+    assert!(matches!(
+        client.sample(&solver, &[too_many], None).await.unwrap_err(),
+        ClientError::ParameterOutOfRange { .. }
+    ));
+    // x_ parameters pass the local check; the server rejects this one's value.
+    let bad_seed = Job::new(cell_problem()).param("x_seed", "seven");
+    let answers = client.sample(&solver, &[bad_seed], None).await.unwrap();
+    assert!(
+        matches!(&answers[0], Err(ClientError::Rejected { code: 400, .. })),
+        "{:?}",
+        answers[0]
+    );
+    // A wrong token is an authentication error.
+    let mut config = client.config().clone();
+    config.token = dwave_client::ApiToken::new("wrong");
+    let stranger = dwave_client::Client::new(config).unwrap();
+    assert!(matches!(
+        stranger.solvers().await.unwrap_err(),
+        ClientError::Authentication { .. }
+    ));
+    assert_eq!(server.problems_received(), 0);
+    server.shutdown().await;
+}
