@@ -414,16 +414,29 @@ impl Client {
             }
             let ids: Vec<String> = open.iter().take(100).map(|(_, id)| id.clone()).collect();
             let bound = |d: Duration| remaining.map_or(d, |r| d.min(r));
-            let poll = match self.config.poll_strategy {
-                PollStrategy::LongPolling => {
-                    let wait = bound(self.config.poll_wait).max(Duration::from_secs(1));
-                    self.statuses(&ids, Some(wait)).await
+            let this_pause = pause;
+            let poll = async {
+                match self.config.poll_strategy {
+                    PollStrategy::LongPolling => {
+                        let wait = bound(self.config.poll_wait).max(Duration::from_secs(1));
+                        self.statuses(&ids, Some(wait)).await
+                    }
+                    PollStrategy::Backoff => {
+                        tokio::time::sleep(bound(this_pause)).await;
+                        self.statuses(&ids, None).await
+                    }
                 }
-                PollStrategy::Backoff => {
-                    tokio::time::sleep(bound(pause)).await;
-                    pause = next_pause(pause);
-                    self.statuses(&ids, None).await
-                }
+            };
+            if self.config.poll_strategy == PollStrategy::Backoff {
+                pause = next_pause(pause);
+            }
+            // The deadline cuts a long poll short rather than waiting for it to return.
+            let poll = match remaining {
+                Some(r) => match tokio::time::timeout(r, poll).await {
+                    Ok(poll) => poll,
+                    Err(_) => continue,
+                },
+                None => poll.await,
             };
             match poll {
                 Ok(list) => {
