@@ -27,6 +27,7 @@
 mod client;
 pub mod codec;
 mod config;
+pub mod embedding;
 mod error;
 pub mod media;
 pub mod server;

@@ -1,0 +1,278 @@
+//! A minor-embedding heuristic in the manner of Cai, Macready and Roy (arXiv:1406.2741).
+//!
+//! Chains are placed one variable at a time: every qubit `g` weighs `alpha^(chains on g)`;
+//! from each placed neighbour's chain a vertex-weighted Dijkstra gives the cost of reaching
+//! every qubit; the root is the qubit of least total cost, and the chain is the root with the
+//! shortest paths from it to each neighbour's chain. Overlaps are allowed at first; refinement
+//! rounds lift and re-place every chain, and the rising price of shared qubits pushes the
+//! chains apart until none is shared. Rounds that improve neither the largest overlap nor the
+//! number of qubits used count against patience; restarts, then the timeout, end the search.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::{Duration, Instant};
+
+use ising_model::Ising;
+use ising_model::topology::HardwareGraph;
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::{Embedding, EmbeddingError};
+
+/// Parameters of [`find_embedding`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbedParameters {
+    /// Seed of the variable orders and random roots.
+    pub seed: u64,
+    /// Restarts from scratch.
+    pub tries: u32,
+    /// Refinement rounds without improvement before a restart.
+    pub max_no_improvement: u32,
+    /// Overall time limit.
+    pub timeout: Duration,
+}
+
+impl Default for EmbedParameters {
+    fn default() -> Self {
+        EmbedParameters {
+            seed: 0,
+            tries: 10,
+            max_no_improvement: 10,
+            timeout: Duration::from_secs(60),
+        }
+    }
+}
+
+/// The target graph as dense adjacency lists.
+struct Target {
+    qubits: Vec<usize>,
+    adjacency: Vec<Vec<usize>>,
+}
+
+impl Target {
+    fn new(graph: &HardwareGraph) -> Self {
+        let qubits = graph.nodes().to_vec();
+        let index = |q: usize| qubits.binary_search(&q).unwrap_or(0);
+        let mut adjacency = vec![Vec::new(); qubits.len()];
+        for &(a, b) in graph.edges() {
+            let (a, b) = (index(a), index(b));
+            adjacency[a].push(b);
+            adjacency[b].push(a);
+        }
+        Target { qubits, adjacency }
+    }
+}
+
+/// Searches chains for every variable of `problem` (isolated variables included) in `target`.
+/// Deterministic in `params.seed`.
+pub fn find_embedding(
+    problem: &Ising,
+    target: &HardwareGraph,
+    params: &EmbedParameters,
+) -> Result<Embedding, EmbeddingError> {
+    let started = Instant::now();
+    let n = problem.num_spins();
+    let graph = Target::new(target);
+    if n > graph.qubits.len() {
+        return Err(EmbeddingError::NotFound {
+            tries: 0,
+            elapsed_ms: 0,
+            reason: format!("{n} variables, {} qubits", graph.qubits.len()),
+        });
+    }
+    let neighbours: Vec<Vec<usize>> = (0..n)
+        .map(|v| problem.neighbours(v).map(|(u, _)| u).collect())
+        .collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
+    let mut reason = String::from("tries used up");
+    for _try in 0..params.tries.max(1) {
+        let mut search = Search::new(&graph, n);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut rng);
+        for &v in &order {
+            search.place(v, &neighbours[v], &mut rng);
+        }
+        let mut best = search.score();
+        let mut stale = 0;
+        while stale < params.max_no_improvement.max(2) {
+            if started.elapsed() > params.timeout {
+                reason = format!("timeout of {:?}", params.timeout);
+                break;
+            }
+            if best.0 <= 1 {
+                let chains = search
+                    .chains
+                    .iter()
+                    .map(|c| c.iter().map(|&g| graph.qubits[g]).collect())
+                    .collect();
+                return Embedding::new(chains, problem, target);
+            }
+            order.shuffle(&mut rng);
+            for &v in &order {
+                search.lift(v);
+                search.place(v, &neighbours[v], &mut rng);
+            }
+            let score = search.score();
+            if score < best {
+                best = score;
+                stale = 0;
+            } else {
+                stale += 1;
+            }
+        }
+        if started.elapsed() > params.timeout {
+            break;
+        }
+    }
+    Err(EmbeddingError::NotFound {
+        tries: params.tries,
+        elapsed_ms: started.elapsed().as_millis(),
+        reason,
+    })
+}
+
+/// One attempt's chains (dense qubit indices) and how many chains use each qubit.
+struct Search<'g> {
+    graph: &'g Target,
+    chains: Vec<Vec<usize>>,
+    usage: Vec<u32>,
+    alpha: f64,
+}
+
+impl<'g> Search<'g> {
+    fn new(graph: &'g Target, n: usize) -> Self {
+        Search {
+            graph,
+            chains: vec![Vec::new(); n],
+            usage: vec![0; graph.qubits.len()],
+            alpha: (graph.qubits.len() as f64).max(2.0),
+        }
+    }
+
+    /// (largest number of chains on one qubit, qubits used), compared lexicographically.
+    fn score(&self) -> (u32, usize) {
+        let max = self.usage.iter().copied().max().unwrap_or(0);
+        (max, self.chains.iter().map(Vec::len).sum())
+    }
+
+    fn weight(&self, g: usize) -> f64 {
+        self.alpha.powi(self.usage[g].min(12) as i32)
+    }
+
+    fn lift(&mut self, v: usize) {
+        for &g in &self.chains[v] {
+            self.usage[g] -= 1;
+        }
+        self.chains[v].clear();
+    }
+
+    /// Places the chain of `v` near its placed neighbours.
+    fn place(&mut self, v: usize, neighbours: &[usize], rng: &mut Xoshiro256PlusPlus) {
+        let placed: Vec<usize> = neighbours
+            .iter()
+            .copied()
+            .filter(|&u| !self.chains[u].is_empty())
+            .collect();
+        let chain = if placed.is_empty() {
+            vec![self.random_free_qubit(rng)]
+        } else {
+            self.steiner_chain(&placed, rng)
+        };
+        for &g in &chain {
+            self.usage[g] += 1;
+        }
+        self.chains[v] = chain;
+    }
+
+    fn random_free_qubit(&self, rng: &mut Xoshiro256PlusPlus) -> usize {
+        let least = self.usage.iter().copied().min().unwrap_or(0);
+        let candidates: Vec<usize> = (0..self.usage.len())
+            .filter(|&g| self.usage[g] == least)
+            .collect();
+        candidates[rng.random_range(0..candidates.len())]
+    }
+
+    /// The root of least total cost and the shortest paths from it to each neighbour chain.
+    fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> Vec<usize> {
+        let t = self.graph.qubits.len();
+        let trees: Vec<(Vec<f64>, Vec<usize>)> = placed
+            .iter()
+            .map(|&u| self.dijkstra(&self.chains[u]))
+            .collect();
+        let mut best = (f64::INFINITY, Vec::new());
+        for g in 0..t {
+            let w = self.weight(g);
+            let total = w + trees.iter().map(|(d, _)| d[g] - w).sum::<f64>();
+            if total < best.0 {
+                best = (total, vec![g]);
+            } else if total == best.0 {
+                best.1.push(g);
+            }
+        }
+        let root = best.1[rng.random_range(0..best.1.len())];
+        let mut chain = vec![root];
+        for (k, (_, parent)) in trees.iter().enumerate() {
+            let target_chain = &self.chains[placed[k]];
+            let mut g = root;
+            while !target_chain.contains(&g) && parent[g] != usize::MAX {
+                g = parent[g];
+                if target_chain.contains(&g) {
+                    break;
+                }
+                chain.push(g);
+            }
+        }
+        chain.sort_unstable();
+        chain.dedup();
+        chain
+    }
+
+    /// Vertex-weighted distances from `sources`: reaching `g` costs `weight(g)`; a source's own
+    /// distance is its weight (the cost of sharing it). `parent` leads back towards a source.
+    fn dijkstra(&self, sources: &[usize]) -> (Vec<f64>, Vec<usize>) {
+        let t = self.graph.qubits.len();
+        let mut dist = vec![f64::INFINITY; t];
+        let mut parent = vec![usize::MAX; t];
+        let mut heap = BinaryHeap::new();
+        for &s in sources {
+            dist[s] = 0.0;
+            heap.push(Reverse((Ordered(0.0), s)));
+        }
+        while let Some(Reverse((Ordered(d), a))) = heap.pop() {
+            if d > dist[a] {
+                continue;
+            }
+            for &b in &self.graph.adjacency[a] {
+                let nd = d + self.weight(b);
+                if nd < dist[b] {
+                    dist[b] = nd;
+                    parent[b] = a;
+                    heap.push(Reverse((Ordered(nd), b)));
+                }
+            }
+        }
+        for &s in sources {
+            dist[s] = self.weight(s);
+        }
+        (dist, parent)
+    }
+}
+
+/// A total order on the (finite, non-negative) distances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ordered(f64);
+
+impl Eq for Ordered {}
+
+impl PartialOrd for Ordered {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Ordered {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}

@@ -1,0 +1,257 @@
+//! Minor embedding: logical variables as chains of physical qubits.
+//!
+//! * [`Embedding`]: one chain per logical variable, checked to be a valid minor of the target
+//!   graph (chains non-empty, disjoint, connected; every logical edge covered by a coupler).
+//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]) and Chimera
+//!   in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]), both checked against
+//!   the solver's working graph.
+//! * [`find_embedding`]: a Cai-Macready-Roy heuristic for any logical graph.
+//! * [`EmbeddedProblem`]: an Ising problem spread over chains (`h / L` per chain qubit, `J`
+//!   split over the couplers between chains, `-chain_strength` on every coupler inside a
+//!   chain), scaled into a solver's ranges, and unembedded by majority vote.
+//!
+//! ```
+//! use dwave_client::embedding::{find_embedding, EmbedParameters, EmbeddedProblem, ChainStrength};
+//! use ising_model::{topology::Chimera, Ising};
+//! // A triangle is not a subgraph of Chimera: one variable needs a chain of two qubits.
+//! let triangle = Ising::new(vec![0.0; 3], [(0, 1, -1.0), (1, 2, -1.0), (0, 2, -1.0)])?;
+//! let target = Chimera::new(1, 1, 4)?.graph();
+//! let embedding = find_embedding(&triangle, &target, &EmbedParameters::default())?;
+//! assert_eq!(embedding.num_qubits(), 4);
+//! let embedded = EmbeddedProblem::new(&triangle, embedding, &target, ChainStrength::default())?;
+//! assert!((embedded.chain_strength() - 1.9997).abs() < 1e-3); // 1.414 * 1 * sqrt(2)
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod heuristic;
+mod problem;
+
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+
+use ising_model::topology::{HardwareGraph, Pegasus};
+use ising_model::{Ising, IsingError};
+use thiserror::Error;
+
+pub use heuristic::{EmbedParameters, find_embedding};
+pub use problem::{ChainStrength, EmbeddedProblem, Unembedded, uniform_torque_compensation};
+
+/// Why an embedding could not be made or used.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum EmbeddingError {
+    /// The chains do not form a valid minor; the message names the chain or edge.
+    #[error("invalid embedding: {0}")]
+    Invalid(String),
+    /// A logical edge has no coupler between its two chains.
+    #[error("no coupler between the chains of logical variables {0} and {1}")]
+    MissingEdge(usize, usize),
+    /// The heuristic found no embedding.
+    #[error("no embedding found after {tries} tries ({elapsed_ms} ms): {reason}")]
+    NotFound {
+        /// Restarts used.
+        tries: u32,
+        /// Time spent.
+        elapsed_ms: u128,
+        /// What stopped it (tries used up, or the timeout).
+        reason: String,
+    },
+    /// The native embedding needs a qubit or coupler the solver lacks.
+    #[error("native embedding impossible: {0}")]
+    NotNative(String),
+    /// A model error.
+    #[error(transparent)]
+    Model(#[from] IsingError),
+}
+
+/// One chain of qubits per logical variable.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Embedding {
+    chains: Vec<Vec<usize>>,
+}
+
+impl Embedding {
+    /// Checks that `chains` form a valid minor of `problem`'s graph in `target`.
+    pub fn new(
+        chains: Vec<Vec<usize>>,
+        problem: &Ising,
+        target: &HardwareGraph,
+    ) -> Result<Self, EmbeddingError> {
+        let mut chains = chains;
+        for chain in &mut chains {
+            chain.sort_unstable();
+            chain.dedup();
+        }
+        let embedding = Embedding { chains };
+        embedding.check(problem, target)?;
+        Ok(embedding)
+    }
+
+    /// The identity: logical variable `i` on qubit `i` (a problem already written on Chimera
+    /// qubits), checked against the working graph.
+    pub fn identity(problem: &Ising, target: &HardwareGraph) -> Result<Self, EmbeddingError> {
+        Self::native((0..problem.num_spins()).collect(), problem, target)
+    }
+
+    /// A problem on the qubits of `chimera(m - 1, m - 1, 4)` placed in Pegasus `pegasus` through
+    /// the first nice layer `t` (0, 1, 2) whose qubits and couplers the problem needs all work.
+    pub fn chimera_in_pegasus(
+        problem: &Ising,
+        pegasus: &Pegasus,
+        target: &HardwareGraph,
+    ) -> Result<Self, EmbeddingError> {
+        let mut reasons = Vec::new();
+        for t in 0..3 {
+            let map = pegasus.chimera_embedding(t)?;
+            if problem.num_spins() > map.len() {
+                return Err(EmbeddingError::NotNative(format!(
+                    "{} variables, a nice layer of {pegasus} has {} qubits",
+                    problem.num_spins(),
+                    map.len()
+                )));
+            }
+            match Self::native(map[..problem.num_spins()].to_vec(), problem, target) {
+                Ok(embedding) => return Ok(embedding),
+                Err(e) => reasons.push(format!("layer {t}: {e}")),
+            }
+        }
+        Err(EmbeddingError::NotNative(reasons.join("; ")))
+    }
+
+    /// Chains of one qubit each: `qubits[i]` for variable `i`.
+    fn native(
+        qubits: Vec<usize>,
+        problem: &Ising,
+        target: &HardwareGraph,
+    ) -> Result<Self, EmbeddingError> {
+        if let Some(&q) = qubits.iter().find(|&&q| !target.contains_node(q)) {
+            return Err(EmbeddingError::NotNative(format!(
+                "qubit {q} is not working"
+            )));
+        }
+        for c in problem.couplings() {
+            let (a, b) = (qubits[c.i], qubits[c.j]);
+            if !target.contains_edge(a, b) {
+                return Err(EmbeddingError::NotNative(format!(
+                    "coupler ({}, {}) for J[{}, {}] is not working",
+                    a.min(b),
+                    a.max(b),
+                    c.i,
+                    c.j
+                )));
+            }
+        }
+        Ok(Embedding {
+            chains: qubits.into_iter().map(|q| vec![q]).collect(),
+        })
+    }
+
+    /// The chains, by logical variable (each sorted).
+    pub fn chains(&self) -> &[Vec<usize>] {
+        &self.chains
+    }
+
+    /// Number of logical variables.
+    pub fn num_variables(&self) -> usize {
+        self.chains.len()
+    }
+
+    /// Number of physical qubits used.
+    pub fn num_qubits(&self) -> usize {
+        self.chains.iter().map(Vec::len).sum()
+    }
+
+    /// The longest chain.
+    pub fn max_chain_length(&self) -> usize {
+        self.chains.iter().map(Vec::len).max().unwrap_or(0)
+    }
+
+    /// The minor conditions: one non-empty chain per variable, on working qubits, pairwise
+    /// disjoint, each connected in `target`, and a coupler between the chains of every
+    /// logical edge.
+    pub fn check(&self, problem: &Ising, target: &HardwareGraph) -> Result<(), EmbeddingError> {
+        if self.chains.len() != problem.num_spins() {
+            return Err(EmbeddingError::Invalid(format!(
+                "{} chains for {} variables",
+                self.chains.len(),
+                problem.num_spins()
+            )));
+        }
+        let mut owner = BTreeMap::new();
+        for (v, chain) in self.chains.iter().enumerate() {
+            if chain.is_empty() {
+                return Err(EmbeddingError::Invalid(format!("chain {v} is empty")));
+            }
+            for &q in chain {
+                if !target.contains_node(q) {
+                    return Err(EmbeddingError::Invalid(format!(
+                        "chain {v} uses qubit {q}, which is not in the target graph"
+                    )));
+                }
+                if let Some(other) = owner.insert(q, v) {
+                    return Err(EmbeddingError::Invalid(format!(
+                        "chains {other} and {v} share qubit {q}"
+                    )));
+                }
+            }
+            if !connected(chain, target) {
+                return Err(EmbeddingError::Invalid(format!(
+                    "chain {v} is not connected"
+                )));
+            }
+        }
+        for c in problem.couplings() {
+            if self.couplers_between(c.i, c.j, target).is_empty() {
+                return Err(EmbeddingError::MissingEdge(c.i, c.j));
+            }
+        }
+        Ok(())
+    }
+
+    /// The target couplers between the chains of `u` and `v`.
+    pub fn couplers_between(
+        &self,
+        u: usize,
+        v: usize,
+        target: &HardwareGraph,
+    ) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for &a in &self.chains[u] {
+            for &b in &self.chains[v] {
+                if target.contains_edge(a, b) {
+                    out.push((a.min(b), a.max(b)));
+                }
+            }
+        }
+        out
+    }
+
+    /// The target couplers inside the chain of `v`.
+    pub fn chain_couplers(&self, v: usize, target: &HardwareGraph) -> Vec<(usize, usize)> {
+        let chain = &self.chains[v];
+        let mut out = Vec::new();
+        for (i, &a) in chain.iter().enumerate() {
+            for &b in &chain[i + 1..] {
+                if target.contains_edge(a, b) {
+                    out.push((a, b));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Whether `chain` induces a connected subgraph of `target`.
+fn connected(chain: &[usize], target: &HardwareGraph) -> bool {
+    let members: BTreeSet<usize> = chain.iter().copied().collect();
+    let mut seen = BTreeSet::from([chain[0]]);
+    let mut queue = VecDeque::from([chain[0]]);
+    while let Some(a) = queue.pop_front() {
+        for &b in &members {
+            if !seen.contains(&b) && target.contains_edge(a, b) {
+                seen.insert(b);
+                queue.push_back(b);
+            }
+        }
+    }
+    seen.len() == members.len()
+}

@@ -1,0 +1,247 @@
+#![allow(clippy::unwrap_used)]
+//! Embeddings are valid minors, and embedded ground states unembed to logical ground states.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use dwave_client::codec::{Answer, StructuredProblem};
+use dwave_client::embedding::{
+    ChainStrength, EmbedParameters, EmbeddedProblem, Embedding, EmbeddingError, find_embedding,
+};
+use ising_model::topology::{Chimera, HardwareGraph, Pegasus};
+use ising_model::{Ising, exact};
+use proptest::prelude::*;
+
+/// A random logical problem: up to `max_n` variables, each pair coupled with probability 1/2.
+fn logical(max_n: usize) -> impl Strategy<Value = Ising> {
+    (2..=max_n).prop_flat_map(|n| {
+        let pairs = n * (n - 1) / 2;
+        (
+            proptest::collection::vec(-1.0f64..1.0, n),
+            proptest::collection::vec(proptest::option::weighted(0.5, -1.0f64..1.0), pairs),
+        )
+            .prop_map(move |(h, j)| {
+                let mut couplings = Vec::new();
+                let mut k = 0;
+                for a in 0..n {
+                    for b in a + 1..n {
+                        if let Some(v) = j[k] {
+                            couplings.push((a, b, v));
+                        }
+                        k += 1;
+                    }
+                }
+                Ising::new(h, couplings).unwrap()
+            })
+    })
+}
+
+/// The minor conditions, checked here without the crate's own `check`.
+fn assert_minor(embedding: &Embedding, problem: &Ising, target: &HardwareGraph) {
+    let chains = embedding.chains();
+    assert_eq!(chains.len(), problem.num_spins());
+    let mut used = BTreeSet::new();
+    for chain in chains {
+        assert!(!chain.is_empty());
+        for &q in chain {
+            assert!(target.contains_node(q));
+            assert!(used.insert(q), "qubit {q} in two chains");
+        }
+        // Connected: grow from the first qubit along target edges inside the chain.
+        let mut reached = BTreeSet::from([chain[0]]);
+        loop {
+            let before = reached.len();
+            for &a in chain {
+                if reached.iter().any(|&b| target.contains_edge(a, b)) {
+                    reached.insert(a);
+                }
+            }
+            if reached.len() == before {
+                break;
+            }
+        }
+        assert_eq!(reached.len(), chain.len(), "chain {chain:?} not connected");
+    }
+    for c in problem.couplings() {
+        let covered = chains[c.i]
+            .iter()
+            .any(|&a| chains[c.j].iter().any(|&b| target.contains_edge(a, b)));
+        assert!(covered, "edge ({}, {}) not covered", c.i, c.j);
+    }
+}
+
+/// The physical problem on its active qubits, as a dense Ising problem for brute force.
+fn dense(physical: &StructuredProblem) -> (Vec<usize>, Ising) {
+    let active: Vec<usize> = physical.active().into_iter().collect();
+    let at = |q: usize| active.binary_search(&q).unwrap();
+    let ising = Ising::new(
+        active
+            .iter()
+            .map(|q| physical.linear().get(q).copied().unwrap_or(0.0))
+            .collect(),
+        physical
+            .quadratic()
+            .iter()
+            .map(|(&(a, b), &j)| (at(a), at(b), j)),
+    )
+    .unwrap()
+    .with_offset(physical.offset)
+    .unwrap();
+    (active, ising)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn heuristic_embeddings_are_valid_minors(problem in logical(9), seed in any::<u64>()) {
+        let target = Chimera::new(2, 2, 4).unwrap().graph();
+        let params = EmbedParameters { seed, ..EmbedParameters::default() };
+        let embedding = find_embedding(&problem, &target, &params).unwrap();
+        assert_minor(&embedding, &problem, &target);
+        // Deterministic in the seed.
+        prop_assert_eq!(find_embedding(&problem, &target, &params).unwrap(), embedding);
+    }
+
+    #[test]
+    fn embedded_ground_states_unembed_to_logical_ground_states(problem in logical(6), seed in any::<u64>()) {
+        // chimera(1, 2, 4) has 16 qubits, so the physical problem is small enough to enumerate.
+        let target = Chimera::new(1, 2, 4).unwrap().graph();
+        let params = EmbedParameters { seed, ..EmbedParameters::default() };
+        let embedding = find_embedding(&problem, &target, &params);
+        prop_assume!(embedding.is_ok());
+        // A chain strength above sum |h| + sum |J| makes every broken chain cost more than any
+        // logical energy difference, so physical ground states have intact chains.
+        let bound: f64 = problem.h().iter().map(|h| h.abs()).sum::<f64>()
+            + problem.couplings().iter().map(|c| c.value.abs()).sum::<f64>();
+        let embedded = EmbeddedProblem::new(&problem, embedding.unwrap(), &target, ChainStrength::Fixed(bound + 1.0)).unwrap();
+        let (active, physical) = dense(embedded.physical());
+        let physical_ground = exact::ground_states(&physical).unwrap();
+        let logical_ground = exact::ground_states(&problem).unwrap();
+        // Intact chains reproduce the logical energy, offset included.
+        prop_assert!((physical_ground.energy - logical_ground.energy).abs() < 1e-9,
+            "physical {} vs logical {}", physical_ground.energy, logical_ground.energy);
+        let answer = Answer {
+            num_variables: 16,
+            active_variables: active,
+            values: physical_ground.states.concat(),
+            energies: vec![physical_ground.energy; physical_ground.states.len()],
+            num_occurrences: vec![1; physical_ground.states.len()],
+            timing: BTreeMap::new(),
+            offset: None,
+        };
+        let logical_samples = embedded.unembed(&answer).unwrap();
+        let n = problem.num_spins();
+        for (r, spins) in logical_samples.spins.chunks(n).enumerate() {
+            prop_assert_eq!(logical_samples.chain_break_fraction[r], 0.0);
+            let e = problem.energy(spins).unwrap();
+            prop_assert!((e - logical_ground.energy).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn majority_vote_ties_go_to_plus_one_and_breaks_are_counted() {
+    // Variable 0 on a chain of two qubits (0, 4), variable 1 on qubit 5.
+    let target = Chimera::new(1, 1, 4).unwrap().graph();
+    let problem = Ising::new(vec![0.5, 0.0], [(0, 1, -1.0)]).unwrap();
+    let embedding = Embedding::new(vec![vec![0, 4], vec![1]], &problem, &target).unwrap();
+    let embedded =
+        EmbeddedProblem::new(&problem, embedding, &target, ChainStrength::Fixed(2.0)).unwrap();
+    assert_eq!(embedded.physical().linear()[&0], 0.25);
+    assert_eq!(embedded.physical().quadratic()[&(0, 4)], -2.0);
+    // J(0,1) is split over the couplers (1, 4) only: qubit 0 and 1 are on the same shore.
+    assert_eq!(embedded.physical().quadratic()[&(1, 4)], -1.0);
+    let answer = Answer {
+        num_variables: 8,
+        active_variables: vec![0, 1, 4],
+        values: vec![
+            1, -1, -1, /* broken tie */ -1, -1, -1, /* intact */
+        ],
+        energies: vec![0.0, 0.0],
+        num_occurrences: vec![1, 1],
+        timing: BTreeMap::new(),
+        offset: None,
+    };
+    let out = embedded.unembed(&answer).unwrap();
+    assert_eq!(out.spins, vec![1, -1, -1, -1]);
+    assert_eq!(out.chain_break_fraction, vec![0.5, 0.0]);
+    let (scaled, factor) = embedded.scaled_into([-0.1, 0.1], [-1.0, 1.0]);
+    assert!((factor - 2.5).abs() < 1e-12, "{factor}"); // h = 0.25 against 0.1
+    assert!((scaled.quadratic()[&(0, 4)] + 0.8).abs() < 1e-12);
+}
+
+#[test]
+fn native_embeddings_respect_the_working_graph() {
+    let chimera = Chimera::new(2, 2, 4).unwrap();
+    let couplings: Vec<(usize, usize, f64)> = chimera
+        .edges()
+        .into_iter()
+        .map(|(a, b)| (a, b, -1.0))
+        .collect();
+    let problem = Ising::new(vec![0.0; 32], couplings).unwrap();
+    // Identity on intact Chimera; a missing coupler the problem needs is named.
+    let full = chimera.graph();
+    let identity = Embedding::identity(&problem, &full).unwrap();
+    assert_eq!(identity.max_chain_length(), 1);
+    let broken = full.without(&[], &[(0, 4)]).unwrap();
+    let err = Embedding::identity(&problem, &broken).unwrap_err();
+    assert!(err.to_string().contains("coupler (0, 4)"), "{err}");
+    // Chimera(2) in Pegasus(3): a dead qubit of layer 0 moves the embedding to layer 1.
+    let pegasus = Pegasus::new(3).unwrap();
+    let layer0 = pegasus.chimera_embedding(0).unwrap();
+    let layer1 = pegasus.chimera_embedding(1).unwrap();
+    let working = pegasus.graph().without(&[layer0[5]], &[]).unwrap();
+    let native = Embedding::chimera_in_pegasus(&problem, &pegasus, &working).unwrap();
+    assert_eq!(native.chains()[5], vec![layer1[5]]);
+    assert_minor(&native, &problem, &working);
+    let dead: Vec<usize> = (0..3)
+        .map(|t| pegasus.chimera_embedding(t).unwrap()[0])
+        .collect();
+    let hopeless = pegasus.graph().without(&dead, &[]).unwrap();
+    assert!(matches!(
+        Embedding::chimera_in_pegasus(&problem, &pegasus, &hopeless),
+        Err(EmbeddingError::NotNative(_))
+    ));
+}
+
+#[test]
+fn impossible_embeddings_fail_clearly() {
+    let target = Chimera::new(1, 1, 4).unwrap().graph();
+    let k6: Vec<(usize, usize, f64)> = (0..6)
+        .flat_map(|a| (a + 1..6).map(move |b| (a, b, 1.0)))
+        .collect();
+    let problem = Ising::new(vec![0.0; 6], k6).unwrap();
+    let params = EmbedParameters {
+        tries: 2,
+        max_no_improvement: 3,
+        ..EmbedParameters::default()
+    };
+    let err = find_embedding(&problem, &target, &params).unwrap_err();
+    assert!(
+        matches!(err, EmbeddingError::NotFound { tries: 2, .. }),
+        "{err}"
+    );
+    let params = EmbedParameters {
+        timeout: std::time::Duration::ZERO,
+        ..EmbedParameters::default()
+    };
+    let err = find_embedding(&problem, &target, &params).unwrap_err();
+    assert!(err.to_string().contains("timeout"), "{err}");
+}
+
+#[test]
+fn larger_graphs_embed_in_pegasus() {
+    // K12 in Pegasus(4) (264 qubits): chains needed, found deterministically.
+    let k12: Vec<(usize, usize, f64)> = (0..12)
+        .flat_map(|a| (a + 1..12).map(move |b| (a, b, 1.0)))
+        .collect();
+    let problem = Ising::new(vec![0.0; 12], k12).unwrap();
+    let target = Pegasus::new(4).unwrap().graph();
+    let embedding = find_embedding(&problem, &target, &EmbedParameters::default()).unwrap();
+    assert_minor(&embedding, &problem, &target);
+    println!(
+        "K12 in pegasus(4): {} qubits, longest chain {}",
+        embedding.num_qubits(),
+        embedding.max_chain_length()
+    );
+}
