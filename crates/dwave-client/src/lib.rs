@@ -30,6 +30,7 @@ mod config;
 pub mod embedding;
 mod error;
 pub mod media;
+mod sampler;
 pub mod server;
 mod solver;
 
@@ -39,6 +40,7 @@ pub use config::{
     DEFAULT_REGION, KNOWN_REGIONS, PollStrategy, RetryPolicy, check_endpoint, region_endpoint,
 };
 pub use error::{ClientError, Result};
+pub use sampler::{AnswerMode, DWaveSampler, DWaveSamplerConfig};
 pub use solver::{
     SolverDescription, SolverFilter, SolverIdentity, SolverProperties, SolverVersion,
     TopologyDescription,

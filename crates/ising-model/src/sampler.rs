@@ -61,6 +61,9 @@ pub struct SampleInfo {
     pub timing_us: BTreeMap<String, f64>,
     /// A remote problem's id, if any.
     pub problem_id: Option<String>,
+    /// For samples unembedded from hardware chains: per physical read, the fraction of chains
+    /// that were broken (not all equal). Empty for samplers without chains.
+    pub chain_break_fraction: Vec<f64>,
 }
 
 /// Samples of one problem: `reads x replicas x spins` spins in {-1, +1}, read-major, with an

@@ -61,6 +61,7 @@ pub(crate) fn solve(
     let annealed = if sampling.auto_scale {
         scaled(&ising, h_max, j_max)?
     } else {
+        check_ranges(&ising, &active, h_max, j_max)?;
         ising.clone()
     };
     let replicas = base.replicas;
@@ -124,6 +125,23 @@ pub(crate) fn solve(
         timing,
         offset: None,
     })
+}
+
+/// Without `auto_scale`, hardware refuses biases outside its ranges.
+fn check_ranges(ising: &Ising, active: &[usize], h_max: f64, j_max: f64) -> Result<(), String> {
+    if let Some((i, h)) = ising.h().iter().enumerate().find(|(_, h)| h.abs() > h_max) {
+        return Err(format!(
+            "h[{}] = {h} is outside h_range [-{h_max}, {h_max}] and auto_scale is off",
+            active[i]
+        ));
+    }
+    if let Some(c) = ising.couplings().iter().find(|c| c.value.abs() > j_max) {
+        return Err(format!(
+            "J[{}, {}] = {} is outside j_range [-{j_max}, {j_max}] and auto_scale is off",
+            active[c.i], active[c.j], c.value
+        ));
+    }
+    Ok(())
 }
 
 /// The problem scaled into the solver's ranges, as `auto_scale` does on hardware.

@@ -1,0 +1,155 @@
+#![allow(clippy::unwrap_used)]
+//! `DWaveSampler` against the local server: a clamped QBM sampled through SAPI gives the same
+//! samples as the same seeded `sqa` annealer called directly.
+
+use dwave_client::server::{BackgroundSapi, ServerConfig, SimulatedSolver};
+use dwave_client::{AnswerMode, ApiToken, Client, ClientConfig, DWaveSampler, DWaveSamplerConfig};
+use ising_model::{Ising, Sampler};
+use qbm_rl::{ClampedQbm, CouplingPattern, QbmLayout};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use sqa::{AnnealParameters, Annealer, Annealing, Schedule};
+
+/// The paper's QBM shape on two Chimera cells (16 hidden units on qubits 0..16 of any
+/// chimera(m, 2, 4), numbered alike), clamped to one state-action input.
+fn clamped_qbm() -> Ising {
+    let layout = QbmLayout::chimera(1, 2, 2, 1, CouplingPattern::Shores).unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let qbm = ClampedQbm::random(layout, 0.2, &mut rng).unwrap();
+    qbm.clamp(&[0.3, -0.7, 1.0]).unwrap()
+}
+
+fn sampler(server: &BackgroundSapi, replicas: usize, mode: AnswerMode) -> DWaveSampler {
+    let config = ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("t")).unwrap();
+    let client = Client::new(config).unwrap();
+    let config = DWaveSamplerConfig {
+        solver: Some("sim".into()),
+        num_reads: 12,
+        replicas,
+        answer_mode: mode,
+        annealing_time: None,
+        auto_scale: false,
+        chain_strength: None,
+        embedding_seed: 0,
+        deadline_s: Some(60.0),
+    };
+    DWaveSampler::connect(client, config).unwrap()
+}
+
+fn serve(anneal: AnnealParameters) -> BackgroundSapi {
+    let solver = SimulatedSolver::chimera("sim", 2)
+        .unwrap()
+        .with_annealer(anneal);
+    BackgroundSapi::start(ServerConfig::new(vec![solver])).unwrap()
+}
+
+#[test]
+fn simulated_annealing_through_sapi_equals_sqa_called_directly() {
+    let anneal = AnnealParameters::paper_ferl_simulated_annealing();
+    let server = serve(anneal.clone());
+    let problem = clamped_qbm();
+    let through_sapi = sampler(&server, 1, AnswerMode::Raw)
+        .sample(&problem, 42)
+        .unwrap();
+    let direct = Annealer::new(AnnealParameters {
+        num_reads: 12,
+        ..anneal
+    })
+    .unwrap()
+    .sample(&problem, 42)
+    .unwrap();
+    assert_eq!(through_sapi.spins(), direct.spins());
+    assert_eq!(through_sapi.energies(), direct.energies());
+    assert_eq!(through_sapi.replica_energies(), direct.replica_energies());
+    assert_eq!(through_sapi.num_occurrences(), direct.num_occurrences());
+    assert_eq!(through_sapi.info().sampler, "sim");
+    assert!(through_sapi.info().problem_id.is_some());
+    assert_eq!(through_sapi.info().chain_break_fraction, vec![0.0; 12]);
+    // Another seed gives other samples: the seed really travels.
+    let other = sampler(&server, 1, AnswerMode::Raw)
+        .sample(&problem, 43)
+        .unwrap();
+    assert_ne!(other.spins(), direct.spins());
+    assert_eq!(server.problems_received(), 2);
+}
+
+#[test]
+fn replicas_are_consecutive_reads_and_match_sqa_stacks() {
+    let anneal = AnnealParameters {
+        num_reads: 1,
+        replicas: 4,
+        steps: 50,
+        sweeps_per_step: 1,
+        sweep: sqa::SweepOrder::Sequential,
+        threads: 1,
+        annealing: Annealing::TransverseField {
+            beta: 2.0,
+            gamma: Schedule::Linear {
+                start: 3.0,
+                end: 0.2,
+            },
+        },
+    };
+    let server = serve(anneal.clone());
+    let problem = clamped_qbm();
+    let through_sapi = sampler(&server, 4, AnswerMode::Raw)
+        .sample(&problem, 7)
+        .unwrap();
+    let direct = Annealer::new(AnnealParameters {
+        num_reads: 12,
+        ..anneal
+    })
+    .unwrap()
+    .sample(&problem, 7)
+    .unwrap();
+    assert_eq!(through_sapi.num_replicas(), 4);
+    assert_eq!(through_sapi.spins(), direct.spins());
+    assert_eq!(through_sapi.replica_energies(), direct.replica_energies());
+    // A stacked read's energy is the mean of its replica energies (H_eff is unknown).
+    let replica = through_sapi.replica_energies().unwrap();
+    for (r, e) in through_sapi.energies().iter().enumerate() {
+        let mean = replica[4 * r..4 * r + 4].iter().sum::<f64>() / 4.0;
+        assert!((e - mean).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn histogram_mode_and_heuristic_embedding() {
+    let server = serve(AnnealParameters::paper_ferl_simulated_annealing());
+    // A triangle needs a chain; the paper's SA finds its ground state (all aligned, E = -3 + 0.3).
+    let triangle = Ising::new(
+        vec![0.1, 0.1, 0.1],
+        [(0, 1, -1.0), (1, 2, -1.0), (0, 2, -1.0)],
+    )
+    .unwrap();
+    let set = sampler(&server, 1, AnswerMode::Histogram)
+        .sample(&triangle, 1)
+        .unwrap();
+    assert_eq!(set.total_occurrences(), 12);
+    let (best, energy) = set.lowest().unwrap();
+    assert!((energy - -3.3).abs() < 1e-9, "{energy}");
+    assert_eq!(set.read(best), &[-1, -1, -1]);
+    // Histogram answers cannot be stacked: a clear configuration error.
+    let config = ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("t")).unwrap();
+    let bad = DWaveSamplerConfig {
+        replicas: 2,
+        ..toml::from_str::<DWaveSamplerConfig>("num_reads = 3\nanswer_mode = \"histogram\"")
+            .unwrap()
+    };
+    let err = DWaveSampler::connect(Client::new(config).unwrap(), bad).unwrap_err();
+    assert!(err.to_string().contains("dwave.answer_mode"), "{err}");
+    assert!(toml::from_str::<DWaveSamplerConfig>("num_reads = 3\nreads = 4").is_err());
+}
+
+#[test]
+fn the_blocking_adapter_refuses_to_run_inside_a_runtime() {
+    let server = serve(AnnealParameters::paper_ferl_simulated_annealing());
+    let sampler = sampler(&server, 1, AnswerMode::Raw);
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .build()
+        .unwrap();
+    let err = runtime
+        .block_on(async { sampler.sample(&clamped_qbm(), 0) })
+        .unwrap_err();
+    assert!(err.to_string().contains("sample_async"), "{err}");
+}
