@@ -1,10 +1,11 @@
 //! Project automation: `cargo xtask <command>`.
 //!
-//! One module per command: [`experiment`] (the studies of the paper) and [`bench_peers`] (the
-//! annealer against the samplers people use today).
+//! One module per command: [`experiment`] (the studies of the paper), [`bench_peers`] (the
+//! annealer against the samplers people use today) and [`sapi_serve`] (the local SAPI server).
 
 mod bench_peers;
 mod experiment;
+mod sapi_serve;
 mod study_a;
 mod svg;
 
@@ -28,6 +29,8 @@ enum Command {
     Experiment(experiment::Args),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
     BenchPeers(bench_peers::Args),
+    /// Serve a local SAPI-compatible endpoint on 127.0.0.1 that anneals with sqa.
+    SapiServe(sapi_serve::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -38,5 +41,6 @@ fn main() -> anyhow::Result<()> {
         }
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
+        Some(Command::SapiServe(args)) => sapi_serve::run(&args),
     }
 }
