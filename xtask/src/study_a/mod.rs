@@ -18,8 +18,10 @@ use beamline_envs::{Env, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
 use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
 use serde::{Deserialize, Serialize};
 
+mod source;
 mod summary;
-use sqa::{AnnealParameters, Annealer};
+pub use source::{SampleSource, SamplerChoice};
+use sqa::AnnealParameters;
 use summary::summarise;
 
 /// The study's configuration (`configs/study-a.toml`; unknown keys rejected).
@@ -51,6 +53,14 @@ pub struct StudyConfig {
     pub tt24: Tt24Config,
     /// The annealer of the FERL agents.
     pub annealer: AnnealParameters,
+    /// Where the FERL agents' samples come from: `sqa` (default: `[annealer]` directly),
+    /// `local-sapi` (`[annealer]` behind a local SAPI server) or `dwave` (a QPU).
+    #[serde(default)]
+    pub sampler: SamplerChoice,
+    /// `DWaveSampler` settings for `local-sapi` and `dwave` (default: `[annealer]`'s reads and
+    /// replicas, raw answers).
+    #[serde(default)]
+    pub dwave: Option<dwave_client::DWaveSamplerConfig>,
     /// FERL settings (`replay` is overridden by the study's `replay` list).
     pub ferl: FerlConfig,
     /// DQN settings (without replay: a buffer and batch of 1).
@@ -176,6 +186,7 @@ fn optimality(
 
 fn train_one(
     config: &StudyConfig,
+    source: &SampleSource,
     key: &(String, bool, usize, usize),
 ) -> anyhow::Result<RunResult> {
     let start = Instant::now();
@@ -184,10 +195,8 @@ fn train_one(
     let state_dim = if config.variant == "binary" { 8 } else { 1 };
     let (optimality, log) = match algorithm.as_str() {
         "ferl" => {
-            let sampler = Annealer::new(AnnealParameters {
-                threads: 1,
-                ..config.annealer.clone()
-            })?;
+            let sampler = source.sampler()?;
+            let sampler = sampler.as_ref();
             let mut env = environment(config, config.tt24.max_steps)?;
             let mut agent = FerlAgent::new(
                 FerlConfig {
@@ -198,11 +207,11 @@ fn train_one(
                 2,
                 &mut rng,
             )?;
-            let log = agent.train(env.as_mut(), &sampler, steps, &mut rng)?;
+            let log = agent.train(env.as_mut(), sampler, steps, &mut rng)?;
             let mut failure = None;
             let o = optimality(config, |s| {
                 agent
-                    .greedy_action(s, &sampler, &mut rng)
+                    .greedy_action(s, sampler, &mut rng)
                     .unwrap_or_else(|e| {
                         failure = Some(e);
                         0
@@ -288,6 +297,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
             .append(true)
             .open(&runs_path)?,
     );
+    let source = SampleSource::start(config.sampler, &config.annealer, config.dwave.as_ref())?;
     let next = AtomicUsize::new(0);
     let fresh = Mutex::new(Vec::new());
     let failure = Mutex::new(None);
@@ -312,7 +322,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                     if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
                         break;
                     }
-                    match train_one(config, &jobs[i]) {
+                    match train_one(config, &source, &jobs[i]) {
                         Ok(result) => {
                             let line = serde_json::to_string(&result).unwrap_or_default();
                             if let Ok(mut f) = file.lock() {
@@ -381,6 +391,7 @@ pub fn default_out(name: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sqa::Annealer;
 
     fn tiny() -> StudyConfig {
         let mut config =
@@ -467,6 +478,35 @@ mod tests {
             assert_eq!((a.key(), a.optimality), (b.key(), b.optimality));
         }
         let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn the_local_sapi_code_path_gives_the_sqa_numbers() {
+        // The same FERL runs with samples from the annealer directly and through SAPI (the
+        // local server, DWaveSampler, qp encoding, polling, unembedding): identical results.
+        let mut config = tiny();
+        config.algorithms = vec!["ferl".into()];
+        config.replay = vec![true];
+        config.training_steps = vec![4];
+        config.runs = 1;
+        let key = ("ferl".to_string(), true, 4, 0);
+        let direct = SampleSource::start(SamplerChoice::Sqa, &config.annealer, None).unwrap();
+        let local = SampleSource::start(SamplerChoice::LocalSapi, &config.annealer, None).unwrap();
+        let a = train_one(&config, &direct, &key).unwrap();
+        let b = train_one(&config, &local, &key).unwrap();
+        assert_eq!(
+            (a.optimality, a.episodes, a.anneals),
+            (b.optimality, b.episodes, b.anneals)
+        );
+        assert!(a.anneals > 0);
+        // One line of config switches a study over.
+        let text = std::fs::read_to_string(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
+        )
+        .unwrap();
+        let with_line: StudyConfig =
+            toml::from_str(&format!("sampler = \"local-sapi\"\n{text}")).unwrap();
+        assert_eq!(with_line.sampler, SamplerChoice::LocalSapi);
     }
 
     #[test]
