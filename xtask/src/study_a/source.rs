@@ -34,7 +34,7 @@ pub enum SampleSource {
     /// A SAPI endpoint (local or remote) and the sampler settings.
     Sapi {
         /// The client configuration.
-        client: ClientConfig,
+        client: Box<ClientConfig>,
         /// `DWaveSampler` settings.
         sampler: DWaveSamplerConfig,
         /// The local server, kept alive for the study.
@@ -79,7 +79,7 @@ impl SampleSource {
                 let client =
                     ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("local"))?;
                 SampleSource::Sapi {
-                    client,
+                    client: Box::new(client),
                     sampler: dwave
                         .cloned()
                         .unwrap_or_else(|| defaults(Some(LOCAL_SOLVER.into()), false)),
@@ -87,7 +87,7 @@ impl SampleSource {
                 }
             }
             SamplerChoice::Dwave => SampleSource::Sapi {
-                client: ClientConfig::load(ConfigOptions::default())?,
+                client: Box::new(ClientConfig::load(ConfigOptions::default())?),
                 sampler: dwave.cloned().unwrap_or_else(|| defaults(None, true)),
                 _server: None,
             },
@@ -101,7 +101,7 @@ impl SampleSource {
             SampleSource::Sapi {
                 client, sampler, ..
             } => Box::new(DWaveSampler::connect(
-                Client::new(client.clone())?,
+                Client::new(client.as_ref().clone())?,
                 sampler.clone(),
             )?),
         })
