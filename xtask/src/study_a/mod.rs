@@ -504,8 +504,9 @@ mod tests {
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
         )
         .unwrap();
-        let with_line: StudyConfig =
-            toml::from_str(&format!("sampler = \"local-sapi\"\n{text}")).unwrap();
+        assert_eq!(text.matches("sampler = \"sqa\"").count(), 1);
+        let switched = text.replace("sampler = \"sqa\"", "sampler = \"local-sapi\"");
+        let with_line: StudyConfig = toml::from_str(&switched).unwrap();
         assert_eq!(with_line.sampler, SamplerChoice::LocalSapi);
     }
 
