@@ -736,6 +736,75 @@ fn fresh_label() -> String {
     )
 }
 
+/// One entry of the Metadata API's region list.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Region {
+    /// Region code (`"eu-central-1"`).
+    pub code: String,
+    /// Human-readable name.
+    #[serde(default)]
+    pub name: String,
+    /// Its SAPI endpoint.
+    pub endpoint: String,
+}
+
+/// Resolves a configured region to its SAPI endpoint through the Metadata API
+/// (`GET {metadata}/regions/`), as the official client does: when the call fails, a warning and
+/// the regional endpoint pattern of a known region; an unknown region is an error.
+pub async fn resolve_region(config: &mut ClientConfig) -> Result<()> {
+    if !config.needs_region_lookup() {
+        return Ok(());
+    }
+    let region = config.region.clone().unwrap_or_default();
+    let url = format!("{}regions/", config.metadata_endpoint);
+    let fetched = async {
+        let http = reqwest::Client::builder()
+            .timeout(config.request_timeout)
+            .user_agent(USER_AGENT)
+            .build()
+            .map_err(|e| e.to_string())?;
+        let response = http
+            .get(&url)
+            .header("Accept", media::REGIONS.accept())
+            .send()
+            .await
+            .map_err(|e| transport_detail(&e))?;
+        if !response.status().is_success() {
+            return Err(format!("HTTP {}", response.status().as_u16()));
+        }
+        let content_type = response
+            .headers()
+            .get("content-type")
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_string);
+        media::REGIONS.check(content_type.as_deref())?;
+        let body = response.bytes().await.map_err(|e| transport_detail(&e))?;
+        serde_json::from_slice::<Vec<Region>>(&body).map_err(|e| format!("malformed JSON: {e}"))
+    }
+    .await;
+    match fetched {
+        Ok(regions) => {
+            let found = regions.iter().find(|r| r.code == region).ok_or_else(|| {
+                let known: Vec<&str> = regions.iter().map(|r| r.code.as_str()).collect();
+                ClientError::Config {
+                    field: "region".into(),
+                    detail: format!(
+                        "unknown region {region:?}; the Metadata API knows {}",
+                        known.join(", ")
+                    ),
+                }
+            })?;
+            config.endpoint = crate::config::check_endpoint(&found.endpoint)?;
+        }
+        Err(detail) => {
+            warn!(%detail, region, "Metadata API unavailable; using the default regional endpoint");
+            config.endpoint =
+                crate::config::check_endpoint(&crate::config::region_endpoint(&region)?)?;
+        }
+    }
+    Ok(())
+}
+
 /// Decodes a `qp` answer value (as [`Client::wait`] returns it).
 pub fn decode_answer(
     value: &serde_json::Value,

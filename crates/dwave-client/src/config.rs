@@ -109,6 +109,10 @@ pub struct ClientConfig {
     pub headers: Vec<(String, String)>,
     /// Send submissions zlib-compressed with `Content-Encoding: deflate`.
     pub compress: bool,
+    /// The region the endpoint came from, when no endpoint was given.
+    pub region: Option<String>,
+    /// The Metadata API that maps regions to endpoints.
+    pub metadata_endpoint: String,
 }
 
 /// Options set explicitly by the caller; every `None` falls through to the environment, the
@@ -199,10 +203,26 @@ impl ClientConfig {
     }
 
     fn from_level(level: &Level, token: ApiToken) -> Result<Self> {
-        let endpoint = match (level.get("endpoint"), level.get("region")) {
-            (Some(endpoint), _) => endpoint.clone(),
-            (None, Some(region)) => region_endpoint(region)?,
-            (None, None) => DEFAULT_ENDPOINT.to_string(),
+        let metadata_endpoint = check_endpoint(
+            level
+                .get("metadata_api_endpoint")
+                .map_or(DEFAULT_METADATA_ENDPOINT, String::as_str),
+        )?;
+        let custom_metadata = metadata_endpoint != DEFAULT_METADATA_ENDPOINT;
+        let (endpoint, region) = match (level.get("endpoint"), level.get("region")) {
+            (Some(endpoint), _) => (endpoint.clone(), None),
+            // A region the default Metadata API does not know is an error now; with another
+            // Metadata API it is resolved by `resolve_region`.
+            (None, Some(region))
+                if custom_metadata && !KNOWN_REGIONS.contains(&region.as_str()) =>
+            {
+                (DEFAULT_ENDPOINT.to_string(), Some(region.clone()))
+            }
+            (None, Some(region)) => (region_endpoint(region)?, Some(region.clone())),
+            (None, None) => (
+                DEFAULT_ENDPOINT.to_string(),
+                Some(DEFAULT_REGION.to_string()),
+            ),
         };
         let endpoint = check_endpoint(&endpoint)?;
         let seconds = |key: &str| -> Result<Option<Duration>> {
@@ -263,7 +283,21 @@ impl ClientConfig {
                 .transpose()?
                 .unwrap_or_default(),
             compress,
+            region,
+            metadata_endpoint,
         })
+    }
+
+    /// Whether the endpoint must be asked of the Metadata API: a region was configured (not an
+    /// endpoint), and it is not the default region with the default Metadata API, which the
+    /// official client short-circuits without a call.
+    pub fn needs_region_lookup(&self) -> bool {
+        match &self.region {
+            None => false,
+            Some(region) => {
+                region != DEFAULT_REGION || self.metadata_endpoint != DEFAULT_METADATA_ENDPOINT
+            }
+        }
     }
 
     /// A configuration for a known endpoint and token, everything else default (for tests and

@@ -34,7 +34,7 @@ mod sampler;
 pub mod server;
 mod solver;
 
-pub use client::{Client, Job, ProblemStatus, decode_answer};
+pub use client::{Client, Job, ProblemStatus, Region, decode_answer, resolve_region};
 pub use config::{
     ApiToken, ClientConfig, ConfigOptions, DEFAULT_ENDPOINT, DEFAULT_METADATA_ENDPOINT,
     DEFAULT_REGION, KNOWN_REGIONS, PollStrategy, RetryPolicy, check_endpoint, region_endpoint,

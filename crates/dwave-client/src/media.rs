@@ -26,6 +26,13 @@ pub const ANSWER: MediaType = MediaType {
     below_major: 4,
 };
 
+/// `GET {metadata}/regions/` (the Metadata API).
+pub const REGIONS: MediaType = MediaType {
+    essence: "application/vnd.dwave.metadata.regions+json",
+    min: (1, 0),
+    below_major: 2,
+};
+
 const fn v3(essence: &'static str) -> MediaType {
     MediaType {
         essence,
@@ -35,9 +42,13 @@ const fn v3(essence: &'static str) -> MediaType {
 }
 
 impl MediaType {
-    /// The `Accept` header value (`...; version=3.0.0`).
+    /// The `Accept` header value (`...; version=3.0.0`, or the type's own major version).
     pub fn accept(&self) -> String {
-        format!("{}; version=3.0.0", self.essence)
+        format!(
+            "{}; version={}.0.0",
+            self.essence,
+            self.min.0.max(self.below_major - 1)
+        )
     }
 
     /// The `Content-Type` a server sends with a 2xx answer.

@@ -124,3 +124,74 @@ async fn local_checks_and_server_errors_are_typed() {
     assert_eq!(server.problems_received(), 0);
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regions_resolve_through_the_metadata_api() {
+    use dwave_client::{ClientConfig, ConfigOptions, resolve_region};
+    let server = common::server().await;
+    let metadata = format!("http://{}/metadata/v1/", server.addr());
+    let env = |metadata: String| {
+        move |key: &str| match key {
+            "DWAVE_API_TOKEN" => Some(common::TOKEN.to_string()),
+            "DWAVE_METADATA_API_ENDPOINT" => Some(metadata.clone()),
+            _ => None,
+        }
+    };
+    let region = |r: &str| ConfigOptions {
+        region: Some(r.into()),
+        ..ConfigOptions::default()
+    };
+    let mut config =
+        ClientConfig::resolve(region("eu-central-1"), &env(metadata.clone()), &[]).unwrap();
+    assert!(config.needs_region_lookup());
+    resolve_region(&mut config).await.unwrap();
+    assert_eq!(config.endpoint, server.endpoint());
+    // The resolved endpoint works.
+    assert_eq!(
+        dwave_client::Client::new(config)
+            .unwrap()
+            .solvers()
+            .await
+            .unwrap()
+            .len(),
+        2
+    );
+    // A region the Metadata API does not list is an error naming it.
+    let mut config = ClientConfig::resolve(region("mars-1"), &env(metadata.clone()), &[]).unwrap();
+    let err = resolve_region(&mut config).await.unwrap_err();
+    assert!(err.to_string().contains("mars-1"), "{err}");
+    // An unreachable Metadata API falls back to the regional pattern of a known region.
+    let mut config = ClientConfig::resolve(
+        region("na-east-1"),
+        &env("http://127.0.0.1:9/metadata/v1/".into()),
+        &[],
+    )
+    .unwrap();
+    config.request_timeout = std::time::Duration::from_secs(1);
+    resolve_region(&mut config).await.unwrap();
+    assert_eq!(
+        config.endpoint,
+        "https://na-east-1.cloud.dwavesys.com/sapi/v2/"
+    );
+    // The default region with the default Metadata API needs no call at all.
+    let only_token = |key: &str| (key == "DWAVE_API_TOKEN").then(|| "t".to_string());
+    let config = ClientConfig::resolve(ConfigOptions::default(), &only_token, &[]).unwrap();
+    assert!(!config.needs_region_lookup());
+    assert_eq!(config.endpoint, dwave_client::DEFAULT_ENDPOINT);
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn backoff_polling_also_gets_the_answer() {
+    let server = common::server().await;
+    let mut config = common::client(&server).config().clone();
+    config.poll_strategy = dwave_client::PollStrategy::Backoff;
+    let client = dwave_client::Client::new(config).unwrap();
+    let solver = client.solver("sim_chimera_2").await.unwrap();
+    let job = Job::new(cell_problem())
+        .param("num_reads", 5)
+        .param("answer_mode", "raw");
+    let answers = client.sample(&solver, &[job], None).await.unwrap();
+    assert_eq!(answers[0].as_ref().unwrap().num_solutions(), 5);
+    server.shutdown().await;
+}

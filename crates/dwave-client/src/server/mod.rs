@@ -3,7 +3,8 @@
 //! It serves the routes the official client uses (spec §3), in the same media types and the
 //! same `qp` encoding, accepts zlib-compressed submissions, keeps each problem's life
 //! (PENDING -> IN_PROGRESS -> COMPLETED / FAILED / CANCELLED) behind a job queue, long-polls,
-//! cancels, lists problems by label, and injects faults on demand ([`ArmedFault`]).
+//! cancels, lists problems by label, and injects faults on demand ([`ArmedFault`]). It also
+//! answers the Metadata API's region list (`/metadata/v1/regions/`) with itself for every region.
 //!
 //! ```
 //! # #[tokio::main(flavor = "current_thread")] async fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -228,6 +229,7 @@ pub(crate) struct Served {
 /// State shared by the handlers and the worker.
 #[derive(Debug)]
 pub(crate) struct Shared {
+    pub addr: SocketAddr,
     pub solvers: Vec<Served>,
     pub token: Option<String>,
     pub store: state::Store,
@@ -258,8 +260,11 @@ impl LocalSapi {
                 solver,
             });
         }
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", config.port)).await?;
+        let addr = listener.local_addr()?;
         let (queue, jobs) = mpsc::unbounded_channel();
         let shared = Arc::new(Shared {
+            addr,
             solvers,
             token: config.token,
             store: state::Store::default(),
@@ -269,8 +274,6 @@ impl LocalSapi {
             next_seed: AtomicU64::new(config.seed),
             received: Mutex::new(HashMap::new()),
         });
-        let listener = tokio::net::TcpListener::bind(("127.0.0.1", config.port)).await?;
-        let addr = listener.local_addr()?;
         tokio::spawn(routes::work(Arc::clone(&shared), jobs));
         let (stop, stopped) = oneshot::channel::<()>();
         let app = routes::router(Arc::clone(&shared));

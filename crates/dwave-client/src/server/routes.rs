@@ -38,6 +38,7 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
         .route("/sapi/v2/problems/{id}/", get(get_problem))
         .route("/sapi/v2/problems/{id}", get(get_problem))
         .route("/sapi/v2/problems/{id}/answer", get(get_answer))
+        .route("/metadata/v1/regions/", get(regions))
         .with_state(shared)
 }
 
@@ -117,6 +118,15 @@ fn guarded(shared: &Shared, headers: &HeaderMap, route: Route) -> Result<Option<
         Some(response) => Err(response),
         None => Ok(fault),
     }
+}
+
+/// The Metadata API's region list: every known region, all served here.
+async fn regions(State(shared): App) -> Response {
+    let list: Vec<Value> = crate::config::KNOWN_REGIONS
+        .iter()
+        .map(|code| json!({"code": code, "name": format!("{code} (local)"), "endpoint": format!("http://{}/sapi/v2/", shared.addr)}))
+        .collect();
+    reply(media::REGIONS, &json!(list), &None)
 }
 
 async fn list_solvers(State(shared): App, headers: HeaderMap) -> Response {
