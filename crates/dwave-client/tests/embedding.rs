@@ -230,6 +230,38 @@ fn impossible_embeddings_fail_clearly() {
 }
 
 #[test]
+fn dense_graphs_embed_in_a_tight_target() {
+    // 100 random 9-variable graphs (each edge with probability 1/2) into chimera(2, 2, 4), whose
+    // 32 qubits hold at most K9: every one is embeddable, and the heuristic finds every one.
+    use rand::{RngExt, SeedableRng};
+    let target = Chimera::new(2, 2, 4).unwrap().graph();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut longest = 0;
+    for trial in 0..100 {
+        let mut couplings = Vec::new();
+        for a in 0..9 {
+            for b in a + 1..9 {
+                if rng.random_bool(0.5) {
+                    couplings.push((a, b, 1.0));
+                }
+            }
+        }
+        let problem = Ising::new(vec![0.0; 9], couplings).unwrap();
+        let params = EmbedParameters {
+            seed: trial,
+            ..EmbedParameters::default()
+        };
+        let embedding = find_embedding(&problem, &target, &params)
+            .unwrap_or_else(|e| panic!("instance {trial}: {e}"));
+        assert_minor(&embedding, &problem, &target);
+        longest = longest.max(embedding.max_chain_length());
+    }
+    println!(
+        "100 dense 9-variable graphs in chimera(2, 2, 4): all embedded, longest chain {longest}"
+    );
+}
+
+#[test]
 fn larger_graphs_embed_in_pegasus() {
     // K12 in Pegasus(4) (264 qubits): chains needed, found deterministically.
     let k12: Vec<(usize, usize, f64)> = (0..12)
