@@ -476,7 +476,8 @@ impl Client {
     }
 
     /// Submits `jobs` in one POST and waits for all of them: one answer or typed error per
-    /// job, in order. `deadline` bounds the wait after the submission.
+    /// job, in order, with energies that include each problem's offset. `deadline` bounds the
+    /// wait after the submission.
     pub async fn sample(
         &self,
         solver: &SolverDescription,
@@ -498,8 +499,12 @@ impl Client {
         }
         let answers = self.wait(accepted, deadline).await;
         for (slot, answer) in slots.into_iter().zip(answers) {
-            let problem_type = jobs[slot].problem.problem_type;
-            results[slot] = Some(answer.and_then(|value| decode_answer(&value, problem_type)));
+            let problem = &jobs[slot].problem;
+            results[slot] = Some(
+                answer
+                    .and_then(|value| decode_answer(&value, problem.problem_type))
+                    .map(|answer| with_offset(answer, problem.offset)),
+            );
         }
         Ok(results
             .into_iter()
@@ -734,6 +739,18 @@ fn fresh_label() -> String {
         rand::random::<u64>(),
         rand::random::<u64>()
     )
+}
+
+/// The submitted offset, handled as the official client does: added to the energies unless
+/// the answer says which offset they already include, and recorded in `offset` either way.
+fn with_offset(mut answer: Answer, submitted: f64) -> Answer {
+    if answer.offset.is_none() {
+        for e in &mut answer.energies {
+            *e += submitted;
+        }
+        answer.offset = Some(submitted);
+    }
+    answer
 }
 
 /// One entry of the Metadata API's region list.

@@ -71,9 +71,11 @@ async fn raw_and_histogram_answers_decode_to_the_ground_state() {
     assert_eq!(raw.num_solutions(), 50);
     assert_eq!(raw.active_variables, (0..8).collect::<Vec<_>>());
     assert_eq!(raw.num_variables, 32);
-    // Energies as sent exclude the offset; each matches its solution.
+    // The server sends energies without the offset and no `offset`; the client adds the
+    // submitted one, as the official client does. Each energy matches its solution.
+    assert_eq!(raw.offset, Some(problem.offset));
     for r in 0..raw.num_solutions() {
-        let e = problem.energy(&raw.active_variables, raw.solution(r)) - problem.offset;
+        let e = problem.energy(&raw.active_variables, raw.solution(r));
         assert!((e - raw.energies[r]).abs() < 1e-12);
     }
     let hist = answers[1].as_ref().unwrap();
@@ -81,7 +83,7 @@ async fn raw_and_histogram_answers_decode_to_the_ground_state() {
     assert!(hist.energies.windows(2).all(|w| w[0] <= w[1]));
     // The paper's SA schedule (180 steps, kT -> 0) finds the 8-spin ground state.
     assert!(
-        (hist.energies[0] + problem.offset - ground).abs() < 1e-9,
+        (hist.energies[0] - ground).abs() < 1e-9,
         "{} vs {ground}",
         hist.energies[0]
     );
@@ -193,5 +195,57 @@ async fn backoff_polling_also_gets_the_answer() {
         .param("answer_mode", "raw");
     let answers = client.sample(&solver, &[job], None).await.unwrap();
     assert_eq!(answers[0].as_ref().unwrap().num_solutions(), 5);
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn qubo_problems_and_defective_solvers() {
+    use dwave_client::server::{LocalSapi, ServerConfig, SimulatedSolver};
+    // Qubit 3 and coupler (0, 5) broken: the solver does not list them.
+    let solver = SimulatedSolver::chimera("defective", 1)
+        .unwrap()
+        .with_defects(vec![3], vec![(0, 5)]);
+    let server = LocalSapi::start(ServerConfig::new(vec![solver]))
+        .await
+        .unwrap();
+    let client = common::client(&server);
+    let solver = client.solver("defective").await.unwrap();
+    assert!(!solver.properties.qubits.contains(&3));
+    assert!(!solver.properties.couplers.contains(&(0, 5)));
+    assert_eq!(solver.working_graph().unwrap().nodes().len(), 7);
+    for (a, b) in [(3, 4), (0, 5)] {
+        let off = StructuredProblem::new(ProblemType::Ising, [], [(a, b, 1.0)], 0.0).unwrap();
+        let err = client
+            .sample(&solver, &[Job::new(off)], None)
+            .await
+            .unwrap_err();
+        assert!(matches!(err, ClientError::ProblemStructure { .. }), "{err}");
+    }
+    // A QUBO, -x0 - x4 + 0.5 x1 + 2 x0 x4 - x1 x4 + 3: its minimum is x = (0, 1, 1) over
+    // (x0, x1, x4), E = -1 + 0.5 - 1 + 3 = 1.5 (by hand over the 8 states).
+    let qubo = StructuredProblem::new(
+        ProblemType::Qubo,
+        [(0, -1.0), (4, -1.0), (1, 0.5)],
+        [(0, 4, 2.0), (1, 4, -1.0)],
+        3.0,
+    )
+    .unwrap();
+    let job = Job::new(qubo.clone())
+        .param("num_reads", 20)
+        .param("answer_mode", "histogram");
+    let answers = client.sample(&solver, &[job], None).await.unwrap();
+    let answer = answers[0].as_ref().unwrap();
+    assert_eq!(answer.active_variables, vec![0, 1, 4]);
+    assert!(answer.values.iter().all(|&v| v == 0 || v == 1));
+    assert_eq!(answer.solution(0), &[0, 1, 1]);
+    assert!(
+        (answer.energies[0] - 1.5).abs() < 1e-12,
+        "{}",
+        answer.energies[0]
+    );
+    for r in 0..answer.num_solutions() {
+        let e = qubo.energy(&answer.active_variables, answer.solution(r));
+        assert!((e - answer.energies[r]).abs() < 1e-12);
+    }
     server.shutdown().await;
 }
