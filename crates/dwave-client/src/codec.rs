@@ -463,18 +463,28 @@ pub fn encode_f64(values: &[f64]) -> String {
 
 /// Float64 little-endian values from base64; `field` names the field in errors.
 pub fn decode_f64(field: &str, text: &str) -> Result<Vec<f64>> {
+    let words = decode_words::<8>(field, text, "float64")?;
+    Ok(words.into_iter().map(f64::from_le_bytes).collect())
+}
+
+/// Base64 text as little-endian words of `N` bytes.
+fn decode_words<const N: usize>(field: &str, text: &str, what: &str) -> Result<Vec<[u8; N]>> {
     let bytes = STANDARD
         .decode(text)
         .map_err(|e| codec(field, e.to_string()))?;
-    if bytes.len() % 8 != 0 {
+    if bytes.len() % N != 0 {
         return Err(codec(
             field,
-            format!("{} bytes is not a whole number of float64", bytes.len()),
+            format!("{} bytes is not a whole number of {what}", bytes.len()),
         ));
     }
     Ok(bytes
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+        .chunks_exact(N)
+        .map(|c| {
+            let mut word = [0u8; N];
+            word.copy_from_slice(c);
+            word
+        })
         .collect())
 }
 
@@ -486,19 +496,8 @@ pub fn encode_i32(values: &[i32]) -> String {
 
 /// Int32 little-endian values from base64; `field` names the field in errors.
 pub fn decode_i32(field: &str, text: &str) -> Result<Vec<i32>> {
-    let bytes = STANDARD
-        .decode(text)
-        .map_err(|e| codec(field, e.to_string()))?;
-    if bytes.len() % 4 != 0 {
-        return Err(codec(
-            field,
-            format!("{} bytes is not a whole number of int32", bytes.len()),
-        ));
-    }
-    Ok(bytes
-        .chunks_exact(4)
-        .map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect())
+    let words = decode_words::<4>(field, text, "int32")?;
+    Ok(words.into_iter().map(i32::from_le_bytes).collect())
 }
 
 #[cfg(test)]
