@@ -14,6 +14,9 @@
 //! two neighbouring chains can settle on one qubit for ever when every free root is boxed in by
 //! other chains: on dense 9-variable graphs in chimera(2, 2, 4), 4.5 % of instances failed
 //! without it and none of 200 with it.
+//!
+//! Once no qubit is shared, a chain-length reduction phase re-places every chain through free
+//! qubits only and keeps it where it is no longer (shorter chains break less often on a QPU).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -108,12 +111,10 @@ pub fn find_embedding(
                 break;
             }
             if best.0 <= 1 {
-                let chains = search
-                    .chains
-                    .iter()
-                    .map(|c| c.iter().map(|&g| graph.qubits[g]).collect())
-                    .collect();
-                return Embedding::new(chains, problem, target);
+                let found = search.embedding(problem, target)?;
+                search.shorten(&neighbours, &mut rng, params.max_no_improvement.max(2));
+                // The shortened chains are valid by construction; the check is the backstop.
+                return Ok(search.embedding(problem, target).unwrap_or(found));
             }
             order.shuffle(&mut rng);
             for &v in &order {
@@ -148,6 +149,8 @@ struct Search<'g> {
     /// Rounds each qubit has ended shared: the rising penalty that breaks stalemates.
     history: Vec<f64>,
     alpha: f64,
+    /// During chain-length reduction: used qubits cannot be entered at all.
+    free_only: bool,
 }
 
 impl<'g> Search<'g> {
@@ -157,8 +160,64 @@ impl<'g> Search<'g> {
             chains: vec![Vec::new(); n],
             usage: vec![0; graph.qubits.len()],
             history: vec![0.0; graph.qubits.len()],
+            free_only: false,
             alpha: (graph.qubits.len() as f64).max(2.0),
         }
+    }
+
+    /// The chains in the target's qubit numbering, checked.
+    fn embedding(
+        &self,
+        problem: &Ising,
+        target: &HardwareGraph,
+    ) -> Result<Embedding, EmbeddingError> {
+        let chains = self
+            .chains
+            .iter()
+            .map(|c| c.iter().map(|&g| self.graph.qubits[g]).collect())
+            .collect();
+        Embedding::new(chains, problem, target)
+    }
+
+    /// Chain-length reduction once no qubit is shared: every chain is lifted and re-placed
+    /// through free qubits only, and kept if it is no longer than before, until `patience`
+    /// rounds pass without the number of qubits used going down.
+    fn shorten(&mut self, neighbours: &[Vec<usize>], rng: &mut Xoshiro256PlusPlus, patience: u32) {
+        self.free_only = true;
+        let mut order: Vec<usize> = (0..self.chains.len()).collect();
+        let mut stale = 0;
+        while stale < patience {
+            let before = self.score().2;
+            order.shuffle(rng);
+            for &v in &order {
+                let placed: Vec<usize> = neighbours[v]
+                    .iter()
+                    .copied()
+                    .filter(|&u| !self.chains[u].is_empty())
+                    .collect();
+                if placed.is_empty() {
+                    continue;
+                }
+                let old = self.chains[v].clone();
+                self.lift(v);
+                let (chain, cost) = self.steiner_chain(&placed, rng);
+                let chain = if cost.is_finite() && chain.len() <= old.len() {
+                    chain
+                } else {
+                    old
+                };
+                for &g in &chain {
+                    self.usage[g] += 1;
+                }
+                self.chains[v] = chain;
+            }
+            if self.score().2 < before {
+                stale = 0;
+            } else {
+                stale += 1;
+            }
+        }
+        self.free_only = false;
     }
 
     /// (largest number of chains on one qubit, qubits shared by several chains, qubits used),
@@ -170,6 +229,13 @@ impl<'g> Search<'g> {
     }
 
     fn weight(&self, g: usize) -> f64 {
+        if self.free_only {
+            return if self.usage[g] == 0 {
+                1.0
+            } else {
+                f64::INFINITY
+            };
+        }
         self.alpha.powi(self.usage[g].min(12) as i32) * (1.0 + self.history[g])
     }
 
@@ -199,7 +265,7 @@ impl<'g> Search<'g> {
         let chain = if placed.is_empty() {
             vec![self.random_free_qubit(rng)]
         } else {
-            self.steiner_chain(&placed, rng)
+            self.steiner_chain(&placed, rng).0
         };
         for &g in &chain {
             self.usage[g] += 1;
@@ -215,8 +281,9 @@ impl<'g> Search<'g> {
         candidates[rng.random_range(0..candidates.len())]
     }
 
-    /// The root of least total cost and the shortest paths from it to each neighbour chain.
-    fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> Vec<usize> {
+    /// The root of least total cost and the shortest paths from it to each neighbour chain,
+    /// with that cost (infinite when some neighbour chain cannot be reached).
+    fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> (Vec<usize>, f64) {
         let t = self.graph.qubits.len();
         let trees: Vec<(Vec<f64>, Vec<usize>)> = placed
             .iter()
@@ -247,7 +314,7 @@ impl<'g> Search<'g> {
         }
         chain.sort_unstable();
         chain.dedup();
-        chain
+        (chain, best.0)
     }
 
     /// Vertex-weighted distances from `sources`: reaching `g` costs `weight(g)`; a source's own
