@@ -723,7 +723,8 @@ fn parse_json<T: serde::de::DeserializeOwned>(what: &str, body: &[u8]) -> Result
 }
 
 fn zlib(body: &[u8]) -> Result<Vec<u8>> {
-    let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    // The fastest level: a submission is mostly base64 of NaN runs, which compress well anyway.
+    let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
     encoder
         .write_all(body)
         .and_then(|()| encoder.finish())

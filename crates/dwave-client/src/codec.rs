@@ -164,18 +164,25 @@ pub fn encode_problem(
         solver: "(encoding)".into(),
         detail,
     })?;
-    let active = problem.active();
-    let lin: Vec<f64> = qubits
-        .iter()
-        .map(|q| match problem.linear.get(q) {
-            Some(&h) => h,
-            None if active.contains(q) => 0.0,
-            None => f64::NAN,
-        })
-        .collect();
+    let active_set = problem.active();
+    let active = Membership::new(active_set.iter().copied());
+    // NaN everywhere, then the active qubits at their positions in the solver's order.
+    let mut position = Vec::new();
+    for (i, &q) in qubits.iter().enumerate() {
+        if active.contains(q) {
+            if q >= position.len() {
+                position.resize(q + 1, usize::MAX);
+            }
+            position[q] = i;
+        }
+    }
+    let mut lin = vec![f64::NAN; qubits.len()];
+    for &q in &active_set {
+        lin[position[q]] = problem.linear.get(&q).copied().unwrap_or(0.0);
+    }
     let quad: Vec<f64> = couplers
         .iter()
-        .filter(|(a, b)| active.contains(a) && active.contains(b))
+        .filter(|&&(a, b)| active.contains(a) && active.contains(b))
         .map(|&(a, b)| {
             problem
                 .quadratic
@@ -219,11 +226,11 @@ pub fn decode_problem(
         .filter(|(_, h)| !h.is_nan())
         .map(|(&q, &h)| (q, h))
         .collect();
-    let active: BTreeSet<usize> = linear.iter().map(|&(q, _)| q).collect();
+    let active = Membership::new(linear.iter().map(|&(q, _)| q));
     let used: Vec<(usize, usize)> = couplers
         .iter()
         .copied()
-        .filter(|(a, b)| active.contains(a) && active.contains(b))
+        .filter(|&(a, b)| active.contains(a) && active.contains(b))
         .collect();
     let quad = decode_f64("quad", &data.quad)?;
     if quad.len() != used.len() {
@@ -244,29 +251,52 @@ pub fn decode_problem(
     )
 }
 
+/// Which qubits are active, as a dense bitmap: the solver's coupler list (tens of thousands on
+/// Pegasus) is walked once per problem, and a set lookup per coupler end would dominate.
+struct Membership(Vec<bool>);
+
+impl Membership {
+    fn new(qubits: impl IntoIterator<Item = usize>) -> Self {
+        let mut dense = Vec::new();
+        for q in qubits {
+            if q >= dense.len() {
+                dense.resize(q + 1, false);
+            }
+            dense[q] = true;
+        }
+        Membership(dense)
+    }
+
+    fn contains(&self, q: usize) -> bool {
+        self.0.get(q).copied().unwrap_or(false)
+    }
+}
+
 /// Checks that every term of `problem` lies on the solver's graph.
 pub fn check_structure(
     problem: &StructuredProblem,
     qubits: &[usize],
     couplers: &[(usize, usize)],
 ) -> std::result::Result<(), String> {
-    let qubit_set: BTreeSet<usize> = qubits.iter().copied().collect();
-    if let Some(q) = problem
-        .active()
-        .into_iter()
-        .find(|q| !qubit_set.contains(q))
-    {
+    // One pass over the solver's lists, crossing off what the (small) problem needs.
+    let mut missing = problem.active();
+    for q in qubits {
+        if missing.is_empty() {
+            break;
+        }
+        missing.remove(q);
+    }
+    if let Some(q) = missing.first() {
         return Err(format!("qubit {q} is not a working qubit"));
     }
-    let coupler_set: BTreeSet<(usize, usize)> = couplers
-        .iter()
-        .map(|&(a, b)| (a.min(b), a.max(b)))
-        .collect();
-    if let Some((a, b)) = problem
-        .quadratic
-        .keys()
-        .find(|key| !coupler_set.contains(key))
-    {
+    let mut missing: BTreeSet<(usize, usize)> = problem.quadratic.keys().copied().collect();
+    for &(a, b) in couplers {
+        if missing.is_empty() {
+            break;
+        }
+        missing.remove(&(a.min(b), a.max(b)));
+    }
+    if let Some((a, b)) = missing.first() {
         return Err(format!("coupler ({a}, {b}) is not a working coupler"));
     }
     Ok(())

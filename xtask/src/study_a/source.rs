@@ -75,7 +75,11 @@ impl SampleSource {
                     });
                 solver.h_max = 1e9;
                 solver.j_max = 1e9;
-                let server = BackgroundSapi::start(ServerConfig::new(vec![solver]))?;
+                let mut config = ServerConfig::new(vec![solver]);
+                config.inline_answers = true;
+                // One worker per study thread: the local "QPU" must not serialise the study.
+                config.workers = std::thread::available_parallelism().map_or(1, usize::from);
+                let server = BackgroundSapi::start(config)?;
                 let client =
                     ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("local"))?;
                 SampleSource::Sapi {

@@ -205,6 +205,11 @@ pub struct ServerConfig {
     pub seed: u64,
     /// Port on 127.0.0.1; 0 picks a free one.
     pub port: u16,
+    /// Put the answer of a COMPLETED problem into poll answers too (SAPI may; it saves the
+    /// client a `GET problems/{id}/`). Off by default, so that tests exercise that request.
+    pub inline_answers: bool,
+    /// Problems annealed side by side (1, the default, anneals one at a time like a QPU).
+    pub workers: usize,
 }
 
 impl ServerConfig {
@@ -215,6 +220,8 @@ impl ServerConfig {
             token: None,
             seed: 0,
             port: 0,
+            inline_answers: false,
+            workers: 1,
         }
     }
 }
@@ -230,6 +237,7 @@ pub(crate) struct Served {
 #[derive(Debug)]
 pub(crate) struct Shared {
     pub addr: SocketAddr,
+    pub inline_answers: bool,
     pub solvers: Vec<Served>,
     pub token: Option<String>,
     pub store: state::Store,
@@ -262,9 +270,11 @@ impl LocalSapi {
         }
         let listener = tokio::net::TcpListener::bind(("127.0.0.1", config.port)).await?;
         let addr = listener.local_addr()?;
+        let workers = config.workers.max(1);
         let (queue, jobs) = mpsc::unbounded_channel();
         let shared = Arc::new(Shared {
             addr,
+            inline_answers: config.inline_answers,
             solvers,
             token: config.token,
             store: state::Store::default(),
@@ -274,10 +284,17 @@ impl LocalSapi {
             next_seed: AtomicU64::new(config.seed),
             received: Mutex::new(HashMap::new()),
         });
-        tokio::spawn(routes::work(Arc::clone(&shared), jobs));
+        let jobs = Arc::new(tokio::sync::Mutex::new(jobs));
+        for _ in 0..workers {
+            tokio::spawn(routes::work(Arc::clone(&shared), Arc::clone(&jobs)));
+        }
         let (stop, stopped) = oneshot::channel::<()>();
         let app = routes::router(Arc::clone(&shared));
         let served = tokio::spawn(async move {
+            // Small request-response exchanges: no Nagle delay on the server's side either.
+            let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+                let _ = tcp.set_nodelay(true);
+            });
             let serve = axum::serve(listener, app).with_graceful_shutdown(async {
                 let _ = stopped.await;
             });

@@ -13,7 +13,7 @@ use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use serde_json::{Value, json};
-use tokio::sync::mpsc;
+use tokio::sync::{Mutex, mpsc};
 
 use crate::codec::{ProblemType, QpData, decode_problem};
 use crate::media::{self, MediaType};
@@ -370,7 +370,7 @@ async fn get_problems(
     let statuses: Vec<Value> = ids
         .iter()
         .map(|id| match shared.store.get(id) {
-            Some(record) => record.status(false),
+            Some(record) => record.status(shared.inline_answers),
             None => json!({"error_code": 404, "error_msg": format!("Problem {id} not found")}),
         })
         .collect();
@@ -427,9 +427,15 @@ async fn get_answer(State(shared): App, headers: HeaderMap, Path(id): Path<Strin
     }
 }
 
-/// The job queue: problems are annealed one at a time, in submission order.
-pub(crate) async fn work(shared: Arc<Shared>, mut jobs: mpsc::UnboundedReceiver<String>) {
-    while let Some(id) = jobs.recv().await {
+/// A worker of the job queue: problems are taken in submission order; with one worker (the
+/// default, like a QPU) they are annealed one at a time.
+pub(crate) async fn work(shared: Arc<Shared>, jobs: Arc<Mutex<mpsc::UnboundedReceiver<String>>>) {
+    loop {
+        // One worker at a time takes the next problem; several workers anneal side by side.
+        let next = jobs.lock().await.recv().await;
+        let Some(id) = next else {
+            break;
+        };
         let Some(record) = shared.store.get(&id) else {
             continue;
         };
