@@ -278,25 +278,27 @@ pub fn check_structure(
     qubits: &[usize],
     couplers: &[(usize, usize)],
 ) -> std::result::Result<(), String> {
-    // One pass over the solver's lists, crossing off what the (small) problem needs.
-    let mut missing = problem.active();
-    for q in qubits {
-        if missing.is_empty() {
-            break;
+    // One pass over the solver's lists with a bitmap of the problem's qubits; set lookups only
+    // for couplers with both ends in the problem (a Pegasus solver lists 40 000 couplers).
+    let active = problem.active();
+    let wanted = Membership::new(active.iter().copied());
+    let mut listed = BTreeSet::new();
+    for &q in qubits {
+        if wanted.contains(q) {
+            listed.insert(q);
         }
-        missing.remove(q);
     }
-    if let Some(q) = missing.first() {
+    if let Some(q) = active.iter().find(|q| !listed.contains(q)) {
         return Err(format!("qubit {q} is not a working qubit"));
     }
-    let mut missing: BTreeSet<(usize, usize)> = problem.quadratic.keys().copied().collect();
+    let mut listed = BTreeSet::new();
     for &(a, b) in couplers {
-        if missing.is_empty() {
-            break;
+        let key = (a.min(b), a.max(b));
+        if wanted.contains(a) && wanted.contains(b) && problem.quadratic.contains_key(&key) {
+            listed.insert(key);
         }
-        missing.remove(&(a.min(b), a.max(b)));
     }
-    if let Some((a, b)) = missing.first() {
+    if let Some((a, b)) = problem.quadratic.keys().find(|k| !listed.contains(k)) {
         return Err(format!("coupler ({a}, {b}) is not a working coupler"));
     }
     Ok(())

@@ -234,7 +234,11 @@ impl DWaveSampler {
         }
         let embedding = Embedding::identity(problem, &self.graph)
             .or_else(|_| match self.graph.topology() {
-                Topology::Pegasus(p) => Embedding::chimera_in_pegasus(problem, &p, &self.graph),
+                // A problem numbered as a nice layer's Chimera (the paper's one-row QBM
+                // layouts are: their numbering does not depend on the number of columns).
+                Topology::Pegasus(p) => {
+                    Embedding::chimera_in_pegasus(problem, &p.nice_chimera(), &p, &self.graph)
+                }
                 Topology::Chimera(_) => Embedding::identity(problem, &self.graph),
             })
             .or_else(|_| {

@@ -191,7 +191,7 @@ fn native_embeddings_respect_the_working_graph() {
     let layer0 = pegasus.chimera_embedding(0).unwrap();
     let layer1 = pegasus.chimera_embedding(1).unwrap();
     let working = pegasus.graph().without(&[layer0[5]], &[]).unwrap();
-    let native = Embedding::chimera_in_pegasus(&problem, &pegasus, &working).unwrap();
+    let native = Embedding::chimera_in_pegasus(&problem, &chimera, &pegasus, &working).unwrap();
     assert_eq!(native.chains()[5], vec![layer1[5]]);
     assert_minor(&native, &problem, &working);
     let dead: Vec<usize> = (0..3)
@@ -199,7 +199,7 @@ fn native_embeddings_respect_the_working_graph() {
         .collect();
     let hopeless = pegasus.graph().without(&dead, &[]).unwrap();
     assert!(matches!(
-        Embedding::chimera_in_pegasus(&problem, &pegasus, &hopeless),
+        Embedding::chimera_in_pegasus(&problem, &chimera, &pegasus, &hopeless),
         Err(EmbeddingError::NotNative(_))
     ));
 }

@@ -2,9 +2,9 @@
 //!
 //! * [`Embedding`]: one chain per logical variable, checked to be a valid minor of the target
 //!   graph (chains non-empty, disjoint, connected; every logical edge covered by a coupler).
-//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]) and Chimera
-//!   in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]), both checked against
-//!   the solver's working graph.
+//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]) and a
+//!   Chimera problem in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]), both
+//!   checked against the solver's working graph.
 //! * [`find_embedding`]: a Cai-Macready-Roy heuristic for any logical graph.
 //! * [`EmbeddedProblem`]: an Ising problem spread over chains (`h / L` per chain qubit, `J`
 //!   split over the couplers between chains, `-chain_strength` on every coupler inside a
@@ -28,7 +28,7 @@ mod problem;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
-use ising_model::topology::{HardwareGraph, Pegasus};
+use ising_model::topology::{Chimera, HardwareGraph, NiceCoord, Pegasus};
 use ising_model::{Ising, IsingError};
 use thiserror::Error;
 
@@ -92,24 +92,44 @@ impl Embedding {
         Self::native((0..problem.num_spins()).collect(), problem, target)
     }
 
-    /// A problem on the qubits of `chimera(m - 1, m - 1, 4)` placed in Pegasus `pegasus` through
-    /// the first nice layer `t` (0, 1, 2) whose qubits and couplers the problem needs all work.
+    /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering, shore size 4,
+    /// at most `m - 1` cells a side) placed in Pegasus `pegasus` through the first nice layer
+    /// `t` (0, 1, 2) whose qubits and couplers the problem needs all work: Chimera qubit
+    /// `(row, col, u, k)` goes to nice coordinate `(t, row, col, u, k)`.
     pub fn chimera_in_pegasus(
         problem: &Ising,
+        chimera: &Chimera,
         pegasus: &Pegasus,
         target: &HardwareGraph,
     ) -> Result<Self, EmbeddingError> {
+        let side = pegasus.size() - 1;
+        if chimera.shore_size() != 4 || chimera.rows() > side || chimera.columns() > side {
+            return Err(EmbeddingError::NotNative(format!(
+                "{chimera} does not fit a nice layer of {pegasus}, chimera({side}, {side}, 4)"
+            )));
+        }
+        if problem.num_spins() > chimera.num_qubits() {
+            return Err(EmbeddingError::NotNative(format!(
+                "{} variables, {chimera} has {} qubits",
+                problem.num_spins(),
+                chimera.num_qubits()
+            )));
+        }
         let mut reasons = Vec::new();
         for t in 0..3 {
-            let map = pegasus.chimera_embedding(t)?;
-            if problem.num_spins() > map.len() {
-                return Err(EmbeddingError::NotNative(format!(
-                    "{} variables, a nice layer of {pegasus} has {} qubits",
-                    problem.num_spins(),
-                    map.len()
-                )));
-            }
-            match Self::native(map[..problem.num_spins()].to_vec(), problem, target) {
+            let qubits = (0..problem.num_spins())
+                .map(|v| {
+                    let c = chimera.coordinate(v)?;
+                    pegasus.nice_to_linear(NiceCoord {
+                        t,
+                        y: c.row,
+                        x: c.col,
+                        u: c.u,
+                        k: c.k,
+                    })
+                })
+                .collect::<Result<Vec<usize>, IsingError>>()?;
+            match Self::native(qubits, problem, target) {
                 Ok(embedding) => return Ok(embedding),
                 Err(e) => reasons.push(format!("layer {t}: {e}")),
             }
