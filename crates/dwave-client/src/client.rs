@@ -338,7 +338,7 @@ impl Client {
         &self,
         ids: &[String],
         wait: Option<Duration>,
-    ) -> Result<Vec<ProblemStatus>> {
+    ) -> Result<Vec<Result<ProblemStatus>>> {
         let joined = ids.join(",");
         let seconds = wait.map(|w| w.as_secs().max(1).to_string());
         let mut query = vec![("id", joined.as_str())];
@@ -346,7 +346,24 @@ impl Client {
             query.push(("timeout", s.as_str()));
         }
         let reply = self.get("problems/", &query, media::PROBLEMS, wait).await?;
-        parse_json("GET problems/", &reply.body)
+        // One item per id, in order: a status, or an error item for that id alone.
+        let items: Vec<SubmitItem> = parse_json("GET problems/", &reply.body)?;
+        Ok(items
+            .into_iter()
+            .map(|item| match item {
+                SubmitItem::Status(s) => Ok(*s),
+                SubmitItem::Error {
+                    error_code,
+                    error_msg,
+                } => Err(ClientError::Api {
+                    method: "GET".into(),
+                    path: "problems/".into(),
+                    status: u16::try_from(error_code).unwrap_or(0),
+                    code: Some(error_code),
+                    message: error_msg,
+                }),
+            })
+            .collect())
     }
 
     /// One problem with its answer (`GET problems/{id}/`).
@@ -440,11 +457,19 @@ impl Client {
             };
             match poll {
                 Ok(list) => {
-                    for status in list {
-                        let Some(at) = open.iter().position(|(_, id)| *id == status.id) else {
+                    for (asked, item) in ids.iter().zip(list) {
+                        let id = match &item {
+                            Ok(status) => status.id.clone(),
+                            Err(_) => asked.clone(),
+                        };
+                        let Some(at) = open.iter().position(|(_, open_id)| *open_id == id) else {
                             continue;
                         };
-                        if let Some(result) = self.settle(status).await {
+                        let settled = match item {
+                            Ok(status) => self.settle(status).await,
+                            Err(e) => Some(Err(e)),
+                        };
+                        if let Some(result) = settled {
                             let (slot, _) = open.swap_remove(at);
                             results[slot] = Some(result);
                         }

@@ -249,3 +249,27 @@ async fn qubo_problems_and_defective_solvers() {
     }
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unknown_id_fails_alone() {
+    let server = common::server().await;
+    let client = common::client(&server);
+    let solver = client.solver("sim_chimera_2").await.unwrap();
+    let job = Job::new(cell_problem()).param("num_reads", 3);
+    let real = client
+        .submit(&solver, &[job])
+        .await
+        .unwrap()
+        .remove(0)
+        .unwrap();
+    let mut ghost = real.clone();
+    ghost.id = "no-such-problem".into();
+    let results = client.wait(vec![ghost, real], None).await;
+    assert!(
+        matches!(&results[0], Err(ClientError::Api { status: 404, .. })),
+        "{:?}",
+        results[0]
+    );
+    assert!(results[1].is_ok(), "{:?}", results[1]);
+    server.shutdown().await;
+}
