@@ -51,7 +51,8 @@ async fn run(
         Ok(a) => format!("ok (E0 = {}, right = {})", a.energies[0], is_right(a)),
         Err(e) => format!("error: {e}"),
     };
-    println!("| {label:<28} | seen {seen} | {shown}");
+    // A leading newline: the test harness's own "test ... " may still be on the line.
+    println!("\n| {label:<29} | seen {seen} | {shown}");
     (outcome, seen)
 }
 
