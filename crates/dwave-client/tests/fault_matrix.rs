@@ -333,7 +333,7 @@ async fn a_cancelled_problem_fails_as_cancelled() {
         Some(dwave_client::server::Lifecycle::Cancelled)
     );
     println!(
-        "| {:<28} | seen 1 | error: {}",
+        "\n| {:<29} | seen 1 | error: {}",
         "cancelled while pending",
         outcome.unwrap_err()
     );
