@@ -118,6 +118,19 @@ enum SubmitItem {
     Error { error_code: i64, error_msg: String },
 }
 
+impl SubmitItem {
+    /// The status, or the error item turned into an error by `error(code, message)`.
+    fn into_result(self, error: impl FnOnce(i64, String) -> ClientError) -> Result<ProblemStatus> {
+        match self {
+            SubmitItem::Status(s) => Ok(*s),
+            SubmitItem::Error {
+                error_code,
+                error_msg,
+            } => Err(error(error_code, error_msg)),
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct AnswerEnvelope {
     answer: serde_json::Value,
@@ -267,16 +280,7 @@ impl Client {
         let items: Vec<SubmitItem> = parse_json("POST problems/", &reply.body)?;
         Ok(items
             .into_iter()
-            .map(|item| match item {
-                SubmitItem::Status(s) => Ok(*s),
-                SubmitItem::Error {
-                    error_code,
-                    error_msg,
-                } => Err(ClientError::Rejected {
-                    code: error_code,
-                    message: error_msg,
-                }),
-            })
+            .map(|item| item.into_result(|code, message| ClientError::Rejected { code, message }))
             .collect())
     }
 
@@ -350,18 +354,14 @@ impl Client {
         let items: Vec<SubmitItem> = parse_json("GET problems/", &reply.body)?;
         Ok(items
             .into_iter()
-            .map(|item| match item {
-                SubmitItem::Status(s) => Ok(*s),
-                SubmitItem::Error {
-                    error_code,
-                    error_msg,
-                } => Err(ClientError::Api {
+            .map(|item| {
+                item.into_result(|code, message| ClientError::Api {
                     method: "GET".into(),
                     path: "problems/".into(),
-                    status: u16::try_from(error_code).unwrap_or(0),
-                    code: Some(error_code),
-                    message: error_msg,
-                }),
+                    status: u16::try_from(code).unwrap_or(0),
+                    code: Some(code),
+                    message,
+                })
             })
             .collect())
     }

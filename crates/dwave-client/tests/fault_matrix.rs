@@ -144,158 +144,110 @@ async fn faults_that_the_client_rides_out() {
     server.shutdown().await;
 }
 
+/// What a failing case must end with.
+type Expect = fn(&ClientError) -> bool;
+
+/// One failing case: label, faults, deadline, the error expected, times the server saw it.
+type FailingCase = (&'static str, Vec<ArmedFault>, Option<Duration>, Expect, u32);
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn faults_that_fail_with_a_typed_error() {
     let server = common::server().await;
     let client = common::client(&server);
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "submit 429",
-        &[armed(
-            Route::Submit,
-            Fault::RateLimited { retry_after_s: 1 },
+    let failing = |message: &str| Fault::FailProblem {
+        message: message.into(),
+    };
+    let slow = Fault::SlowAnneal {
+        delay: Duration::from_secs(4),
+    };
+    let cases: Vec<FailingCase> = vec![
+        (
+            "submit 429",
+            vec![armed(
+                Route::Submit,
+                Fault::RateLimited { retry_after_s: 1 },
+                1,
+            )],
+            None,
+            |e| matches!(e, ClientError::Api { status: 429, .. }),
+            0, // a refused POST is not retried
+        ),
+        (
+            "submit 500",
+            vec![armed(Route::Submit, Fault::ServerError { status: 500 }, 1)],
+            None,
+            |e| matches!(e, ClientError::Api { status: 500, .. }),
+            0,
+        ),
+        (
+            "answer 500",
+            vec![armed(Route::Answer, Fault::ServerError { status: 500 }, 1)],
+            None,
+            |e| matches!(e, ClientError::Api { status: 500, .. }),
             1,
-        )],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::Api { status: 429, .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 0, "a refused POST is not retried");
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "submit 500",
-        &[armed(Route::Submit, Fault::ServerError { status: 500 }, 1)],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::Api { status: 500, .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 0);
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "answer 500",
-        &[armed(Route::Answer, Fault::ServerError { status: 500 }, 1)],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::Api { status: 500, .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 1);
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "answer malformed body",
-        &[armed(Route::Answer, Fault::MalformedBody, 1)],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::InvalidResponse { .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 1);
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "poll malformed body",
-        &[armed(Route::Poll, Fault::MalformedBody, 1)],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::InvalidResponse { .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 1);
-
-    let failing = Fault::FailProblem {
-        message: "Problem could not be programmed (injected)".into(),
-    };
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "problem fails",
-        &[armed(Route::Submit, failing, 1)],
-        None,
-    )
-    .await;
-    match outcome {
-        Err(ClientError::ProblemFailed { message, .. }) => {
-            assert!(message.contains("programmed"), "{message}")
+        ),
+        (
+            "answer malformed body",
+            vec![armed(Route::Answer, Fault::MalformedBody, 1)],
+            None,
+            |e| matches!(e, ClientError::InvalidResponse { .. }),
+            1,
+        ),
+        (
+            "poll malformed body",
+            vec![armed(Route::Poll, Fault::MalformedBody, 1)],
+            None,
+            |e| matches!(e, ClientError::InvalidResponse { .. }),
+            1,
+        ),
+        (
+            "problem fails",
+            vec![armed(
+                Route::Submit,
+                failing("Problem could not be programmed (injected)"),
+                1,
+            )],
+            None,
+            |e| matches!(e, ClientError::ProblemFailed { message, .. } if message.contains("programmed")),
+            1,
+        ),
+        (
+            "solver offline",
+            vec![armed(Route::Submit, failing("Solver is offline"), 1)],
+            None,
+            |e| matches!(e, ClientError::SolverOffline { .. }),
+            1,
+        ),
+        (
+            "deadline before the answer",
+            vec![armed(Route::Submit, slow, 1)],
+            Some(Duration::from_millis(1500)),
+            |e| matches!(e, ClientError::Deadline { .. }),
+            1,
+        ),
+        (
+            "poll 429 x11 (retries spent)",
+            vec![armed(
+                Route::Poll,
+                Fault::RateLimited { retry_after_s: 0 },
+                11,
+            )],
+            None,
+            |e| matches!(e, ClientError::Api { status: 429, .. }),
+            1,
+        ),
+    ];
+    for (label, faults, deadline, expected, times) in cases {
+        let (outcome, seen) = run(&server, &client, label, &faults, deadline).await;
+        match outcome {
+            Err(e) => assert!(expected(&e), "{label}: unexpected error {e:?}"),
+            Ok(answer) => panic!("{label}: succeeded with {answer:?}"),
         }
-        other => panic!("{other:?}"),
+        assert_eq!(
+            seen, times,
+            "{label}: the server saw the problem {seen} times"
+        );
     }
-    assert_eq!(seen, 1);
-
-    let offline = Fault::FailProblem {
-        message: "Solver is offline".into(),
-    };
-    let (outcome, _) = run(
-        &server,
-        &client,
-        "solver offline",
-        &[armed(Route::Submit, offline, 1)],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::SolverOffline { .. })),
-        "{outcome:?}"
-    );
-
-    let slow = armed(
-        Route::Submit,
-        Fault::SlowAnneal {
-            delay: Duration::from_secs(4),
-        },
-        1,
-    );
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "deadline before the answer",
-        &[slow],
-        Some(Duration::from_millis(1500)),
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::Deadline { .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 1);
-
-    let (outcome, seen) = run(
-        &server,
-        &client,
-        "poll 429 x11 (retries spent)",
-        &[armed(
-            Route::Poll,
-            Fault::RateLimited { retry_after_s: 0 },
-            11,
-        )],
-        None,
-    )
-    .await;
-    assert!(
-        matches!(outcome, Err(ClientError::Api { status: 429, .. })),
-        "{outcome:?}"
-    );
-    assert_eq!(seen, 1);
     server.shutdown().await;
 }
 
