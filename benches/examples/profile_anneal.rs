@@ -23,6 +23,9 @@ fn main() -> anyhow::Result<()> {
     if std::env::var("SWEEP").is_ok_and(|s| s == "random-site") {
         params.sweep = sqa::SweepOrder::RandomSite;
     }
+    if std::env::var("PRECISION").is_ok_and(|p| p == "f32") {
+        params.precision = sqa::Precision::F32;
+    }
     params.threads = std::env::var("THREADS")
         .ok()
         .and_then(|t| t.parse().ok())

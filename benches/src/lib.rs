@@ -53,6 +53,7 @@ pub fn bench_parameters(replicas: usize, steps: usize, reads: usize) -> sqa::Ann
         }
     };
     sqa::AnnealParameters {
+        precision: Default::default(),
         num_reads: reads,
         replicas,
         steps,

@@ -33,6 +33,19 @@ pub struct Args {
     /// Only time this crate (no Python needed).
     #[arg(long)]
     no_peers: bool,
+    /// The annealer's arithmetic: f64 (the default) or f32.
+    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+    precision: String,
+}
+
+impl Args {
+    fn precision(&self) -> sqa::Precision {
+        if self.precision == "f32" {
+            sqa::Precision::F32
+        } else {
+            sqa::Precision::F64
+        }
+    }
 }
 
 /// One timing to take: a sampler on a problem with a number of reads and sweeps.
@@ -129,7 +142,11 @@ fn peer_name(ours: &str) -> &'static str {
 }
 
 /// Times this crate on every case, in this process, one thread.
-fn time_ours(cases: &[Case], problems: &[(String, Ising)]) -> anyhow::Result<Vec<Case>> {
+fn time_ours(
+    cases: &[Case],
+    problems: &[(String, Ising)],
+    precision: sqa::Precision,
+) -> anyhow::Result<Vec<Case>> {
     let mut out = Vec::new();
     for case in cases {
         let ising = &problems
@@ -137,7 +154,10 @@ fn time_ours(cases: &[Case], problems: &[(String, Ising)]) -> anyhow::Result<Vec
             .find(|(n, _)| *n == case.problem)
             .context("problem")?
             .1;
-        let params: AnnealParameters = bench_parameters(case.replicas, case.sweeps, case.reads);
+        let params = AnnealParameters {
+            precision,
+            ..bench_parameters(case.replicas, case.sweeps, case.reads)
+        };
         let annealer = Annealer::new(params)?;
         let mut best = f64::INFINITY;
         for repeat in 0..case.repeats {
@@ -323,7 +343,11 @@ fn report(ours: &[Case], peers: &[Case], problems: &[(String, Ising)]) -> String
 }
 
 /// Wall time of one anneal with 1 and with 2 threads (best of 3), and their ratio.
-fn thread_scaling(problems: &[(String, Ising)], quick: bool) -> anyhow::Result<String> {
+fn thread_scaling(
+    problems: &[(String, Ising)],
+    quick: bool,
+    precision: sqa::Precision,
+) -> anyhow::Result<String> {
     let ising = &problems
         .iter()
         .find(|(n, _)| n == "chimera_16x16x4")
@@ -336,6 +360,7 @@ fn thread_scaling(problems: &[(String, Ising)], quick: bool) -> anyhow::Result<S
         let mut seconds = [0.0; 2];
         for (slot, threads) in seconds.iter_mut().zip([1, 2]) {
             let mut params = bench_parameters(5, if quick { 20 } else { 100 }, reads);
+            params.precision = precision;
             params.threads = threads;
             let annealer = Annealer::new(params)?;
             let mut best = f64::INFINITY;
@@ -366,7 +391,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         );
     }
     let cases = cases(args.quick);
-    let ours = time_ours(&cases, &problems)?;
+    let ours = time_ours(&cases, &problems, args.precision())?;
     let peers = if args.no_peers {
         Vec::new()
     } else {
@@ -381,6 +406,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     };
     print!("{}", report(&ours, &peers, &problems));
-    print!("{}", thread_scaling(&problems, args.quick)?);
+    println!("this crate's precision: {}", args.precision);
+    print!(
+        "{}",
+        thread_scaling(&problems, args.quick, args.precision())?
+    );
     Ok(())
 }

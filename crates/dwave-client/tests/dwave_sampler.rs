@@ -76,6 +76,7 @@ fn simulated_annealing_through_sapi_equals_sqa_called_directly() {
 #[test]
 fn replicas_are_consecutive_reads_and_match_sqa_stacks() {
     let anneal = AnnealParameters {
+        precision: Default::default(),
         num_reads: 1,
         replicas: 4,
         steps: 50,

@@ -63,6 +63,7 @@ fn clamping_follows_the_sign_convention() {
 /// An annealer that holds `beta` fixed: an equilibrium sampler of the classical problem.
 fn equilibrium_sampler(beta: f64, reads: usize) -> Annealer {
     Annealer::new(AnnealParameters {
+        precision: Default::default(),
         num_reads: reads,
         replicas: 1,
         steps: 60,
@@ -176,6 +177,7 @@ fn paper_code_sampling_samples_the_qubo_and_evaluates_the_ising_qbm() {
     let qbm = ClampedQbm::random(layout, 1.0, &mut rng(12)).unwrap();
     let visible = [0.2, -1.0];
     let cold = Annealer::new(AnnealParameters {
+        precision: Default::default(),
         num_reads: 64,
         replicas: 1,
         steps: 400,

@@ -7,8 +7,9 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
-use crate::lanes::{LANES, LaneBlock};
-use crate::params::{AnnealParameters, Annealing, Step, SweepOrder, plan};
+use crate::lanes::{LANES_F32, LANES_F64, LaneBlock};
+use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, plan};
+use crate::real::Real;
 use crate::stream::Stream;
 
 /// A simulated quantum annealer (or, with one replica and a temperature schedule, a simulated
@@ -97,7 +98,26 @@ impl Annealer {
         lanes: bool,
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
-        let layout = Layout::new(problem);
+        match self.params.precision {
+            Precision::F64 => {
+                self.run_in::<f64, LANES_F64, O>(problem, seed, initial, lanes, observer)
+            }
+            Precision::F32 => {
+                self.run_in::<f32, LANES_F32, O>(problem, seed, initial, lanes, observer)
+            }
+        }
+    }
+
+    /// [`Self::run`] in precision `R`, `L` reads per lane block.
+    fn run_in<R: Real, const L: usize, O: FlipObserver + Send>(
+        &self,
+        problem: &Ising,
+        seed: u64,
+        initial: Option<&[i8]>,
+        lanes: bool,
+        observer: &mut (dyn FnMut() -> O + Send),
+    ) -> Result<SampleSet> {
+        let layout = Layout::<R>::new(problem);
         let (reads, replicas, n) = (
             self.params.num_reads,
             self.params.replicas,
@@ -119,24 +139,24 @@ impl Annealer {
         let lanes = lanes && self.params.sweep == SweepOrder::Sequential && n > 0;
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
-            |state: &mut Replicas, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
+            |state: &mut Replicas<R>, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
                 let mut stream = Stream::continuing(rng);
                 Self::prepare(&layout, state, initial, &mut stream);
                 kernel::anneal(&layout, state, schedule, &mut stream, obs);
                 state.write(out);
             };
-        // Anneals a contiguous block of reads, LANES at a time where it can, with state buffers
+        // Anneals a contiguous block of reads, L at a time where it can, with state buffers
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
             let mut state = Replicas::new(replicas, n);
-            let mut lane_block = lanes.then(|| LaneBlock::new(replicas, n));
-            let group = (LANES * stack_len).max(1);
-            for (outs, group_rngs) in out.chunks_mut(group).zip(rngs.chunks(LANES)) {
+            let mut lane_block = lanes.then(|| LaneBlock::<R, L>::new(replicas, n));
+            let group = (L * stack_len).max(1);
+            for (outs, group_rngs) in out.chunks_mut(group).zip(rngs.chunks(L)) {
                 match lane_block.as_mut() {
                     Some(lanes) => {
                         // A short last group fills its spare lanes with copies of its first
                         // read; they are annealed and thrown away (cheaper than scalar reads).
-                        for lane in 0..LANES {
+                        for lane in 0..L {
                             let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
                             let mut stream = Stream::continuing(rng);
                             Self::prepare(&layout, &mut state, initial, &mut stream);
@@ -175,7 +195,12 @@ impl Annealer {
     }
 
     /// Sets a read's initial state: given, or drawn from the read's stream.
-    fn prepare(layout: &Layout, state: &mut Replicas, initial: Option<&[i8]>, stream: &mut Stream) {
+    fn prepare<R: Real>(
+        layout: &Layout<R>,
+        state: &mut Replicas<R>,
+        initial: Option<&[i8]>,
+        stream: &mut Stream,
+    ) {
         match initial {
             Some(stack) => state.set(layout, stack),
             None => state.randomise(layout, stream),

@@ -6,6 +6,7 @@ use proptest::prelude::*;
 
 use crate::kernel::{FlipObserver, Replicas};
 use crate::params::Step;
+use crate::real::Real;
 use crate::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
 
 /// Recomputes `H_eff` before and after every accepted flip, and every cached local field.
@@ -13,15 +14,17 @@ struct Recompute {
     ising: Ising,
     replicas: usize,
     flips: usize,
+    /// Relative tolerance of `dE` and absolute tolerance of a cached field.
+    tolerance: (f64, f64),
 }
 
 impl FlipObserver for Recompute {
-    fn accepted(&mut self, state: &Replicas, step: &Step, index: usize, delta: f64) {
+    fn accepted<R: Real>(&mut self, state: &Replicas<R>, step: &Step, index: usize, delta: f64) {
         let n = self.ising.num_spins();
         let after: Vec<i8> = state
             .spins
             .iter()
-            .map(|&s| if s > 0.0 { 1 } else { -1 })
+            .map(|&s| if s > R::ZERO { 1 } else { -1 })
             .collect();
         let mut before = after.clone();
         before[index] = -before[index];
@@ -29,15 +32,16 @@ impl FlipObserver for Recompute {
         let h = TrotterHamiltonian::new(&self.ising, self.replicas, beta, step.gamma).unwrap();
         let expected = h.energy(&after).unwrap() - h.energy(&before).unwrap();
         assert!(
-            (delta - expected).abs() <= 1e-10 * (1.0 + expected.abs()),
+            (delta - expected).abs() <= self.tolerance.0 * (1.0 + expected.abs()),
             "flip {}: kernel dE {delta}, recomputed {expected}",
             self.flips
         );
         for (k, &cached) in state.field.iter().enumerate() {
             let slice = &after[(k / n) * n..(k / n + 1) * n];
             let field = self.ising.local_field(slice, k % n).unwrap();
+            let cached = cached.to_f64();
             assert!(
-                (cached - field).abs() < 1e-9,
+                (cached - field).abs() < self.tolerance.1,
                 "field of {k}: cached {cached}, true {field}"
             );
         }
@@ -68,6 +72,7 @@ fn parameters(
         }
     };
     AnnealParameters {
+        precision: Default::default(),
         num_reads: reads,
         replicas,
         steps: 30,
@@ -90,15 +95,27 @@ proptest! {
         n in 1usize..10,
         replicas in 1usize..5,
         random_site in any::<bool>(),
+        single in any::<bool>(),
         seed in any::<u64>(),
     ) {
         let ising = random_problem(n, 0.5, seed);
         let sweep = if random_site { SweepOrder::RandomSite } else { SweepOrder::Sequential };
-        let annealer = Annealer::new(parameters(replicas, sweep, 2, 1)).unwrap();
+        let mut params = parameters(replicas, sweep, 2, 1);
+        // f64: rounding only. f32: h and J rounded (relative 6e-8) and at most 16 steps of
+        // accumulated field updates between exact refreshes; here (n < 10, |J| <= 1, 2 x 16
+        // steps x n x N_r attempts) a field takes at most a few hundred updates of |2J| <= 2, each
+        // rounded by about 6e-8 x |field| <= 6e-7: below 1e-4 in the field, 2e-4 in dE.
+        let tolerance = if single {
+            params.precision = crate::Precision::F32;
+            (2e-4, 1e-4)
+        } else {
+            (1e-10, 1e-9)
+        };
+        let annealer = Annealer::new(params).unwrap();
         // The observer asserts on every accepted flip; `the_check_really_runs` shows that
         // observers are called.
         let set = annealer
-            .run(&ising, seed, None, false, &mut || Recompute { ising: ising.clone(), replicas, flips: 0 })
+            .run(&ising, seed, None, false, &mut || Recompute { ising: ising.clone(), replicas, flips: 0, tolerance })
             .unwrap();
         prop_assert_eq!(set.num_reads(), 2);
     }
@@ -110,7 +127,7 @@ fn the_check_really_runs() {
     static FLIPS: AtomicUsize = AtomicUsize::new(0);
     struct Count;
     impl FlipObserver for Count {
-        fn accepted(&mut self, _: &Replicas, _: &Step, _: usize, _: f64) {
+        fn accepted<R: Real>(&mut self, _: &Replicas<R>, _: &Step, _: usize, _: f64) {
             FLIPS.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -141,6 +158,18 @@ fn identical_for_any_thread_count() {
             assert_eq!(
                 one, many,
                 "{threads} threads, {replicas} replicas, {sweep:?}"
+            );
+            let mut single = parameters(replicas, sweep, 13, threads);
+            single.precision = crate::Precision::F32;
+            let mut single_one = single.clone();
+            single_one.threads = 1;
+            assert_eq!(
+                Annealer::new(single).unwrap().anneal(&ising, 77).unwrap(),
+                Annealer::new(single_one)
+                    .unwrap()
+                    .anneal(&ising, 77)
+                    .unwrap(),
+                "f32, {threads} threads, {replicas} replicas, {sweep:?}"
             );
         }
         let other_seed = Annealer::new(parameters(replicas, sweep, 13, 1))
@@ -173,7 +202,7 @@ fn initial_states_are_checked_and_used() {
     let empty = Ising::new(vec![], []).unwrap();
     let set = annealer.anneal(&empty, 1).unwrap();
     assert_eq!(set.num_reads(), 3);
-    assert_eq!(crate::kernel::Layout::new(&ising).num_spins(), 5);
+    assert_eq!(crate::kernel::Layout::<f64>::new(&ising).num_spins(), 5);
 }
 
 #[test]
@@ -193,8 +222,15 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         (3, 16, None),
         (5, 24, None),
     ];
-    for (replicas, reads, annealing) in configs {
+    let precisions = [crate::Precision::F64, crate::Precision::F32];
+    for ((replicas, reads, annealing), precision) in configs
+        .into_iter()
+        .flat_map(|c| precisions.map(|p| (c.clone(), p)))
+    {
         let mut p = parameters(replicas, SweepOrder::Sequential, reads, 1);
+        p.precision = precision;
+        // 40 steps: the f32 kernels recompute their fields exactly twice on the way.
+        p.steps = 40;
         if let Some(a) = annealing {
             p.annealing = a;
         }
@@ -206,7 +242,10 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
             let lanes = annealer
                 .run(&ising, 3, initial.as_deref(), true, &mut || Unobserved)
                 .unwrap();
-            assert_eq!(scalar, lanes, "{replicas} replicas, {reads} reads");
+            assert_eq!(
+                scalar, lanes,
+                "{replicas} replicas, {reads} reads, {precision:?}"
+            );
         }
     }
 }

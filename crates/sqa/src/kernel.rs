@@ -17,31 +17,33 @@
 
 use ising_model::Ising;
 
-use crate::metropolis::accepts;
 use crate::params::{Step, SweepOrder};
+use crate::real::{Real, accepts};
 use crate::stream::Stream;
 
-/// A problem laid out once per anneal call for the kernel: biases and CSR adjacency.
-pub(crate) struct Layout {
+/// A problem laid out once per anneal call for the kernel: biases and CSR adjacency, the
+/// couplings in the kernel's precision `R` and, for exact field recomputation, in `f64`.
+pub(crate) struct Layout<R> {
     pub(crate) n: usize,
     h: Vec<f64>,
     pub(crate) start: Vec<usize>,
     pub(crate) neighbour: Vec<u32>,
-    pub(crate) coupling: Vec<f64>,
+    pub(crate) coupling: Vec<R>,
+    exact_coupling: Vec<f64>,
 }
 
-impl Layout {
+impl<R: Real> Layout<R> {
     pub(crate) fn new(ising: &Ising) -> Self {
         let n = ising.num_spins();
         let mut start = Vec::with_capacity(n + 1);
         let mut neighbour = Vec::new();
-        let mut coupling = Vec::new();
+        let mut exact_coupling = Vec::new();
         start.push(0);
         for i in 0..n {
             for (j, value) in ising.neighbours(i) {
                 // Graphs above 4 billion spins are not a concern of a Monte Carlo annealer.
                 neighbour.push(u32::try_from(j).unwrap_or(u32::MAX));
-                coupling.push(value);
+                exact_coupling.push(value);
             }
             start.push(neighbour.len());
         }
@@ -50,7 +52,8 @@ impl Layout {
             h: ising.h().to_vec(),
             start,
             neighbour,
-            coupling,
+            coupling: exact_coupling.iter().map(|&c| R::from_f64(c)).collect(),
+            exact_coupling,
         }
     }
 
@@ -58,53 +61,77 @@ impl Layout {
     pub(crate) fn num_spins(&self) -> usize {
         self.n
     }
+
+    /// The local field `h_j + sum_k J_jk s_k` of spin `j` in `f64`, from `spin(k)`.
+    #[inline(always)]
+    pub(crate) fn exact_field(&self, j: usize, spin: impl Fn(usize) -> f64) -> f64 {
+        let mut f = self.h[j];
+        for (k, coupling) in self.exact_neighbours(j) {
+            f += coupling * spin(k);
+        }
+        f
+    }
+
+    /// `h_j` in `f64`.
+    #[inline(always)]
+    pub(crate) fn bias(&self, j: usize) -> f64 {
+        self.h[j]
+    }
+
+    /// Spin `j`'s neighbours and couplings in `f64`, in CSR order.
+    #[inline(always)]
+    pub(crate) fn exact_neighbours(&self, j: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (from, to) = (self.start[j], self.start[j + 1]);
+        self.neighbour[from..to]
+            .iter()
+            .zip(&self.exact_coupling[from..to])
+            .map(|(&k, &c)| (k as usize, c))
+    }
 }
 
 /// The replica stack of one read and its cached local fields.
-pub(crate) struct Replicas {
+pub(crate) struct Replicas<R> {
     pub(crate) replicas: usize,
-    pub(crate) spins: Vec<f64>,
-    pub(crate) field: Vec<f64>,
+    pub(crate) spins: Vec<R>,
+    pub(crate) field: Vec<R>,
 }
 
-impl Replicas {
+impl<R: Real> Replicas<R> {
     pub(crate) fn new(replicas: usize, n: usize) -> Self {
         Replicas {
             replicas,
-            spins: vec![1.0; replicas * n],
-            field: vec![0.0; replicas * n],
+            spins: vec![R::from_f64(1.0); replicas * n],
+            field: vec![R::ZERO; replicas * n],
         }
     }
 
     /// Sets every spin from the read's generator: one bit per spin.
-    pub(crate) fn randomise(&mut self, layout: &Layout, rng: &mut Stream) {
+    pub(crate) fn randomise(&mut self, layout: &Layout<R>, rng: &mut Stream) {
         for chunk in self.spins.chunks_mut(64) {
             let bits = rng.next_u64();
             for (b, s) in chunk.iter_mut().enumerate() {
-                *s = if (bits >> b) & 1 == 1 { 1.0 } else { -1.0 };
+                *s = R::from_f64(if (bits >> b) & 1 == 1 { 1.0 } else { -1.0 });
             }
         }
         self.refresh_fields(layout);
     }
 
     /// Sets the stack from `stack` (`replicas x n` spins in {-1, +1}).
-    pub(crate) fn set(&mut self, layout: &Layout, stack: &[i8]) {
+    pub(crate) fn set(&mut self, layout: &Layout<R>, stack: &[i8]) {
         for (s, &v) in self.spins.iter_mut().zip(stack) {
-            *s = f64::from(v);
+            *s = R::from_f64(f64::from(v));
         }
         self.refresh_fields(layout);
     }
 
-    fn refresh_fields(&mut self, layout: &Layout) {
+    /// Recomputes every cached field exactly (in `f64`, then rounded to `R`).
+    pub(crate) fn refresh_fields(&mut self, layout: &Layout<R>) {
         let n = layout.n;
         for l in 0..self.replicas {
             let spins = &self.spins[l * n..(l + 1) * n];
             for j in 0..n {
-                let mut f = layout.h[j];
-                for e in layout.start[j]..layout.start[j + 1] {
-                    f += layout.coupling[e] * spins[layout.neighbour[e] as usize];
-                }
-                self.field[l * n + j] = f;
+                let f = layout.exact_field(j, |k| spins[k].to_f64());
+                self.field[l * n + j] = R::from_f64(f);
             }
         }
     }
@@ -112,7 +139,7 @@ impl Replicas {
     /// Writes the stack as `i8` spins.
     pub(crate) fn write(&self, out: &mut [i8]) {
         for (o, &s) in out.iter_mut().zip(&self.spins) {
-            *o = if s > 0.0 { 1 } else { -1 };
+            *o = if s > R::ZERO { 1 } else { -1 };
         }
     }
 }
@@ -121,7 +148,7 @@ impl Replicas {
 pub(crate) trait FlipObserver {
     /// Called after every accepted flip of stack entry `index` with the new state and the
     /// flip's `dE`.
-    fn accepted(&mut self, state: &Replicas, step: &Step, index: usize, delta: f64);
+    fn accepted<R: Real>(&mut self, state: &Replicas<R>, step: &Step, index: usize, delta: f64);
 }
 
 /// The no-op observer of production anneals.
@@ -129,25 +156,25 @@ pub(crate) struct Unobserved;
 
 impl FlipObserver for Unobserved {
     #[inline(always)]
-    fn accepted(&mut self, _: &Replicas, _: &Step, _: usize, _: f64) {}
+    fn accepted<R: Real>(&mut self, _: &Replicas<R>, _: &Step, _: usize, _: f64) {}
 }
 
 /// What stays fixed during one sweep: the problem and the step's parameters.
-struct Sweep<'a> {
-    layout: &'a Layout,
-    beta: f64,
-    w_plus: f64,
-    inv_replicas: f64,
+struct Sweep<'a, R> {
+    layout: &'a Layout<R>,
+    beta: R,
+    w_plus: R,
+    inv_replicas: R,
 }
 
-impl Sweep<'_> {
+impl<R: Real> Sweep<'_, R> {
     /// One Metropolis attempt on spin `j` of the replica at offset `base = l * n`, whose
     /// imaginary-time neighbours sit at offsets `prev` and `next`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn attempt<const QUANTUM: bool, O: FlipObserver>(
         &self,
-        state: &mut Replicas,
+        state: &mut Replicas<R>,
         (base, prev, next): (usize, usize, usize),
         j: usize,
         step: &Step,
@@ -158,18 +185,18 @@ impl Sweep<'_> {
         let s = state.spins[idx];
         let delta = if QUANTUM {
             let neighbours = state.spins[prev + j] + state.spins[next + j];
-            -2.0 * s * (state.field[idx] * self.inv_replicas - self.w_plus * neighbours)
+            -R::TWO * s * (state.field[idx] * self.inv_replicas - self.w_plus * neighbours)
         } else {
-            -2.0 * s * state.field[idx]
+            -R::TWO * s * state.field[idx]
         };
         // Downhill and flat moves are always accepted; the draw is made all the same, so that
         // every attempt consumes one word of the stream, as in the lane kernel.
         let bits = rng.next_u64();
-        if delta > 0.0 && !accepts(self.beta * delta, bits) {
+        if delta > R::ZERO && !accepts(self.beta * delta, bits) {
             return;
         }
         state.spins[idx] = -s;
-        let change = -2.0 * s;
+        let change = -R::TWO * s;
         let layout = self.layout;
         let (from, to) = (layout.start[j], layout.start[j + 1]);
         let field = &mut state.field[base..base + layout.n];
@@ -177,14 +204,14 @@ impl Sweep<'_> {
             .iter()
             .zip(&layout.coupling[from..to])
         {
-            field[k as usize] += change * coupling;
+            field[k as usize] = field[k as usize] + change * coupling;
         }
-        observer.accepted(state, step, idx, delta);
+        observer.accepted(state, step, idx, delta.to_f64());
     }
 
     fn sequential<const QUANTUM: bool, O: FlipObserver>(
         &self,
-        state: &mut Replicas,
+        state: &mut Replicas<R>,
         step: &Step,
         rng: &mut Stream,
         observer: &mut O,
@@ -200,7 +227,7 @@ impl Sweep<'_> {
 
     fn random_site<const QUANTUM: bool, O: FlipObserver>(
         &self,
-        state: &mut Replicas,
+        state: &mut Replicas<R>,
         step: &Step,
         rng: &mut Stream,
         observer: &mut O,
@@ -219,6 +246,12 @@ impl Sweep<'_> {
     }
 }
 
+/// Whether the cached fields are recomputed exactly before step `t` (never in `f64`).
+#[inline(always)]
+pub(crate) fn refresh_before<R: Real>(t: usize) -> bool {
+    t > 0 && t.is_multiple_of(R::REFRESH_EVERY)
+}
+
 /// Offsets of replica `l` and of its two imaginary-time neighbours (periodic).
 #[inline(always)]
 pub(crate) fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize) {
@@ -234,9 +267,9 @@ fn below(bits32: u64, range: usize) -> usize {
 }
 
 /// Runs the whole schedule on one read.
-pub(crate) fn anneal<O: FlipObserver>(
-    layout: &Layout,
-    state: &mut Replicas,
+pub(crate) fn anneal<R: Real, O: FlipObserver>(
+    layout: &Layout<R>,
+    state: &mut Replicas<R>,
     (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
     rng: &mut Stream,
     observer: &mut O,
@@ -245,12 +278,15 @@ pub(crate) fn anneal<O: FlipObserver>(
         return;
     }
     let quantum = state.replicas > 1;
-    let inv_replicas = 1.0 / state.replicas as f64;
-    for step in steps {
+    let inv_replicas = R::from_f64(1.0 / state.replicas as f64);
+    for (t, step) in steps.iter().enumerate() {
+        if refresh_before::<R>(t) {
+            state.refresh_fields(layout);
+        }
         let sweep = Sweep {
             layout,
-            beta: step.beta,
-            w_plus: step.w_plus,
+            beta: R::from_f64(step.beta),
+            w_plus: R::from_f64(step.w_plus),
             inv_replicas,
         };
         for _ in 0..sweeps_per_step {

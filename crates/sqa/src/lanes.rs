@@ -8,36 +8,38 @@
 //! the neighbours' fields, and the compiler vectorises the loops over lanes. Only sequential
 //! sweeps run here; random-site sweeps visit different sites in different reads.
 
-use crate::kernel::{Layout, Replicas, ring};
-use crate::metropolis::{clamped_probability, sure_decision, uniform};
+use crate::kernel::{Layout, Replicas, refresh_before, ring};
+use crate::metropolis::uniform;
 use crate::params::Step;
+use crate::real::Real;
 use crate::stream::Stream;
 
-/// Reads per block.
-pub(crate) const LANES: usize = 8;
+/// Reads per block in `f64`: one 512-bit vector.
+pub(crate) const LANES_F64: usize = 8;
 
-type Lanes = [f64; LANES];
+/// Reads per block in `f32`: one 512-bit vector.
+pub(crate) const LANES_F32: usize = 16;
 
-/// The replica stacks, cached fields and generator states of `LANES` reads, lane-interleaved.
-pub(crate) struct LaneBlock {
+/// The replica stacks, cached fields and generator states of `L` reads, lane-interleaved.
+pub(crate) struct LaneBlock<R, const L: usize> {
     replicas: usize,
-    spins: Vec<Lanes>,
-    field: Vec<Lanes>,
-    rng: [[u64; LANES]; 4],
+    spins: Vec<[R; L]>,
+    field: Vec<[R; L]>,
+    rng: [[u64; L]; 4],
 }
 
-impl LaneBlock {
+impl<R: Real, const L: usize> LaneBlock<R, L> {
     pub(crate) fn new(replicas: usize, n: usize) -> Self {
         LaneBlock {
             replicas,
-            spins: vec![[0.0; LANES]; replicas * n],
-            field: vec![[0.0; LANES]; replicas * n],
-            rng: [[0; LANES]; 4],
+            spins: vec![[R::ZERO; L]; replicas * n],
+            field: vec![[R::ZERO; L]; replicas * n],
+            rng: [[0; L]; 4],
         }
     }
 
     /// Loads lane `lane` from a scalar read state and its stream.
-    pub(crate) fn load(&mut self, lane: usize, read: &Replicas, stream: &Stream) {
+    pub(crate) fn load(&mut self, lane: usize, read: &Replicas<R>, stream: &Stream) {
         for (row, &s) in self.spins.iter_mut().zip(&read.spins) {
             row[lane] = s;
         }
@@ -52,7 +54,29 @@ impl LaneBlock {
     /// Writes lane `lane`'s replica stack as `i8` spins.
     pub(crate) fn write(&self, lane: usize, out: &mut [i8]) {
         for (o, row) in out.iter_mut().zip(&self.spins) {
-            *o = if row[lane] > 0.0 { 1 } else { -1 };
+            *o = if row[lane] > R::ZERO { 1 } else { -1 };
+        }
+    }
+
+    /// Recomputes every lane's cached fields exactly, as the scalar kernel does (the same
+    /// `f64` sums in the same order, all lanes at once).
+    fn refresh_fields(&mut self, layout: &Layout<R>) {
+        let n = layout.n;
+        for l in 0..self.replicas {
+            let spins = &self.spins[l * n..(l + 1) * n];
+            for j in 0..n {
+                let mut sum = [layout.bias(j); L];
+                for (k, coupling) in layout.exact_neighbours(j) {
+                    let row = &spins[k];
+                    for i in 0..L {
+                        sum[i] += coupling * row[i].to_f64();
+                    }
+                }
+                let field = &mut self.field[l * n + j];
+                for i in 0..L {
+                    field[i] = R::from_f64(sum[i]);
+                }
+            }
         }
     }
 
@@ -60,33 +84,32 @@ impl LaneBlock {
     #[inline(always)]
     fn attempt<const QUANTUM: bool, const FMA: bool>(
         &mut self,
-        layout: &Layout,
+        layout: &Layout<R>,
         (base, prev, next): (usize, usize, usize),
         j: usize,
-        step: &Step,
-        inv_replicas: f64,
+        step: &Sweep<R>,
     ) {
         let idx = base + j;
         let (s, f) = (self.spins[idx], self.field[idx]);
-        let mut delta = [0.0; LANES];
+        let mut delta = [R::ZERO; L];
         if QUANTUM {
             let (sp, sn) = (self.spins[prev + j], self.spins[next + j]);
-            for i in 0..LANES {
+            for i in 0..L {
                 let neighbours = sp[i] + sn[i];
-                delta[i] = -2.0 * s[i] * (f[i] * inv_replicas - step.w_plus * neighbours);
+                delta[i] = -R::TWO * s[i] * (f[i] * step.inv_replicas - step.w_plus * neighbours);
             }
         } else {
-            for i in 0..LANES {
-                delta[i] = -2.0 * s[i] * f[i];
+            for i in 0..L {
+                delta[i] = -R::TWO * s[i] * f[i];
             }
         }
         // Xoshiro256++ in every lane, one draw per attempt as in the scalar kernel (no blends).
-        let mut bits = [0u64; LANES];
-        let mut flip = [0.0; LANES];
+        let mut bits = [0u64; L];
+        let mut flip = [false; L];
         let mut unsure_anywhere = false;
         let [s0, s1, s2, s3] = &mut self.rng;
-        for i in 0..LANES {
-            let uphill = delta[i] > 0.0;
+        for i in 0..L {
+            let uphill = delta[i] > R::ZERO;
             let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
             bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
             let t = b << 17;
@@ -96,21 +119,19 @@ impl LaneBlock {
             s0[i] = a ^ d2;
             s2[i] = c2 ^ t;
             s3[i] = d2.rotate_left(45);
-            let (below, unsure) = sure_decision(
-                uniform(bits[i]),
-                clamped_probability::<FMA>(step.beta * delta[i]),
-            );
-            flip[i] = f64::from(u8::from(!uphill | below));
+            let (below, unsure) = R::sure_decision::<FMA>(bits[i], step.beta * delta[i]);
+            flip[i] = !uphill | below;
             unsure_anywhere |= uphill & unsure;
         }
         if unsure_anywhere {
-            self.decide_with_libm(&delta, &bits, step.beta, &mut flip);
+            decide_with_libm(&delta, &bits, step.beta, &mut flip);
         }
-        let mut change = [0.0; LANES];
+        let mut change = [R::ZERO; L];
         let row = &mut self.spins[idx];
-        for i in 0..LANES {
-            row[i] = s[i] - 2.0 * s[i] * flip[i];
-            change[i] = -2.0 * s[i] * flip[i];
+        for i in 0..L {
+            // A flip adds -2 s (the new spin is exactly -s), a rejection nothing.
+            change[i] = if flip[i] { -R::TWO * s[i] } else { R::ZERO };
+            row[i] = if flip[i] { -s[i] } else { s[i] };
         }
         let (from, to) = (layout.start[j], layout.start[j + 1]);
         let field = &mut self.field[base..base + layout.n];
@@ -119,35 +140,19 @@ impl LaneBlock {
             .zip(&layout.coupling[from..to])
         {
             let row = &mut field[k as usize];
-            for i in 0..LANES {
-                row[i] += change[i] * coupling;
-            }
-        }
-    }
-
-    /// The rare lanes whose uniform fell in the approximation's band: libm decides.
-    #[cold]
-    fn decide_with_libm(&self, delta: &Lanes, bits: &[u64; LANES], beta: f64, flip: &mut Lanes) {
-        for i in 0..LANES {
-            if delta[i] > 0.0 {
-                let accept = uniform(bits[i]) < (-(beta * delta[i])).exp();
-                flip[i] = f64::from(u8::from(accept));
+            for i in 0..L {
+                row[i] = row[i] + change[i] * coupling;
             }
         }
     }
 
     #[inline(always)]
-    fn sweep<const QUANTUM: bool, const FMA: bool>(
-        &mut self,
-        layout: &Layout,
-        step: &Step,
-        inv_replicas: f64,
-    ) {
+    fn sweep<const QUANTUM: bool, const FMA: bool>(&mut self, layout: &Layout<R>, step: &Sweep<R>) {
         let n = layout.n;
         for l in 0..self.replicas {
             let offsets = ring(l, self.replicas, n);
             for j in 0..n {
-                self.attempt::<QUANTUM, FMA>(layout, offsets, j, step, inv_replicas);
+                self.attempt::<QUANTUM, FMA>(layout, offsets, j, step);
             }
         }
     }
@@ -155,20 +160,28 @@ impl LaneBlock {
     #[inline(always)]
     fn anneal_body<const FMA: bool>(
         &mut self,
-        layout: &Layout,
+        layout: &Layout<R>,
         steps: &[Step],
         sweeps_per_step: usize,
     ) {
         if layout.n == 0 {
             return;
         }
-        let inv_replicas = 1.0 / self.replicas as f64;
-        for step in steps {
+        let inv_replicas = R::from_f64(1.0 / self.replicas as f64);
+        for (t, step) in steps.iter().enumerate() {
+            if refresh_before::<R>(t) {
+                self.refresh_fields(layout);
+            }
+            let sweep = Sweep {
+                beta: R::from_f64(step.beta),
+                w_plus: R::from_f64(step.w_plus),
+                inv_replicas,
+            };
             for _ in 0..sweeps_per_step {
                 if self.replicas > 1 {
-                    self.sweep::<true, FMA>(layout, step, inv_replicas);
+                    self.sweep::<true, FMA>(layout, &sweep);
                 } else {
-                    self.sweep::<false, FMA>(layout, step, inv_replicas);
+                    self.sweep::<false, FMA>(layout, &sweep);
                 }
             }
         }
@@ -176,19 +189,19 @@ impl LaneBlock {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,fma")]
-    fn anneal_avx512(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
+    fn anneal_avx512(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn anneal_avx2(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
+    fn anneal_avx2(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
     /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has.
     #[allow(unsafe_code)]
-    pub(crate) fn anneal(&mut self, layout: &Layout, steps: &[Step], sweeps_per_step: usize) {
+    pub(crate) fn anneal(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
@@ -207,5 +220,27 @@ impl LaneBlock {
             }
         }
         self.anneal_body::<false>(layout, steps, sweeps_per_step);
+    }
+}
+
+/// A step's parameters in the kernel's precision.
+struct Sweep<R> {
+    beta: R,
+    w_plus: R,
+    inv_replicas: R,
+}
+
+/// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.
+#[cold]
+fn decide_with_libm<R: Real, const L: usize>(
+    delta: &[R; L],
+    bits: &[u64; L],
+    beta: R,
+    flip: &mut [bool; L],
+) {
+    for i in 0..L {
+        if delta[i] > R::ZERO {
+            flip[i] = uniform(bits[i]) < (-(beta * delta[i]).to_f64()).exp();
+        }
     }
 }

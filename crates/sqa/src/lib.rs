@@ -19,16 +19,22 @@
 //! about 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
 //! (`cargo xtask-release bench-peers` measures it).
 //!
+//! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
+//! cached fields and energy changes are single precision and 16 reads share a vector (about 1.3
+//! times faster); decisions stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32`
+//! energy change, and the fields are recomputed exactly every 16 steps. The kernels are generic
+//! over the precision, so scalar and lane kernels stay bit-identical in both.
+//!
 //! ```
 //! use ising_model::{topology::Chimera, Ising};
-//! use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
+//! use sqa::{AnnealParameters, Annealer, Annealing, Precision, Schedule, SweepOrder};
 //!
 //! // A ferromagnet on two Chimera unit cells.
 //! let graph = Chimera::new(1, 2, 4)?.graph();
 //! let ising = Ising::new(vec![0.0; 16], graph.edges().iter().map(|&(a, b)| (a, b, -1.0)))?;
 //! let annealer = Annealer::new(AnnealParameters {
 //!     num_reads: 8, replicas: 5, steps: 1000, sweeps_per_step: 1,
-//!     sweep: SweepOrder::Sequential, threads: 1,
+//!     sweep: SweepOrder::Sequential, threads: 1, precision: Precision::F64,
 //!     annealing: Annealing::TransverseField {
 //!         beta: 4.0, gamma: Schedule::Linear { start: 3.0, end: 0.05 },
 //!     },
@@ -47,12 +53,13 @@ mod kernel;
 mod lanes;
 mod metropolis;
 mod params;
+mod real;
 mod schedule;
 mod stream;
 
 pub use annealer::Annealer;
 pub use error::{Result, SqaError};
-pub use params::{AnnealParameters, Annealing, SweepOrder};
+pub use params::{AnnealParameters, Annealing, Precision, SweepOrder};
 pub use schedule::Schedule;
 
 #[cfg(test)]

@@ -70,18 +70,10 @@ pub(crate) fn clamped_probability<const FMA: bool>(x: f64) -> f64 {
     if x < 745.0 { p } else { 0.0 }
 }
 
-/// Whether an uphill move with `x = beta dE > 0` is accepted, given a generator output:
-/// exactly `u < f64::exp(-x)` with `u = uniform(bits)`.
-#[inline(always)]
-pub(crate) fn accepts(x: f64, bits: u64) -> bool {
-    let u = uniform(bits);
-    let (below, unsure) = sure_decision(u, clamped_probability::<false>(x));
-    if unsure { u < (-x).exp() } else { below }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::real::accepts;
 
     #[test]
     fn approximation_is_within_its_error_bound() {
@@ -127,7 +119,7 @@ mod tests {
             }
         }
         assert_eq!(uniform(u64::MAX), 1.0 - f64::EPSILON);
-        assert!(!accepts(f64::INFINITY, 0) && !accepts(800.0, 0));
+        assert!(!accepts(f64::INFINITY, 0) && !accepts(800.0f64, 0));
         assert!(accepts(40.0, 0) && !accepts(40.0, 1 << 12) && accepts(40.0, (1 << 12) - 1));
     }
 }

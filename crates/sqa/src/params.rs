@@ -41,6 +41,19 @@ pub enum SweepOrder {
     RandomSite,
 }
 
+/// The arithmetic of the Metropolis kernels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Spins, fields and energy changes in `f64` (the default).
+    #[default]
+    F64,
+    /// Spins, fields and energy changes in `f32`, 16 reads per 512-bit vector: about 1.3 times
+    /// faster. Decisions stay exactly libm's test for the `f32` energy change (see the crate
+    /// docs); the fields accumulate `f32` rounding and are recomputed every 16 steps.
+    F32,
+}
+
 /// Parameters of an anneal, as loaded from TOML (unknown keys rejected). [`crate::Annealer::new`]
 /// validates them.
 ///
@@ -78,6 +91,9 @@ pub struct AnnealParameters {
     pub threads: usize,
     /// What is annealed, and its schedule.
     pub annealing: Annealing,
+    /// The kernels' arithmetic (`"f64"`, the default, or `"f32"`).
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 fn one() -> usize {
@@ -96,6 +112,7 @@ impl AnnealParameters {
     /// steps of random-site sweeps, 16 reads.
     pub fn paper_ferl_simulated_annealing() -> Self {
         AnnealParameters {
+            precision: Default::default(),
             num_reads: 16,
             replicas: 1,
             steps: 180,
@@ -211,6 +228,7 @@ mod tests {
 
     fn quantum() -> AnnealParameters {
         AnnealParameters {
+            precision: Default::default(),
             num_reads: 4,
             replicas: 5,
             steps: 10,

@@ -108,3 +108,30 @@ fn a_wrong_distribution_is_detected() {
         "chi-square {stat:.1} with {dof} dof"
     );
 }
+
+#[test]
+fn the_f32_kernels_sample_the_same_equilibrium() {
+    // `precision = "f32"` rounds h, J and the fields to f32 (relative 6e-8) and keeps decisions
+    // exact for the f32 energy change: a bias of order 1e-7 in the acceptance probabilities,
+    // far below what 40 000 reads can see; a gross error (a wrong uniform, band or refresh)
+    // would fail these tests as the wrong-Gamma test fails.
+    let ising = random_problem(3, 1.0, 11);
+    let (beta, gamma) = (1.0, 0.8);
+    let exact =
+        replica_distribution(&TrotterHamiltonian::new(&ising, 2, beta, gamma).unwrap()).unwrap();
+    for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
+        let mut params = fixed_point(2, beta, gamma, 40_000, 60, sweep);
+        params.precision = sqa::Precision::F32;
+        let samples = Annealer::new(params).unwrap().anneal(&ising, 2025).unwrap();
+        check_equilibrium(&exact, &samples, &format!("f32, 3 x 2, {sweep:?}"));
+    }
+    let classical = random_problem(5, 0.7, 3);
+    let exact = BoltzmannDistribution::of_ising(&classical, 0.9).unwrap();
+    let mut params = fixed_point(1, 0.9, 0.0, 40_000, 40, SweepOrder::Sequential);
+    params.precision = sqa::Precision::F32;
+    let samples = Annealer::new(params)
+        .unwrap()
+        .anneal(&classical, 98)
+        .unwrap();
+    check_equilibrium(&exact, &samples, "f32, classical, sequential");
+}

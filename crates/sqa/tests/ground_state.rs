@@ -23,6 +23,7 @@ use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
 fn simulated_annealing_finds_the_ground_state_in_most_reads() {
     for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
         let annealer = Annealer::new(AnnealParameters {
+            precision: Default::default(),
             num_reads: 100,
             replicas: 1,
             steps: 1000,

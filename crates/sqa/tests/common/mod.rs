@@ -50,6 +50,7 @@ pub fn fixed_point(
         }
     };
     AnnealParameters {
+        precision: Default::default(),
         num_reads: reads,
         replicas,
         steps,
