@@ -179,7 +179,13 @@ impl Annealer {
         if threads == 1 {
             block(&mut spins, &mut generators, &mut observer());
         } else {
-            let per_thread = reads.div_ceil(threads);
+            // Whole lane blocks per thread where lanes run: a thread with a partial block
+            // anneals its spare lanes for nothing.
+            let per_thread = if lanes {
+                reads.div_ceil(threads).div_ceil(L) * L
+            } else {
+                reads.div_ceil(threads)
+            };
             std::thread::scope(|scope| {
                 let blocks = spins
                     .chunks_mut((per_thread * stack_len).max(1))
