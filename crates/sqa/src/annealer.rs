@@ -149,30 +149,18 @@ impl Annealer {
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
             let mut state = Replicas::new(replicas, n);
-            let mut lane_block = lanes.then(|| LaneBlock::<R, L>::new(replicas, n));
-            let group = (L * stack_len).max(1);
-            for (outs, group_rngs) in out.chunks_mut(group).zip(rngs.chunks(L)) {
-                match lane_block.as_mut() {
-                    Some(lanes) => {
-                        // A short last group fills its spare lanes with copies of its first
-                        // read; they are annealed and thrown away (cheaper than scalar reads).
-                        for lane in 0..L {
-                            let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
-                            let mut stream = Stream::continuing(rng);
-                            Self::prepare(&layout, &mut state, initial, &mut stream);
-                            lanes.load(lane, &state, &stream);
-                        }
-                        lanes.anneal(&layout, schedule.0, schedule.1);
-                        for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
-                            lanes.write(lane, read_out);
-                        }
-                    }
-                    None => {
-                        for (read_out, rng) in outs.chunks_mut(stack_len.max(1)).zip(group_rngs) {
-                            scalar(&mut state, read_out, rng, obs);
-                        }
-                    }
+            if !lanes {
+                for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
+                    scalar(&mut state, read_out, rng, obs);
                 }
+            } else if rngs.len() >= L || L == LANES_F64 {
+                Self::lane_groups::<R, L>(&layout, &mut state, initial, schedule, out, rngs);
+            } else {
+                // Fewer reads than a wide block (f32 with few reads per thread): 8-lane blocks
+                // waste fewer lanes. The lane width does not change the numbers.
+                Self::lane_groups::<R, LANES_F64>(
+                    &layout, &mut state, initial, schedule, out, rngs,
+                );
             }
         };
         let threads = self.threads();
@@ -181,10 +169,11 @@ impl Annealer {
         } else {
             // Whole lane blocks per thread where lanes run: a thread with a partial block
             // anneals its spare lanes for nothing.
-            let per_thread = if lanes {
-                reads.div_ceil(threads).div_ceil(L) * L
+            let even = reads.div_ceil(threads);
+            let per_thread = if lanes && even >= L {
+                even.div_ceil(L) * L
             } else {
-                reads.div_ceil(threads)
+                even
             };
             std::thread::scope(|scope| {
                 let blocks = spins
@@ -198,6 +187,33 @@ impl Annealer {
             });
         }
         self.sample_set(problem, spins)
+    }
+
+    /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
+    /// A short last group fills its spare lanes with copies of its first read; they are annealed
+    /// and thrown away (cheaper than scalar reads).
+    fn lane_groups<R: Real, const W: usize>(
+        layout: &Layout<R>,
+        state: &mut Replicas<R>,
+        initial: Option<&[i8]>,
+        schedule: (&[Step], usize, SweepOrder),
+        out: &mut [i8],
+        rngs: &[Xoshiro256PlusPlus],
+    ) {
+        let stack_len = state.spins.len();
+        let mut block = LaneBlock::<R, W>::new(state.replicas, layout.n);
+        for (outs, group_rngs) in out.chunks_mut((W * stack_len).max(1)).zip(rngs.chunks(W)) {
+            for lane in 0..W {
+                let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
+                let mut stream = Stream::continuing(rng);
+                Self::prepare(layout, state, initial, &mut stream);
+                block.load(lane, state, &stream);
+            }
+            block.anneal(layout, schedule.0, schedule.1);
+            for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
+                block.write(lane, read_out);
+            }
+        }
     }
 
     /// Sets a read's initial state: given, or drawn from the read's stream.
