@@ -70,6 +70,18 @@ pub(crate) fn clamped_probability<const FMA: bool>(x: f64) -> f64 {
     if x < 745.0 { p } else { 0.0 }
 }
 
+/// `count` pseudo-random words from a fixed LCG with their index, for the decision tests.
+#[cfg(test)]
+pub(crate) fn test_draws(count: u64) -> impl Iterator<Item = (u64, u64)> {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    (0..count).map(move |k| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (k, state)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,13 +108,8 @@ mod tests {
 
     #[test]
     fn decisions_equal_libm_decisions() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
         let mut accepted = 0;
-        for k in 0..2_000_000u64 {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let bits = state;
+        for (k, bits) in test_draws(2_000_000) {
             let x = (k % 4000) as f64 * 0.01 + 1e-9;
             let libm = uniform(bits) < (-x).exp();
             assert_eq!(accepts(x, bits), libm, "x = {x}, bits = {bits}");

@@ -174,15 +174,11 @@ mod tests {
 
     #[test]
     fn f32_decisions_equal_libm_decisions_on_the_52_bit_uniform() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
         let mut accepted = 0;
-        for k in 0..2_000_000u64 {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+        for (k, bits) in crate::metropolis::test_draws(2_000_000) {
             let x = (k % 9000) as f32 * 0.01 + 1e-6;
-            let libm = uniform(state) < (-f64::from(x)).exp();
-            assert_eq!(accepts(x, state), libm, "x = {x}, bits = {state}");
+            let libm = uniform(bits) < (-f64::from(x)).exp();
+            assert_eq!(accepts(x, bits), libm, "x = {x}, bits = {bits}");
             accepted += usize::from(libm);
         }
         assert!(accepted > 10_000);
