@@ -15,7 +15,7 @@ use reqwest::{Method, StatusCode};
 use serde::{Deserialize, Serialize};
 use tracing::{debug, warn};
 
-use crate::codec::{Answer, QpAnswer, QpData, StructuredProblem, encode_problem};
+use crate::codec::{Answer, QpAnswer, QpData, StructuredProblem};
 use crate::config::{ClientConfig, PollStrategy};
 use crate::error::{ClientError, Result};
 use crate::media::{self, MediaType};
@@ -234,14 +234,10 @@ impl Client {
             .collect();
         let mut wire = Vec::with_capacity(jobs.len());
         for (job, label) in jobs.iter().zip(&labels) {
-            solver.check_problem(&job.problem, &job.params)?;
+            solver.check_parameters(job.problem.problem_type, &job.params)?;
             wire.push(WireJob {
                 solver: &solver.identity,
-                data: encode_problem(
-                    &job.problem,
-                    &solver.properties.qubits,
-                    &solver.properties.couplers,
-                )?,
+                data: solver.encode(&job.problem)?,
                 problem_type: job.problem.problem_type.as_str(),
                 params: &job.params,
                 label,

@@ -153,17 +153,19 @@ pub struct QpData {
     pub offset: f64,
 }
 
+/// A qubit or coupler of a problem that the solver's graph lacks.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct StructureError(pub String);
+
 /// Encodes `problem` for a solver with these qubits and couplers (in the solver's order).
-/// Every linear term must be on a listed qubit and every quadratic term on a listed coupler.
+/// Every linear term must be on a listed qubit and every quadratic term on a listed coupler;
+/// the encoding's own pass over the lists checks it, so no separate check is needed.
 pub fn encode_problem(
     problem: &StructuredProblem,
     qubits: &[usize],
     couplers: &[(usize, usize)],
-) -> Result<QpData> {
-    check_structure(problem, qubits, couplers).map_err(|detail| ClientError::ProblemStructure {
-        solver: "(encoding)".into(),
-        detail,
-    })?;
+) -> std::result::Result<QpData, StructureError> {
     let active_set = problem.active();
     let active = Membership::new(active_set.iter().copied());
     // NaN everywhere, then the active qubits at their positions in the solver's order.
@@ -178,19 +180,30 @@ pub fn encode_problem(
     }
     let mut lin = vec![f64::NAN; qubits.len()];
     for &q in &active_set {
-        lin[position[q]] = problem.linear.get(&q).copied().unwrap_or(0.0);
+        match position.get(q).copied().filter(|&i| i != usize::MAX) {
+            Some(i) => lin[i] = problem.linear.get(&q).copied().unwrap_or(0.0),
+            None => return Err(StructureError(format!("qubit {q} is not a working qubit"))),
+        }
     }
+    let mut matched = 0;
     let quad: Vec<f64> = couplers
         .iter()
         .filter(|&&(a, b)| active.contains(a) && active.contains(b))
-        .map(|&(a, b)| {
-            problem
-                .quadratic
-                .get(&(a.min(b), a.max(b)))
-                .copied()
-                .unwrap_or(0.0)
-        })
+        .map(
+            |&(a, b)| match problem.quadratic.get(&(a.min(b), a.max(b))) {
+                Some(&j) => {
+                    matched += 1;
+                    j
+                }
+                None => 0.0,
+            },
+        )
         .collect();
+    if matched != problem.quadratic.len() {
+        // Some term found no listed coupler (or the list repeats one): name the culprit.
+        check_structure(problem, qubits, couplers)?;
+        return Err(StructureError("the solver lists a coupler twice".into()));
+    }
     Ok(QpData {
         format: "qp".into(),
         lin: encode_f64(&lin),
@@ -277,7 +290,7 @@ pub fn check_structure(
     problem: &StructuredProblem,
     qubits: &[usize],
     couplers: &[(usize, usize)],
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), StructureError> {
     // One pass over the solver's lists with a bitmap of the problem's qubits; set lookups only
     // for couplers with both ends in the problem (a Pegasus solver lists 40 000 couplers).
     let active = problem.active();
@@ -289,7 +302,7 @@ pub fn check_structure(
         }
     }
     if let Some(q) = active.iter().find(|q| !listed.contains(q)) {
-        return Err(format!("qubit {q} is not a working qubit"));
+        return Err(StructureError(format!("qubit {q} is not a working qubit")));
     }
     let mut listed = BTreeSet::new();
     for &(a, b) in couplers {
@@ -299,7 +312,9 @@ pub fn check_structure(
         }
     }
     if let Some((a, b)) = problem.quadratic.keys().find(|k| !listed.contains(k)) {
-        return Err(format!("coupler ({a}, {b}) is not a working coupler"));
+        return Err(StructureError(format!(
+            "coupler ({a}, {b}) is not a working coupler"
+        )));
     }
     Ok(())
 }

@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 use ising_model::topology::{Chimera, HardwareGraph, Pegasus};
 use serde::{Deserialize, Serialize};
 
-use crate::codec::{ProblemType, StructuredProblem, check_structure};
+use crate::codec::{
+    ProblemType, QpData, StructureError, StructuredProblem, check_structure, encode_problem,
+};
 use crate::error::{ClientError, Result};
 
 /// `identity`: the solver's name and, for QPUs, its graph version.
@@ -182,21 +184,38 @@ impl SolverDescription {
         problem: &StructuredProblem,
         params: &BTreeMap<String, serde_json::Value>,
     ) -> Result<()> {
-        if !self.supports(problem.problem_type) {
+        self.check_parameters(problem.problem_type, params)?;
+        check_structure(problem, &self.properties.qubits, &self.properties.couplers)
+            .map_err(|e| self.structure_error(e))
+    }
+
+    /// Encodes `problem` in `qp` for this solver; a term off its graph is
+    /// [`ClientError::ProblemStructure`].
+    pub fn encode(&self, problem: &StructuredProblem) -> Result<QpData> {
+        encode_problem(problem, &self.properties.qubits, &self.properties.couplers)
+            .map_err(|e| self.structure_error(e))
+    }
+
+    fn structure_error(&self, e: StructureError) -> ClientError {
+        ClientError::ProblemStructure {
+            solver: self.name().into(),
+            detail: e.0,
+        }
+    }
+
+    /// Checks the problem type and the parameters (everything [`Self::check_problem`] checks
+    /// but the graph, which [`Self::encode`] checks as it encodes).
+    pub fn check_parameters(
+        &self,
+        problem_type: ProblemType,
+        params: &BTreeMap<String, serde_json::Value>,
+    ) -> Result<()> {
+        if !self.supports(problem_type) {
             return Err(ClientError::ProblemStructure {
                 solver: self.name().into(),
-                detail: format!(
-                    "problem type {} not supported",
-                    problem.problem_type.as_str()
-                ),
+                detail: format!("problem type {} not supported", problem_type.as_str()),
             });
         }
-        check_structure(problem, &self.properties.qubits, &self.properties.couplers).map_err(
-            |detail| ClientError::ProblemStructure {
-                solver: self.name().into(),
-                detail,
-            },
-        )?;
         for (name, value) in params {
             if !name.starts_with("x_") && !self.properties.parameters.contains_key(name) {
                 return Err(ClientError::UnknownParameter {

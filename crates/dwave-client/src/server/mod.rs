@@ -248,6 +248,16 @@ pub(crate) struct Shared {
     pub received: Mutex<HashMap<String, u32>>,
 }
 
+impl Shared {
+    fn received(&self) -> HashMap<String, u32> {
+        self.received.lock().map(|r| r.clone()).unwrap_or_default()
+    }
+
+    fn problems_received(&self) -> u32 {
+        self.received().values().sum()
+    }
+}
+
 /// A running local SAPI server.
 #[derive(Debug)]
 pub struct LocalSapi {
@@ -328,16 +338,12 @@ impl LocalSapi {
 
     /// How many problems were accepted, by label (problems without a label under `""`).
     pub fn received(&self) -> HashMap<String, u32> {
-        self.shared
-            .received
-            .lock()
-            .map(|r| r.clone())
-            .unwrap_or_default()
+        self.shared.received()
     }
 
     /// The total number of problems accepted.
     pub fn problems_received(&self) -> u32 {
-        self.received().values().sum()
+        self.shared.problems_received()
     }
 
     /// A problem's state.
@@ -427,11 +433,7 @@ impl BackgroundSapi {
 
     /// The total number of problems accepted.
     pub fn problems_received(&self) -> u32 {
-        self.shared
-            .received
-            .lock()
-            .map(|r| r.values().sum())
-            .unwrap_or_default()
+        self.shared.problems_received()
     }
 
     /// Serves until the process is stopped.

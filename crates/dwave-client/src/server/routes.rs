@@ -336,7 +336,7 @@ async fn get_problems(
                     .is_none_or(|l| r.label.as_ref() == Some(l))
                     && query
                         .get("status")
-                        .is_none_or(|s| r.status(false)["status"] == **s)
+                        .is_none_or(|s| r.lifecycle.as_str() == s)
             })
             .iter()
             .take(max)

@@ -28,7 +28,8 @@ pub enum Lifecycle {
 }
 
 impl Lifecycle {
-    fn as_str(self) -> &'static str {
+    /// SAPI's name of the state (`"PENDING"`, ...).
+    pub fn as_str(self) -> &'static str {
         match self {
             Lifecycle::Pending => "PENDING",
             Lifecycle::InProgress => "IN_PROGRESS",
