@@ -22,14 +22,13 @@ use crate::real::{Real, accepts};
 use crate::stream::Stream;
 
 /// A problem laid out once per anneal call for the kernel: biases and CSR adjacency, the
-/// couplings in the kernel's precision `R` and, for exact field recomputation, in `f64`.
+/// couplings in the kernel's precision `R`.
 pub(crate) struct Layout<R> {
     pub(crate) n: usize,
     h: Vec<f64>,
     pub(crate) start: Vec<usize>,
     pub(crate) neighbour: Vec<u32>,
     pub(crate) coupling: Vec<R>,
-    exact_coupling: Vec<f64>,
 }
 
 impl<R: Real> Layout<R> {
@@ -37,13 +36,13 @@ impl<R: Real> Layout<R> {
         let n = ising.num_spins();
         let mut start = Vec::with_capacity(n + 1);
         let mut neighbour = Vec::new();
-        let mut exact_coupling = Vec::new();
+        let mut coupling = Vec::new();
         start.push(0);
         for i in 0..n {
             for (j, value) in ising.neighbours(i) {
                 // Graphs above 4 billion spins are not a concern of a Monte Carlo annealer.
                 neighbour.push(u32::try_from(j).unwrap_or(u32::MAX));
-                exact_coupling.push(value);
+                coupling.push(R::from_f64(value));
             }
             start.push(neighbour.len());
         }
@@ -52,8 +51,7 @@ impl<R: Real> Layout<R> {
             h: ising.h().to_vec(),
             start,
             neighbour,
-            coupling: exact_coupling.iter().map(|&c| R::from_f64(c)).collect(),
-            exact_coupling,
+            coupling,
         }
     }
 
@@ -62,11 +60,12 @@ impl<R: Real> Layout<R> {
         self.n
     }
 
-    /// The local field `h_j + sum_k J_jk s_k` of spin `j` in `f64`, from `spin(k)`.
+    /// The local field `h_j + sum_k J_jk s_k` of spin `j` summed in `f64` (with the couplings
+    /// as the kernel holds them), from `spin(k)`.
     #[inline(always)]
-    pub(crate) fn exact_field(&self, j: usize, spin: impl Fn(usize) -> f64) -> f64 {
+    pub(crate) fn field_in_f64(&self, j: usize, spin: impl Fn(usize) -> f64) -> f64 {
         let mut f = self.h[j];
-        for (k, coupling) in self.exact_neighbours(j) {
+        for (k, coupling) in self.neighbours_in_f64(j) {
             f += coupling * spin(k);
         }
         f
@@ -78,14 +77,14 @@ impl<R: Real> Layout<R> {
         self.h[j]
     }
 
-    /// Spin `j`'s neighbours and couplings in `f64`, in CSR order.
+    /// Spin `j`'s neighbours and couplings (widened to `f64`), in CSR order.
     #[inline(always)]
-    pub(crate) fn exact_neighbours(&self, j: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+    pub(crate) fn neighbours_in_f64(&self, j: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let (from, to) = (self.start[j], self.start[j + 1]);
         self.neighbour[from..to]
             .iter()
-            .zip(&self.exact_coupling[from..to])
-            .map(|(&k, &c)| (k as usize, c))
+            .zip(&self.coupling[from..to])
+            .map(|(&k, &c)| (k as usize, c.to_f64()))
     }
 }
 
@@ -124,13 +123,13 @@ impl<R: Real> Replicas<R> {
         self.refresh_fields(layout);
     }
 
-    /// Recomputes every cached field exactly (in `f64`, then rounded to `R`).
+    /// Recomputes every cached field, summed in `f64` and then rounded to `R`.
     pub(crate) fn refresh_fields(&mut self, layout: &Layout<R>) {
         let n = layout.n;
         for l in 0..self.replicas {
             let spins = &self.spins[l * n..(l + 1) * n];
             for j in 0..n {
-                let f = layout.exact_field(j, |k| spins[k].to_f64());
+                let f = layout.field_in_f64(j, |k| spins[k].to_f64());
                 self.field[l * n + j] = R::from_f64(f);
             }
         }
@@ -246,7 +245,7 @@ impl<R: Real> Sweep<'_, R> {
     }
 }
 
-/// Whether the cached fields are recomputed exactly before step `t` (never in `f64`).
+/// Whether the cached fields are recomputed before step `t` (never in `f64`).
 #[inline(always)]
 pub(crate) fn refresh_before<R: Real>(t: usize) -> bool {
     t > 0 && t.is_multiple_of(R::REFRESH_EVERY)

@@ -58,15 +58,15 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         }
     }
 
-    /// Recomputes every lane's cached fields exactly, as the scalar kernel does (the same
-    /// `f64` sums in the same order, all lanes at once).
+    /// Recomputes every lane's cached fields as the scalar kernel does (the same `f64` sums in
+    /// the same order, all lanes at once).
     fn refresh_fields(&mut self, layout: &Layout<R>) {
         let n = layout.n;
         for l in 0..self.replicas {
             let spins = &self.spins[l * n..(l + 1) * n];
             for j in 0..n {
                 let mut sum = [layout.bias(j); L];
-                for (k, coupling) in layout.exact_neighbours(j) {
+                for (k, coupling) in layout.neighbours_in_f64(j) {
                     let row = &spins[k];
                     for i in 0..L {
                         sum[i] += coupling * row[i].to_f64();

@@ -22,7 +22,7 @@
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
 //! cached fields and energy changes are single precision and 16 reads share a vector (about 1.3
 //! times faster); decisions stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32`
-//! energy change, and the fields are recomputed exactly every 16 steps. The kernels are generic
+//! energy change, and the fields are recomputed from scratch every 16 steps. The kernels are generic
 //! over the precision, so scalar and lane kernels stay bit-identical in both.
 //!
 //! ```

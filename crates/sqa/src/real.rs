@@ -13,8 +13,8 @@
 //!   not over-estimated by the short uniform.
 //!
 //! What `f32` changes is `dE` itself: fields accumulate in `f32` (relative rounding about
-//! `6e-8` per accepted neighbour flip), and are recomputed exactly every
-//! [`Real::REFRESH_EVERY`] steps so that the drift stays bounded.
+//! `6e-8` per accepted neighbour flip), and are recomputed (summed in `f64` from the kernel's
+//! own `f32` couplings) every [`Real::REFRESH_EVERY`] steps so that the drift stays bounded.
 
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -47,6 +47,9 @@ pub(crate) trait Real:
     /// Widens to `f64` (exact).
     fn to_f64(self) -> f64;
 
+    /// `self * b + c` with one rounding.
+    fn fused_mul_add(self, b: Self, c: Self) -> Self;
+
     /// The fast two-sided test of `u < exp(-x)` for `x > 0` from the attempt's draw:
     /// `(below, unsure)`; where `unsure`, libm decides. `FMA` only in code compiled with it.
     fn sure_decision<const FMA: bool>(bits: u64, x: Self) -> (bool, bool);
@@ -65,6 +68,11 @@ impl Real for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+
+    #[inline(always)]
+    fn fused_mul_add(self, b: Self, c: Self) -> Self {
+        self.mul_add(b, c)
     }
 
     #[inline(always)]
@@ -98,6 +106,11 @@ impl Real for f32 {
     }
 
     #[inline(always)]
+    fn fused_mul_add(self, b: Self, c: Self) -> Self {
+        self.mul_add(b, c)
+    }
+
+    #[inline(always)]
     fn sure_decision<const FMA: bool>(bits: u64, x: Self) -> (bool, bool) {
         // The top 23 bits of the draw: u23 <= u < u23 + 2^-23 for the 52-bit u of the same bits.
         let u23 = f32::from_bits(0x3f80_0000 | (bits >> 41) as u32) - 1.0;
@@ -110,10 +123,14 @@ impl Real for f32 {
     }
 }
 
-/// `a * b + c`, fused only where the caller is compiled for FMA.
+/// `a * b + c`, fused where the caller is compiled for FMA (`FMA = true`), else two roundings.
 #[inline(always)]
-fn mul_add_f32<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
-    if FMA { a.mul_add(b, c) } else { a * b + c }
+pub(crate) fn mul_add<R: Real, const FMA: bool>(a: R, b: R, c: R) -> R {
+    if FMA {
+        a.fused_mul_add(b, c)
+    } else {
+        a * b + c
+    }
 }
 
 /// `exp(-x)` for `0 <= x <= 80` in `f32`: `2^-k exp(-t)`, `|t| <= ln(2) / 2`, `exp(-t)` by its
@@ -128,10 +145,10 @@ pub(crate) fn approx_exp_neg_f32<const FMA: bool>(x: f32) -> f32 {
     let z = (k - y) * std::f32::consts::LN_2;
     let z2 = z * z;
     let p01 = 1.0 + z;
-    let p23 = mul_add_f32::<FMA>(z, 1.0 / 6.0, 0.5);
-    let p45 = mul_add_f32::<FMA>(z, 1.0 / 120.0, 1.0 / 24.0);
-    let q = mul_add_f32::<FMA>(p23, z2, p01);
-    let poly = mul_add_f32::<FMA>(p45, z2 * z2, q);
+    let p23 = mul_add::<f32, FMA>(z, 1.0 / 6.0, 0.5);
+    let p45 = mul_add::<f32, FMA>(z, 1.0 / 120.0, 1.0 / 24.0);
+    let q = mul_add::<f32, FMA>(p23, z2, p01);
+    let poly = mul_add::<f32, FMA>(p45, z2 * z2, q);
     let octaves = shifted.to_bits() & 0xff; // k, an integer in 0..=116
     f32::from_bits(0x3f80_0000u32.wrapping_sub(octaves << 23)) * poly
 }
