@@ -101,10 +101,12 @@ proptest! {
         let ising = random_problem(n, 0.5, seed);
         let sweep = if random_site { SweepOrder::RandomSite } else { SweepOrder::Sequential };
         let mut params = parameters(replicas, sweep, 2, 1);
-        // f64: rounding only. f32: h and J rounded (relative 6e-8) and at most 16 steps of
-        // accumulated field updates between exact refreshes; here (n < 10, |J| <= 1, 2 x 16
-        // steps x n x N_r attempts) a field takes at most a few hundred updates of |2J| <= 2, each
-        // rounded by about 6e-8 x |field| <= 6e-7: below 1e-4 in the field, 2e-4 in dE.
+        // f64: rounding only. f32, worst case (linear, not a random walk): a field is
+        // recomputed every 16 steps and between recomputations takes at most one update per
+        // neighbour per sweep (n < 10: at most 9 x 16 = 144), each rounded by at most
+        // 2^-24 |field| <= 6e-8 x 10 (|h| + sum |J| < 10), so 8.6e-5; the f32 couplings differ
+        // from the problem's by at most 9 x 6e-8. Below 1e-4 in a field, and dE = 2 |field| / N_r
+        // + replica terms stays within 2e-4 (1 + |dE|).
         let tolerance = if single {
             params.precision = crate::Precision::F32;
             (2e-4, 1e-4)
