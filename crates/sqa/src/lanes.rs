@@ -8,6 +8,9 @@
 //! the neighbours' fields, and the compiler vectorises the loops over lanes. Only sequential
 //! sweeps run here; random-site sweeps visit different sites in different reads.
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+
 use crate::kernel::{Layout, Replicas, refresh_before, ring};
 use crate::metropolis::uniform;
 use crate::params::Step;
@@ -199,11 +202,15 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
-    /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has.
+    /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has
+    /// (for 16 reads in `f32` on AVX-512, the hand-written kernel of `lanes/avx512.rs`).
     #[allow(unsafe_code)]
     pub(crate) fn anneal(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         #[cfg(target_arch = "x86_64")]
         {
+            if self.anneal_f32x16(layout, steps, sweeps_per_step) {
+                return;
+            }
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
                 && std::arch::is_x86_feature_detected!("avx512vl")
@@ -220,6 +227,31 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
             }
         }
         self.anneal_body::<false>(layout, steps, sweeps_per_step);
+    }
+}
+
+impl<R: Real, const L: usize> LaneBlock<R, L> {
+    /// The AVX-512 kernel, where this block is 16 reads in `f32` and the CPU has it.
+    #[cfg(target_arch = "x86_64")]
+    fn anneal_f32x16(
+        &mut self,
+        layout: &Layout<R>,
+        steps: &[Step],
+        sweeps_per_step: usize,
+    ) -> bool {
+        use std::any::Any;
+        let block = (self as &mut dyn Any).downcast_mut::<LaneBlock<f32, { avx512::LANES }>>();
+        let layout = (layout as &dyn Any).downcast_ref::<Layout<f32>>();
+        let (Some(block), Some(layout)) = (block, layout) else {
+            return false;
+        };
+        let state = avx512::BlockState {
+            replicas: block.replicas,
+            spins: &mut block.spins,
+            field: &mut block.field,
+            rng: &mut block.rng,
+        };
+        avx512::anneal(state, layout, steps, sweeps_per_step)
     }
 }
 
