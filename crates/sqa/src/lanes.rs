@@ -203,12 +203,12 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     }
 
     /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has
-    /// (for 16 reads in `f32` on AVX-512, the hand-written kernel of `lanes/avx512.rs`).
+    /// (a block of one 512-bit register on AVX-512: the hand-written kernel of `lanes/avx512.rs`).
     #[allow(unsafe_code)]
     pub(crate) fn anneal(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         #[cfg(target_arch = "x86_64")]
         {
-            if self.anneal_f32x16(layout, steps, sweeps_per_step) {
+            if self.anneal_wide(layout, steps, sweeps_per_step) {
                 return;
             }
             if std::arch::is_x86_feature_detected!("avx512f")
@@ -231,27 +231,39 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 }
 
 impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// The AVX-512 kernel, where this block is 16 reads in `f32` and the CPU has it.
+    /// The AVX-512 kernel, where this block fills one 512-bit register (16 reads in `f32`, 8 in
+    /// `f64`) and the CPU has it.
     #[cfg(target_arch = "x86_64")]
-    fn anneal_f32x16(
-        &mut self,
-        layout: &Layout<R>,
-        steps: &[Step],
-        sweeps_per_step: usize,
-    ) -> bool {
+    fn anneal_wide(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) -> bool {
         use std::any::Any;
-        let block = (self as &mut dyn Any).downcast_mut::<LaneBlock<f32, { avx512::LANES }>>();
-        let layout = (layout as &dyn Any).downcast_ref::<Layout<f32>>();
-        let (Some(block), Some(layout)) = (block, layout) else {
-            return false;
-        };
-        let state = avx512::BlockState {
-            replicas: block.replicas,
-            spins: &mut block.spins,
-            field: &mut block.field,
-            rng: &mut block.rng,
-        };
-        avx512::anneal(state, layout, steps, sweeps_per_step)
+        let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
+        if let (Some(block), Some(layout)) = (
+            block.downcast_mut::<LaneBlock<f32, 16>>(),
+            layout.downcast_ref::<Layout<f32>>(),
+        ) {
+            return avx512::anneal(block.state(), layout, steps, sweeps_per_step);
+        }
+        if let (Some(block), Some(layout)) = (
+            block.downcast_mut::<LaneBlock<f64, 8>>(),
+            layout.downcast_ref::<Layout<f64>>(),
+        ) {
+            return avx512::anneal(block.state(), layout, steps, sweeps_per_step);
+        }
+        false
+    }
+
+    /// The state as the AVX-512 kernel takes it.
+    #[cfg(target_arch = "x86_64")]
+    fn state(&mut self) -> avx512::BlockState<'_, R>
+    where
+        R: avx512::Wide<Row = [R; L], Words = [u64; L]>,
+    {
+        avx512::BlockState {
+            replicas: self.replicas,
+            spins: &mut self.spins,
+            field: &mut self.field,
+            rng: &mut self.rng,
+        }
     }
 }
 
