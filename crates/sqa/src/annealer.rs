@@ -117,6 +117,7 @@ impl Annealer {
         lanes: bool,
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
+        Layout::<R>::check_range(problem)?;
         let layout = Layout::<R>::new(problem);
         let (reads, replicas, n) = (
             self.params.num_reads,

@@ -22,6 +22,9 @@ pub enum SqaError {
     /// An initial state of the wrong shape or with values other than -1 and +1.
     #[error("initial state: {0}")]
     InitialState(String),
+    /// A bias or coupling that the chosen precision cannot hold; the message names it.
+    #[error("precision: {0}")]
+    Precision(String),
     /// The problem or a sample could not be evaluated.
     #[error(transparent)]
     Model(#[from] ising_model::IsingError),

@@ -17,6 +17,7 @@
 
 use ising_model::Ising;
 
+use crate::error::SqaError;
 use crate::params::{Step, SweepOrder};
 use crate::real::{Real, accepts};
 use crate::stream::Stream;
@@ -53,6 +54,27 @@ impl<R: Real> Layout<R> {
             neighbour,
             coupling,
         }
+    }
+
+    /// An error naming the first bias or coupling of `ising` that overflows `R` (only `f32`
+    /// can: the problem's values are finite `f64`).
+    pub(crate) fn check_range(ising: &Ising) -> Result<(), SqaError> {
+        let fits = |x: f64| R::from_f64(x).to_f64().is_finite();
+        let name = std::any::type_name::<R>();
+        let advice = "choose precision = \"f64\" or rescale the problem";
+        if let Some((i, h)) = ising.h().iter().enumerate().find(|(_, h)| !fits(**h)) {
+            return Err(SqaError::Precision(format!(
+                "h[{i}] = {h:e} overflows {name}; {advice}"
+            )));
+        }
+        for i in 0..ising.num_spins() {
+            if let Some((j, value)) = ising.neighbours(i).find(|&(j, v)| j > i && !fits(v)) {
+                return Err(SqaError::Precision(format!(
+                    "J[{i}, {j}] = {value:e} overflows {name}; {advice}"
+                )));
+            }
+        }
+        Ok(())
     }
 
     #[cfg(test)]

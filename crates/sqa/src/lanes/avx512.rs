@@ -14,9 +14,10 @@
 //!
 //! Operations whose rounding matters are the generic kernel's, in its order: `dE` as
 //! `(-2 s) (f / N_r - w (s_prev + s_next))` with separate multiplies and subtractions, and a
-//! neighbour's field as `f + c J` with a multiply and an add. Only the approximations of
-//! `exp(-x)` use fused multiply-adds, and their variant changes no decision (the bands hand
-//! every doubtful case to libm).
+//! neighbour's field as `f + c J`, fused, which rounds exactly as the multiply and add (the
+//! change `c` is 0 or +-2, so `c J` is exact wherever `2 J` is finite; other problems take the
+//! generic kernel). The approximations of `exp(-x)` are fused too; their variant changes no
+//! decision (the bands hand every doubtful case to libm).
 //!
 //! Everything here runs only behind [`anneal`], after [`available`] found the CPU features;
 //! the `unsafe fn`s of [`Wide`] rely on that.
@@ -63,10 +64,10 @@ pub(super) trait Wide: Real {
         + BitOr<Output = Self::Mask>
         + Not<Output = Self::Mask>;
 
-    /// Loads a row.
-    unsafe fn load(row: &Line<Self::Row>) -> Self::V;
-    /// Stores a row.
-    unsafe fn store(row: &mut Line<Self::Row>, v: Self::V);
+    /// Loads a row (`row` valid for reads).
+    unsafe fn load(row: *const Line<Self::Row>) -> Self::V;
+    /// Stores a row (`row` valid for writes).
+    unsafe fn store(row: *mut Line<Self::Row>, v: Self::V);
     /// Every lane `x`.
     unsafe fn splat(x: Self) -> Self::V;
     /// `a + b`.
@@ -75,6 +76,8 @@ pub(super) trait Wide: Real {
     unsafe fn vsub(a: Self::V, b: Self::V) -> Self::V;
     /// `a * b`.
     unsafe fn vmul(a: Self::V, b: Self::V) -> Self::V;
+    /// `a * b + c` with one rounding.
+    unsafe fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     /// `-v` in the lanes of `m`, `v` elsewhere (a sign flip: exact).
     unsafe fn negate_where(m: Self::Mask, v: Self::V) -> Self::V;
     /// `v` in the lanes of `m`, `+0` elsewhere.
@@ -105,12 +108,15 @@ pub(super) fn anneal<R: Wide>(
     if !available() || layout.n == 0 {
         return false;
     }
-    let lines = |rows: &[R::Row]| rows.iter().map(|&r| Line(r)).collect::<Vec<_>>();
-    let mut block = Lines::<R> {
-        replicas: state.replicas,
-        spins: lines(state.spins),
-        field: lines(state.field),
-    };
+    // Couplings so large that `2 J` overflows: the generic kernel (see `attempt`).
+    if !layout
+        .coupling
+        .iter()
+        .all(|&c| R::from_f64(2.0 * c.to_f64()).to_f64().is_finite())
+    {
+        return false;
+    }
+    let mut block = Lines::<R>::new(&state, layout);
     // SAFETY: `available()` checked every feature the function is compiled for.
     unsafe { block.anneal(state.rng, layout, steps, sweeps_per_step) };
     for (row, line) in state.spins.iter_mut().zip(&block.spins) {
@@ -189,6 +195,23 @@ struct StepLanes<V> {
 }
 
 impl<R: Wide> Lines<R> {
+    /// Copies the block into aligned lines, after checking what the attempts rely on to index
+    /// without bounds checks: `replicas x n` rows, and CSR arrays that stay inside them.
+    fn new(state: &BlockState<'_, R>, layout: &Layout<R>) -> Self {
+        let (n, edges) = (layout.n, layout.neighbour.len());
+        let rows = state.replicas * n;
+        assert!(state.spins.len() == rows && state.field.len() == rows);
+        assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
+        assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
+        assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+        let lines = |rows: &[R::Row]| rows.iter().map(|&r| Line(r)).collect::<Vec<_>>();
+        Lines {
+            replicas: state.replicas,
+            spins: lines(state.spins),
+            field: lines(state.field),
+        }
+    }
+
     #[target_feature(enable = "avx512f,fma")]
     fn anneal(
         &mut self,
@@ -251,57 +274,79 @@ impl<R: Wide> Lines<R> {
         generators: &mut Generators,
     ) {
         let n = layout.n;
+        let (spins, field) = (self.spins.as_mut_ptr(), self.field.as_mut_ptr());
         for l in 0..self.replicas {
-            let offsets = ring(l, self.replicas, n);
+            let (base, prev, next) = ring(l, self.replicas, n);
+            // SAFETY: `base`, `prev` and `next` are multiples of `n` below `replicas x n`, the
+            // length of both arrays (checked in `Lines::new`).
+            let rows = unsafe {
+                Rows {
+                    spins: spins.add(base),
+                    prev: spins.add(prev),
+                    next: spins.add(next),
+                    field: field.add(base),
+                }
+            };
             for j in 0..n {
-                self.attempt::<QUANTUM, HALVES>(layout, offsets, j, step, generators);
+                // SAFETY: `j < n`, and `layout` was checked in `Lines::new`.
+                unsafe { attempt::<R, QUANTUM, HALVES>(layout, &rows, j, step, generators) };
             }
         }
     }
+}
 
-    /// One Metropolis attempt on spin `j` of the replica at `offsets`, in every lane.
-    #[inline]
-    #[target_feature(enable = "avx512f,fma")]
-    fn attempt<const QUANTUM: bool, const HALVES: usize>(
-        &mut self,
-        layout: &Layout<R>,
-        (base, prev, next): (usize, usize, usize),
-        j: usize,
-        step: &StepLanes<R::V>,
-        generators: &mut Generators,
-    ) {
-        let idx = base + j;
-        // SAFETY (every `Wide` call): compiled with the features they need.
-        unsafe {
-            let s = R::load(&self.spins[idx]);
-            let f = R::load(&self.field[idx]);
-            let minus_two_s = R::vmul(R::splat(-R::TWO), s);
-            let delta = if QUANTUM {
-                let neighbours = R::vadd(
-                    R::load(&self.spins[prev + j]),
-                    R::load(&self.spins[next + j]),
-                );
-                let inner = R::vsub(
-                    R::vmul(f, step.inv_replicas),
-                    R::vmul(step.w_plus, neighbours),
-                );
-                R::vmul(minus_two_s, inner)
-            } else {
-                R::vmul(minus_two_s, f)
-            };
-            let flip = R::decide(delta, step.beta, generators.next::<HALVES>());
-            R::store(&mut self.spins[idx], R::negate_where(flip, s));
-            let change = R::keep(flip, minus_two_s);
-            let (from, to) = (layout.start[j], layout.start[j + 1]);
-            let field = &mut self.field[base..base + layout.n];
-            for (&k, &coupling) in layout.neighbour[from..to]
-                .iter()
-                .zip(&layout.coupling[from..to])
-            {
-                let row = &mut field[k as usize];
-                let term = R::vmul(change, R::splat(coupling));
-                R::store(row, R::vadd(R::load(row), term));
-            }
+/// One replica's rows: its spins and fields, and the spins of its imaginary-time neighbours
+/// (the same replica where there is one, the same row where there are two).
+struct Rows<R: Wide> {
+    spins: *mut Line<R::Row>,
+    prev: *const Line<R::Row>,
+    next: *const Line<R::Row>,
+    field: *mut Line<R::Row>,
+}
+
+/// One Metropolis attempt on spin `j` of the replica of `rows`, in every lane.
+///
+/// # Safety
+///
+/// `j < layout.n`, the four pointers valid for `layout.n` rows, the layout's CSR arrays
+/// consistent with neighbours below `n` (`Lines::new` checks both), and the CPU features.
+#[inline]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn attempt<R: Wide, const QUANTUM: bool, const HALVES: usize>(
+    layout: &Layout<R>,
+    rows: &Rows<R>,
+    j: usize,
+    step: &StepLanes<R::V>,
+    generators: &mut Generators,
+) {
+    // SAFETY: the function's contract.
+    unsafe {
+        let s = R::load(rows.spins.add(j));
+        let f = R::load(rows.field.add(j));
+        let minus_two_s = R::vmul(R::splat(-R::TWO), s);
+        let delta = if QUANTUM {
+            let neighbours = R::vadd(R::load(rows.prev.add(j)), R::load(rows.next.add(j)));
+            let inner = R::vsub(
+                R::vmul(f, step.inv_replicas),
+                R::vmul(step.w_plus, neighbours),
+            );
+            R::vmul(minus_two_s, inner)
+        } else {
+            R::vmul(minus_two_s, f)
+        };
+        let flip = R::decide(delta, step.beta, generators.next::<HALVES>());
+        R::store(rows.spins.add(j), R::negate_where(flip, s));
+        let change = R::keep(flip, minus_two_s);
+        let (from, to) = (
+            *layout.start.get_unchecked(j),
+            *layout.start.get_unchecked(j + 1),
+        );
+        for e in from..to {
+            let row = rows.field.add(*layout.neighbour.get_unchecked(e) as usize);
+            // `f + c J` with `c` in {0, +-2}: `c J` is exact (`Lines::new` checked that `2 J`
+            // is finite), so the fused form rounds exactly as the generic kernel's two steps.
+            let coupling = R::splat(*layout.coupling.get_unchecked(e));
+            R::store(row, R::vfma(change, coupling, R::load(row)));
         }
     }
 }
@@ -321,14 +366,14 @@ impl Wide for f32 {
     type Mask = __mmask16;
 
     #[inline(always)]
-    unsafe fn load(row: &Line<Self::Row>) -> __m512 {
+    unsafe fn load(row: *const Line<Self::Row>) -> __m512 {
         // SAFETY: a line is 16 `f32` on a 64-byte boundary, what the load reads.
-        unsafe { _mm512_load_ps(row.0.as_ptr()) }
+        unsafe { _mm512_load_ps(row.cast()) }
     }
     #[inline(always)]
-    unsafe fn store(row: &mut Line<Self::Row>, v: __m512) {
+    unsafe fn store(row: *mut Line<Self::Row>, v: __m512) {
         // SAFETY: as in `load`, for writing.
-        unsafe { _mm512_store_ps(row.0.as_mut_ptr(), v) }
+        unsafe { _mm512_store_ps(row.cast(), v) }
     }
     #[inline(always)]
     unsafe fn splat(x: f32) -> __m512 {
@@ -345,6 +390,10 @@ impl Wide for f32 {
     #[inline(always)]
     unsafe fn vmul(a: __m512, b: __m512) -> __m512 {
         unsafe { _mm512_mul_ps(a, b) }
+    }
+    #[inline(always)]
+    unsafe fn vfma(a: __m512, b: __m512, c: __m512) -> __m512 {
+        unsafe { _mm512_fmadd_ps(a, b, c) }
     }
     #[inline(always)]
     unsafe fn negate_where(m: __mmask16, v: __m512) -> __m512 {
@@ -373,14 +422,14 @@ impl Wide for f64 {
     type Mask = __mmask8;
 
     #[inline(always)]
-    unsafe fn load(row: &Line<Self::Row>) -> __m512d {
+    unsafe fn load(row: *const Line<Self::Row>) -> __m512d {
         // SAFETY: a line is 8 `f64` on a 64-byte boundary, what the load reads.
-        unsafe { _mm512_load_pd(row.0.as_ptr()) }
+        unsafe { _mm512_load_pd(row.cast()) }
     }
     #[inline(always)]
-    unsafe fn store(row: &mut Line<Self::Row>, v: __m512d) {
+    unsafe fn store(row: *mut Line<Self::Row>, v: __m512d) {
         // SAFETY: as in `load`, for writing.
-        unsafe { _mm512_store_pd(row.0.as_mut_ptr(), v) }
+        unsafe { _mm512_store_pd(row.cast(), v) }
     }
     #[inline(always)]
     unsafe fn splat(x: f64) -> __m512d {
@@ -397,6 +446,10 @@ impl Wide for f64 {
     #[inline(always)]
     unsafe fn vmul(a: __m512d, b: __m512d) -> __m512d {
         unsafe { _mm512_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    unsafe fn vfma(a: __m512d, b: __m512d, c: __m512d) -> __m512d {
+        unsafe { _mm512_fmadd_pd(a, b, c) }
     }
     #[inline(always)]
     unsafe fn negate_where(m: __mmask8, v: __m512d) -> __m512d {
@@ -417,43 +470,46 @@ impl Wide for f64 {
     }
 }
 
-/// `exp(-x)` for `0 <= x <= 80` in all lanes: the degree-5 approximation of
-/// `real::approx_exp_neg_f32`, fused, with `2^-k` by `vscalefps`.
+/// `exp(-x)` for `0 <= x <= 80` in all lanes: `2^k' e^z` with `k' = round(-x log2 e)` and
+/// `z = -x - k' ln 2` (one rounding), `|z| <= ln(2) / 2`, `e^z` by its degree-5 Taylor
+/// polynomial in Horner's form (fewest instructions: this kernel is bound by their number),
+/// `2^k'` by `vscalefps`. The error bound of `real::approx_exp_neg_f32` holds (a test checks it).
 #[inline]
 #[target_feature(enable = "avx512f,fma")]
 fn exp_neg_f32(x: __m512) -> __m512 {
-    let y = _mm512_mul_ps(x, _mm512_set1_ps(std::f32::consts::LOG2_E));
+    let c = _mm512_set1_ps;
+    let y = _mm512_mul_ps(x, c(-std::f32::consts::LOG2_E));
     let k = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
-    let z = _mm512_mul_ps(_mm512_sub_ps(k, y), _mm512_set1_ps(std::f32::consts::LN_2));
-    let z2 = _mm512_mul_ps(z, z);
-    let p01 = _mm512_add_ps(_mm512_set1_ps(1.0), z);
-    let p23 = _mm512_fmadd_ps(z, _mm512_set1_ps(1.0 / 6.0), _mm512_set1_ps(0.5));
-    let p45 = _mm512_fmadd_ps(z, _mm512_set1_ps(1.0 / 120.0), _mm512_set1_ps(1.0 / 24.0));
-    let q = _mm512_fmadd_ps(p23, z2, p01);
-    let poly = _mm512_fmadd_ps(p45, _mm512_mul_ps(z2, z2), q);
-    _mm512_scalef_ps(poly, _mm512_sub_ps(_mm512_setzero_ps(), k))
+    let z = _mm512_fnmsub_ps(k, c(std::f32::consts::LN_2), x);
+    let mut poly = _mm512_fmadd_ps(z, c(1.0 / 120.0), c(1.0 / 24.0));
+    for coefficient in [1.0 / 6.0, 0.5, 1.0, 1.0] {
+        poly = _mm512_fmadd_ps(poly, z, c(coefficient));
+    }
+    _mm512_scalef_ps(poly, k)
 }
 
-/// `exp(-x)` for `0 <= x <= 37.5` in all lanes: the degree-8 approximation of
-/// `metropolis::approx_exp_neg`, fused, with `2^-k` by `vscalefpd`.
+/// `exp(-x)` for `0 <= x <= 37.5` in all lanes: as [`exp_neg_f32`], with the degree-8
+/// polynomial of `metropolis::approx_exp_neg` (relative error below `3e-10`, a test checks it).
 #[inline]
 #[target_feature(enable = "avx512f,fma")]
 fn exp_neg_f64(x: __m512d) -> __m512d {
     let c = _mm512_set1_pd;
-    let y = _mm512_mul_pd(x, c(std::f64::consts::LOG2_E));
+    let y = _mm512_mul_pd(x, c(-std::f64::consts::LOG2_E));
     let k = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
-    let z = _mm512_mul_pd(_mm512_sub_pd(k, y), c(std::f64::consts::LN_2));
-    let z2 = _mm512_mul_pd(z, z);
-    let z4 = _mm512_mul_pd(z2, z2);
-    let p01 = _mm512_add_pd(c(1.0), z);
-    let p23 = _mm512_fmadd_pd(z, c(1.0 / 6.0), c(0.5));
-    let p45 = _mm512_fmadd_pd(z, c(1.0 / 120.0), c(1.0 / 24.0));
-    let p67 = _mm512_fmadd_pd(z, c(1.0 / 5040.0), c(1.0 / 720.0));
-    let q0 = _mm512_fmadd_pd(p23, z2, p01);
-    let q1 = _mm512_fmadd_pd(p67, z2, p45);
-    let q1 = _mm512_fmadd_pd(z4, c(1.0 / 40320.0), q1);
-    let poly = _mm512_fmadd_pd(q1, z4, q0);
-    _mm512_scalef_pd(poly, _mm512_sub_pd(_mm512_setzero_pd(), k))
+    let z = _mm512_fnmsub_pd(k, c(std::f64::consts::LN_2), x);
+    let mut poly = _mm512_fmadd_pd(z, c(1.0 / 40320.0), c(1.0 / 5040.0));
+    for coefficient in [
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
+        poly = _mm512_fmadd_pd(poly, z, c(coefficient));
+    }
+    _mm512_scalef_pd(poly, k)
 }
 
 /// The `f32` decision of `real.rs`: the 23-bit uniforms (top 23 bits of each draw) against the
