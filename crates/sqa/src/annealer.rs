@@ -12,6 +12,16 @@ use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, pl
 use crate::real::Real;
 use crate::stream::Stream;
 
+/// One worker's share of a call: its reads' spins, generators, energies and replica energies,
+/// and its flip observer.
+type Chunk<'a, O> = (
+    &'a mut [i8],
+    &'a mut [Xoshiro256PlusPlus],
+    &'a mut [f64],
+    &'a mut [f64],
+    O,
+);
+
 /// A simulated quantum annealer (or, with one replica and a temperature schedule, a simulated
 /// annealer) with validated parameters. Cheap to share: `anneal` takes `&self`.
 ///
@@ -164,30 +174,48 @@ impl Annealer {
                 );
             }
         };
+        // Each worker also attaches its reads' energies, recomputed from the final spins with
+        // `ising-model`'s definitions.
+        let trotter = self.final_hamiltonian(problem)?;
+        let mut energies = vec![problem.offset(); reads];
+        let mut replica_energies = vec![problem.offset(); reads * replicas];
+        let work = |(out, rngs, e, r, mut obs): Chunk<'_, O>| {
+            block(out, rngs, &mut obs);
+            Self::energies(problem, &trotter, out, e, r)
+        };
         let threads = self.threads();
-        if threads == 1 {
-            block(&mut spins, &mut generators, &mut observer());
+        // Whole lane blocks per thread where lanes run: a thread with a partial block anneals
+        // its spare lanes for nothing.
+        let even = reads.div_ceil(threads);
+        let per_thread = if lanes && even >= L {
+            even.div_ceil(L) * L
         } else {
-            // Whole lane blocks per thread where lanes run: a thread with a partial block
-            // anneals its spare lanes for nothing.
-            let even = reads.div_ceil(threads);
-            let per_thread = if lanes && even >= L {
-                even.div_ceil(L) * L
-            } else {
-                even
-            };
+            even
+        };
+        let chunks = spins
+            .chunks_mut((per_thread * stack_len).max(1))
+            .zip(generators.chunks_mut(per_thread))
+            .zip(energies.chunks_mut(per_thread))
+            .zip(replica_energies.chunks_mut(per_thread * replicas))
+            .map(|(((out, rngs), e), r)| (out, rngs, e, r, observer()));
+        if threads == 1 {
+            for chunk in chunks {
+                work(chunk)?;
+            }
+        } else {
             std::thread::scope(|scope| {
-                let blocks = spins
-                    .chunks_mut((per_thread * stack_len).max(1))
-                    .zip(generators.chunks_mut(per_thread));
-                for (out, rngs) in blocks {
-                    let mut obs = observer();
-                    let block = &block;
-                    scope.spawn(move || block(out, rngs, &mut obs));
-                }
-            });
+                let handles: Vec<_> = chunks
+                    .map(|chunk| {
+                        let work = &work;
+                        scope.spawn(move || work(chunk))
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .try_for_each(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            })?;
         }
-        self.sample_set(problem, spins)
+        self.sample_set(problem, spins, energies, replica_energies)
     }
 
     /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
@@ -230,39 +258,66 @@ impl Annealer {
         }
     }
 
-    /// Attaches energies, recomputed from the final spins with `ising-model`'s definitions.
-    fn sample_set(&self, problem: &Ising, spins: Vec<i8>) -> Result<SampleSet> {
-        let (replicas, n) = (self.params.replicas, problem.num_spins());
+    /// The replica Hamiltonian at the last step, whose energies the samples carry (for one
+    /// replica `H_eff` does not depend on beta, and any positive beta will do).
+    fn final_hamiltonian<'p>(&self, problem: &'p Ising) -> Result<TrotterHamiltonian<'p>> {
         let (beta, gamma) = self.final_point();
-        // H_eff does not depend on beta for one replica; any positive beta will do there.
-        let beta = if replicas == 1 || !beta.is_finite() {
+        let beta = if self.params.replicas == 1 || !beta.is_finite() {
             1.0
         } else {
             beta
         };
-        let trotter = TrotterHamiltonian::new(problem, replicas, beta, gamma)?;
-        let mut energies = Vec::with_capacity(self.params.num_reads);
-        let mut replica_energies = Vec::with_capacity(self.params.num_reads * replicas);
-        for stack in spins
-            .chunks_exact((replicas * n).max(1))
-            .take(self.params.num_reads)
+        Ok(TrotterHamiltonian::new(
+            problem,
+            self.params.replicas,
+            beta,
+            gamma,
+        )?)
+    }
+
+    /// The effective and per-replica energies of the reads in `spins` (left at the offset for
+    /// a problem without spins).
+    fn energies(
+        problem: &Ising,
+        trotter: &TrotterHamiltonian<'_>,
+        spins: &[i8],
+        energies: &mut [f64],
+        replica_energies: &mut [f64],
+    ) -> Result<()> {
+        let n = problem.num_spins();
+        if n == 0 {
+            return Ok(());
+        }
+        let replicas = trotter.replicas();
+        for ((stack, e), r) in spins
+            .chunks_exact(replicas * n)
+            .zip(energies)
+            .zip(replica_energies.chunks_exact_mut(replicas))
         {
-            energies.push(trotter.energy(stack)?);
-            for slice in stack.chunks_exact(n.max(1)).take(replicas) {
-                replica_energies.push(problem.energy(slice)?);
+            *e = trotter.energy(stack)?;
+            for (slice, r) in stack.chunks_exact(n).zip(r) {
+                *r = problem.energy(slice)?;
             }
         }
-        if n == 0 {
-            energies = vec![problem.offset(); self.params.num_reads];
-            replica_energies = vec![problem.offset(); self.params.num_reads * replicas];
-        }
+        Ok(())
+    }
+
+    fn sample_set(
+        &self,
+        problem: &Ising,
+        spins: Vec<i8>,
+        energies: Vec<f64>,
+        replica_energies: Vec<f64>,
+    ) -> Result<SampleSet> {
         let info = SampleInfo {
             sampler: self.name().to_owned(),
             ..SampleInfo::default()
         };
-        Ok(SampleSet::new(replicas, n, spins, energies)?
-            .with_replica_energies(replica_energies)?
-            .with_info(info))
+        Ok(
+            SampleSet::new(self.params.replicas, problem.num_spins(), spins, energies)?
+                .with_replica_energies(replica_energies)?
+                .with_info(info),
+        )
     }
 
     fn name(&self) -> &'static str {
