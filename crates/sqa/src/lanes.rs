@@ -11,6 +11,8 @@
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 
+use std::any::Any;
+
 use crate::kernel::{Layout, Replicas, refresh_before, ring};
 use crate::metropolis::uniform;
 use crate::params::Step;
@@ -231,40 +233,40 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 }
 
 impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// The AVX-512 kernel, where this block fills one 512-bit register (16 reads in `f32`, 8 in
+    /// The AVX-512 kernel, where this block is one of its shapes (16 or 8 reads in `f32`, 8 in
     /// `f64`) and the CPU has it.
     #[cfg(target_arch = "x86_64")]
     fn anneal_wide(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) -> bool {
-        use std::any::Any;
+        use avx512::{F32x8, F32x16, F64x8};
         let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
-        if let (Some(block), Some(layout)) = (
-            block.downcast_mut::<LaneBlock<f32, 16>>(),
-            layout.downcast_ref::<Layout<f32>>(),
-        ) {
-            return avx512::anneal(block.state(), layout, steps, sweeps_per_step);
-        }
-        if let (Some(block), Some(layout)) = (
-            block.downcast_mut::<LaneBlock<f64, 8>>(),
-            layout.downcast_ref::<Layout<f64>>(),
-        ) {
-            return avx512::anneal(block.state(), layout, steps, sweeps_per_step);
-        }
-        false
+        let run = (steps, sweeps_per_step);
+        try_shape::<F32x16, f32, 16>(block, layout, run)
+            .or_else(|| try_shape::<F32x8, f32, 8>(block, layout, run))
+            .or_else(|| try_shape::<F64x8, f64, 8>(block, layout, run))
+            .unwrap_or(false)
     }
+}
 
-    /// The state as the AVX-512 kernel takes it.
-    #[cfg(target_arch = "x86_64")]
-    fn state(&mut self) -> avx512::BlockState<'_, R>
-    where
-        R: avx512::Wide<Row = [R; L], Words = [u64; L]>,
-    {
-        avx512::BlockState {
-            replicas: self.replicas,
-            spins: &mut self.spins,
-            field: &mut self.field,
-            rng: &mut self.rng,
-        }
-    }
+/// Runs the AVX-512 kernel of shape `W` if `block` and `layout` are of its type (`None` if
+/// not; `Some(false)` if the CPU lacks it).
+#[cfg(target_arch = "x86_64")]
+fn try_shape<W, R: Real, const L: usize>(
+    block: &mut dyn Any,
+    layout: &dyn Any,
+    (steps, sweeps_per_step): (&[Step], usize),
+) -> Option<bool>
+where
+    W: avx512::Wide<Real = R, Row = [R; L], Words = [u64; L]>,
+{
+    let block = block.downcast_mut::<LaneBlock<R, L>>()?;
+    let layout = layout.downcast_ref::<Layout<R>>()?;
+    let state = avx512::BlockState::<W> {
+        replicas: block.replicas,
+        spins: &mut block.spins,
+        field: &mut block.field,
+        rng: &mut block.rng,
+    };
+    Some(avx512::anneal(state, layout, steps, sweeps_per_step))
 }
 
 /// A step's parameters in the kernel's precision.

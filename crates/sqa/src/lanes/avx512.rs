@@ -25,12 +25,15 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
-use std::ops::{BitAnd, BitOr, Not};
+
+mod wide;
 
 use crate::kernel::{Layout, refresh_before, ring};
-use crate::metropolis::uniform;
 use crate::params::Step;
 use crate::real::Real;
+
+use wide::decide;
+pub(super) use wide::{F32x8, F32x16, F64x8, Wide};
 
 /// One row of a block: spin `j` of one replica (or its field) in every read, on one cache line.
 #[repr(C, align(64))]
@@ -39,69 +42,25 @@ pub(super) struct Line<T>(T);
 
 /// Whether this CPU runs the kernel.
 pub(super) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
-}
-
-/// A precision's vector arithmetic on one 512-bit register.
-///
-/// # Safety
-///
-/// Every `unsafe fn` needs AVX-512F and FMA: call them only from functions compiled with those
-/// features, entered after [`available`].
-pub(super) trait Wide: Real {
-    /// Registers per Xoshiro256++ state word (eight 64-bit words each): reads per register / 8.
-    const HALVES: usize;
-    /// A row as the generic lane kernel holds it: `[Self; LANES]`.
-    type Row: Copy + AsRef<[Self]> + AsMut<[Self]>;
-    /// One generator state word in every lane: `[u64; LANES]`.
-    type Words: AsRef<[u64]> + AsMut<[u64]>;
-    /// `LANES` values.
-    type V: Copy;
-    /// One bit per lane.
-    type Mask: Copy
-        + PartialEq
-        + BitAnd<Output = Self::Mask>
-        + BitOr<Output = Self::Mask>
-        + Not<Output = Self::Mask>;
-
-    /// Loads a row (`row` valid for reads).
-    unsafe fn load(row: *const Line<Self::Row>) -> Self::V;
-    /// Stores a row (`row` valid for writes).
-    unsafe fn store(row: *mut Line<Self::Row>, v: Self::V);
-    /// Every lane `x`.
-    unsafe fn splat(x: Self) -> Self::V;
-    /// `a + b`.
-    unsafe fn vadd(a: Self::V, b: Self::V) -> Self::V;
-    /// `a - b`.
-    unsafe fn vsub(a: Self::V, b: Self::V) -> Self::V;
-    /// `a * b`.
-    unsafe fn vmul(a: Self::V, b: Self::V) -> Self::V;
-    /// `a * b + c` with one rounding.
-    unsafe fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
-    /// `-v` in the lanes of `m`, `v` elsewhere (a sign flip: exact).
-    unsafe fn negate_where(m: Self::Mask, v: Self::V) -> Self::V;
-    /// `v` in the lanes of `m`, `+0` elsewhere.
-    unsafe fn keep(m: Self::Mask, v: Self::V) -> Self::V;
-    /// Which lanes flip for energy changes `delta` at `beta` with the attempt's draws: those
-    /// not uphill, and the uphill ones with `u < exp(-beta dE)` for the 52-bit uniform `u`,
-    /// exactly as `real::accepts` decides.
-    unsafe fn decide(delta: Self::V, beta: Self::V, bits: [__m512i; 2]) -> Self::Mask;
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// The block's state as the generic lane kernel holds it: `replicas x n` rows of spins and of
 /// fields, and the four Xoshiro256++ words of every lane.
-pub(super) struct BlockState<'a, R: Wide> {
+pub(super) struct BlockState<'a, W: Wide> {
     pub(super) replicas: usize,
-    pub(super) spins: &'a mut [R::Row],
-    pub(super) field: &'a mut [R::Row],
-    pub(super) rng: &'a mut [R::Words; 4],
+    pub(super) spins: &'a mut [W::Row],
+    pub(super) field: &'a mut [W::Row],
+    pub(super) rng: &'a mut [W::Words; 4],
 }
 
 /// Runs the whole schedule on the block, or returns `false` (and touches nothing) where the CPU
 /// lacks AVX-512.
-pub(super) fn anneal<R: Wide>(
-    state: BlockState<'_, R>,
-    layout: &Layout<R>,
+pub(super) fn anneal<W: Wide>(
+    state: BlockState<'_, W>,
+    layout: &Layout<W::Real>,
     steps: &[Step],
     sweeps_per_step: usize,
 ) -> bool {
@@ -112,11 +71,11 @@ pub(super) fn anneal<R: Wide>(
     if !layout
         .coupling
         .iter()
-        .all(|&c| R::from_f64(2.0 * c.to_f64()).to_f64().is_finite())
+        .all(|&c| W::Real::from_f64(2.0 * c.to_f64()).to_f64().is_finite())
     {
         return false;
     }
-    let mut block = Lines::<R>::new(&state, layout);
+    let mut block = Lines::<W>::new(&state, layout);
     // SAFETY: `available()` checked every feature the function is compiled for.
     unsafe { block.anneal(state.rng, layout, steps, sweeps_per_step) };
     for (row, line) in state.spins.iter_mut().zip(&block.spins) {
@@ -129,10 +88,10 @@ pub(super) fn anneal<R: Wide>(
 }
 
 /// The block in aligned lines.
-struct Lines<R: Wide> {
+struct Lines<W: Wide> {
     replicas: usize,
-    spins: Vec<Line<R::Row>>,
-    field: Vec<Line<R::Row>>,
+    spins: Vec<Line<W::Row>>,
+    field: Vec<Line<W::Row>>,
 }
 
 /// Xoshiro256++ for the lanes: each state word in `halves` registers of eight lanes (the second
@@ -194,17 +153,17 @@ struct StepLanes<V> {
     inv_replicas: V,
 }
 
-impl<R: Wide> Lines<R> {
+impl<W: Wide> Lines<W> {
     /// Copies the block into aligned lines, after checking what the attempts rely on to index
     /// without bounds checks: `replicas x n` rows, and CSR arrays that stay inside them.
-    fn new(state: &BlockState<'_, R>, layout: &Layout<R>) -> Self {
+    fn new(state: &BlockState<'_, W>, layout: &Layout<W::Real>) -> Self {
         let (n, edges) = (layout.n, layout.neighbour.len());
         let rows = state.replicas * n;
         assert!(state.spins.len() == rows && state.field.len() == rows);
         assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
         assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
         assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
-        let lines = |rows: &[R::Row]| rows.iter().map(|&r| Line(r)).collect::<Vec<_>>();
+        let lines = |rows: &[W::Row]| rows.iter().map(|&r| Line(r)).collect::<Vec<_>>();
         Lines {
             replicas: state.replicas,
             spins: lines(state.spins),
@@ -212,30 +171,30 @@ impl<R: Wide> Lines<R> {
         }
     }
 
-    #[target_feature(enable = "avx512f,fma")]
+    #[target_feature(enable = "avx512f,avx512vl,fma")]
     fn anneal(
         &mut self,
-        rng: &mut [R::Words; 4],
-        layout: &Layout<R>,
+        rng: &mut [W::Words; 4],
+        layout: &Layout<W::Real>,
         steps: &[Step],
         sweeps_per_step: usize,
     ) {
         let mut generators = Generators::load(rng);
         // SAFETY (all `Wide` calls here and below): compiled with the features they need.
-        let inv_replicas = unsafe { R::splat(R::from_f64(1.0 / self.replicas as f64)) };
+        let inv_replicas = unsafe { W::splat(1.0 / self.replicas as f64) };
         for (t, step) in steps.iter().enumerate() {
-            if refresh_before::<R>(t) {
+            if refresh_before::<W::Real>(t) {
                 self.refresh_fields(layout);
             }
             let lanes = unsafe {
                 StepLanes {
-                    beta: R::splat(R::from_f64(step.beta)),
-                    w_plus: R::splat(R::from_f64(step.w_plus)),
+                    beta: W::splat(step.beta),
+                    w_plus: W::splat(step.w_plus),
                     inv_replicas,
                 }
             };
             for _ in 0..sweeps_per_step {
-                match (self.replicas > 1, R::HALVES) {
+                match (self.replicas > 1, W::HALVES) {
                     (true, 2) => self.sweep::<true, 2>(layout, &lanes, &mut generators),
                     (true, _) => self.sweep::<true, 1>(layout, &lanes, &mut generators),
                     (false, 2) => self.sweep::<false, 2>(layout, &lanes, &mut generators),
@@ -247,7 +206,7 @@ impl<R: Wide> Lines<R> {
     }
 
     /// The generic kernel's refresh: every field summed in `f64` in CSR order, then rounded.
-    fn refresh_fields(&mut self, layout: &Layout<R>) {
+    fn refresh_fields(&mut self, layout: &Layout<W::Real>) {
         let n = layout.n;
         for l in 0..self.replicas {
             let spins = &self.spins[l * n..(l + 1) * n];
@@ -260,17 +219,17 @@ impl<R: Wide> Lines<R> {
                 }
                 let field = self.field[l * n + j].0.as_mut();
                 for (f, &s) in field.iter_mut().zip(&sum) {
-                    *f = R::from_f64(s);
+                    *f = W::Real::from_f64(s);
                 }
             }
         }
     }
 
-    #[target_feature(enable = "avx512f,fma")]
+    #[target_feature(enable = "avx512f,avx512vl,fma")]
     fn sweep<const QUANTUM: bool, const HALVES: usize>(
         &mut self,
-        layout: &Layout<R>,
-        step: &StepLanes<R::V>,
+        layout: &Layout<W::Real>,
+        step: &StepLanes<W::V>,
         generators: &mut Generators,
     ) {
         let n = layout.n;
@@ -289,7 +248,7 @@ impl<R: Wide> Lines<R> {
             };
             for j in 0..n {
                 // SAFETY: `j < n`, and `layout` was checked in `Lines::new`.
-                unsafe { attempt::<R, QUANTUM, HALVES>(layout, &rows, j, step, generators) };
+                unsafe { attempt::<W, QUANTUM, HALVES>(layout, &rows, j, step, generators) };
             }
         }
     }
@@ -297,11 +256,11 @@ impl<R: Wide> Lines<R> {
 
 /// One replica's rows: its spins and fields, and the spins of its imaginary-time neighbours
 /// (the same replica where there is one, the same row where there are two).
-struct Rows<R: Wide> {
-    spins: *mut Line<R::Row>,
-    prev: *const Line<R::Row>,
-    next: *const Line<R::Row>,
-    field: *mut Line<R::Row>,
+struct Rows<W: Wide> {
+    spins: *mut Line<W::Row>,
+    prev: *const Line<W::Row>,
+    next: *const Line<W::Row>,
+    field: *mut Line<W::Row>,
 }
 
 /// One Metropolis attempt on spin `j` of the replica of `rows`, in every lane.
@@ -311,32 +270,32 @@ struct Rows<R: Wide> {
 /// `j < layout.n`, the four pointers valid for `layout.n` rows, the layout's CSR arrays
 /// consistent with neighbours below `n` (`Lines::new` checks both), and the CPU features.
 #[inline]
-#[target_feature(enable = "avx512f,fma")]
-unsafe fn attempt<R: Wide, const QUANTUM: bool, const HALVES: usize>(
-    layout: &Layout<R>,
-    rows: &Rows<R>,
+#[target_feature(enable = "avx512f,avx512vl,fma")]
+unsafe fn attempt<W: Wide, const QUANTUM: bool, const HALVES: usize>(
+    layout: &Layout<W::Real>,
+    rows: &Rows<W>,
     j: usize,
-    step: &StepLanes<R::V>,
+    step: &StepLanes<W::V>,
     generators: &mut Generators,
 ) {
     // SAFETY: the function's contract.
     unsafe {
-        let s = R::load(rows.spins.add(j));
-        let f = R::load(rows.field.add(j));
-        let minus_two_s = R::vmul(R::splat(-R::TWO), s);
+        let s = W::load(rows.spins.add(j));
+        let f = W::load(rows.field.add(j));
+        let minus_two_s = W::vmul(W::splat(-2.0), s);
         let delta = if QUANTUM {
-            let neighbours = R::vadd(R::load(rows.prev.add(j)), R::load(rows.next.add(j)));
-            let inner = R::vsub(
-                R::vmul(f, step.inv_replicas),
-                R::vmul(step.w_plus, neighbours),
+            let neighbours = W::vadd(W::load(rows.prev.add(j)), W::load(rows.next.add(j)));
+            let inner = W::vsub(
+                W::vmul(f, step.inv_replicas),
+                W::vmul(step.w_plus, neighbours),
             );
-            R::vmul(minus_two_s, inner)
+            W::vmul(minus_two_s, inner)
         } else {
-            R::vmul(minus_two_s, f)
+            W::vmul(minus_two_s, f)
         };
-        let flip = R::decide(delta, step.beta, generators.next::<HALVES>());
-        R::store(rows.spins.add(j), R::negate_where(flip, s));
-        let change = R::keep(flip, minus_two_s);
+        let flip = decide::<W>(delta, step.beta, generators.next::<HALVES>());
+        W::store(rows.spins.add(j), W::negate_where(flip, s));
+        let change = W::keep(flip, minus_two_s);
         let (from, to) = (
             *layout.start.get_unchecked(j),
             *layout.start.get_unchecked(j + 1),
@@ -345,263 +304,21 @@ unsafe fn attempt<R: Wide, const QUANTUM: bool, const HALVES: usize>(
             let row = rows.field.add(*layout.neighbour.get_unchecked(e) as usize);
             // `f + c J` with `c` in {0, +-2}: `c J` is exact (`Lines::new` checked that `2 J`
             // is finite), so the fused form rounds exactly as the generic kernel's two steps.
-            let coupling = R::splat(*layout.coupling.get_unchecked(e));
-            R::store(row, R::vfma(change, coupling, R::load(row)));
+            let coupling = W::splat(layout.coupling.get_unchecked(e).to_f64());
+            W::store(row, W::vfma(change, coupling, W::load(row)));
         }
     }
 }
 
-/// Relative half-width of the `f32` band, as in `real.rs`.
-const BAND_F32: f32 = 3e-5;
-/// `2^-23`.
-const ULP_23: f32 = 1.0 / 8_388_608.0;
-/// Relative half-width of the `f64` band, as in `metropolis.rs`.
-const BAND_F64: f64 = 1e-9;
-
-impl Wide for f32 {
-    const HALVES: usize = 2;
-    type Row = [f32; 16];
-    type Words = [u64; 16];
-    type V = __m512;
-    type Mask = __mmask16;
-
-    #[inline(always)]
-    unsafe fn load(row: *const Line<Self::Row>) -> __m512 {
-        // SAFETY: a line is 16 `f32` on a 64-byte boundary, what the load reads.
-        unsafe { _mm512_load_ps(row.cast()) }
-    }
-    #[inline(always)]
-    unsafe fn store(row: *mut Line<Self::Row>, v: __m512) {
-        // SAFETY: as in `load`, for writing.
-        unsafe { _mm512_store_ps(row.cast(), v) }
-    }
-    #[inline(always)]
-    unsafe fn splat(x: f32) -> __m512 {
-        unsafe { _mm512_set1_ps(x) }
-    }
-    #[inline(always)]
-    unsafe fn vadd(a: __m512, b: __m512) -> __m512 {
-        unsafe { _mm512_add_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vsub(a: __m512, b: __m512) -> __m512 {
-        unsafe { _mm512_sub_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vmul(a: __m512, b: __m512) -> __m512 {
-        unsafe { _mm512_mul_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vfma(a: __m512, b: __m512, c: __m512) -> __m512 {
-        unsafe { _mm512_fmadd_ps(a, b, c) }
-    }
-    #[inline(always)]
-    unsafe fn negate_where(m: __mmask16, v: __m512) -> __m512 {
-        unsafe {
-            let bits = _mm512_castps_si512(v);
-            let flipped = _mm512_mask_xor_epi32(bits, m, bits, _mm512_set1_epi32(i32::MIN));
-            _mm512_castsi512_ps(flipped)
-        }
-    }
-    #[inline(always)]
-    unsafe fn keep(m: __mmask16, v: __m512) -> __m512 {
-        unsafe { _mm512_maskz_mov_ps(m, v) }
-    }
-    #[inline(always)]
-    unsafe fn decide(delta: __m512, beta: __m512, bits: [__m512i; 2]) -> __mmask16 {
-        // SAFETY: compiled with the features they need (this function's contract).
-        unsafe { decide_f32(delta, beta, bits) }
-    }
-}
-
-impl Wide for f64 {
-    const HALVES: usize = 1;
-    type Row = [f64; 8];
-    type Words = [u64; 8];
-    type V = __m512d;
-    type Mask = __mmask8;
-
-    #[inline(always)]
-    unsafe fn load(row: *const Line<Self::Row>) -> __m512d {
-        // SAFETY: a line is 8 `f64` on a 64-byte boundary, what the load reads.
-        unsafe { _mm512_load_pd(row.cast()) }
-    }
-    #[inline(always)]
-    unsafe fn store(row: *mut Line<Self::Row>, v: __m512d) {
-        // SAFETY: as in `load`, for writing.
-        unsafe { _mm512_store_pd(row.cast(), v) }
-    }
-    #[inline(always)]
-    unsafe fn splat(x: f64) -> __m512d {
-        unsafe { _mm512_set1_pd(x) }
-    }
-    #[inline(always)]
-    unsafe fn vadd(a: __m512d, b: __m512d) -> __m512d {
-        unsafe { _mm512_add_pd(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vsub(a: __m512d, b: __m512d) -> __m512d {
-        unsafe { _mm512_sub_pd(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vmul(a: __m512d, b: __m512d) -> __m512d {
-        unsafe { _mm512_mul_pd(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vfma(a: __m512d, b: __m512d, c: __m512d) -> __m512d {
-        unsafe { _mm512_fmadd_pd(a, b, c) }
-    }
-    #[inline(always)]
-    unsafe fn negate_where(m: __mmask8, v: __m512d) -> __m512d {
-        unsafe {
-            let bits = _mm512_castpd_si512(v);
-            let flipped = _mm512_mask_xor_epi64(bits, m, bits, _mm512_set1_epi64(i64::MIN));
-            _mm512_castsi512_pd(flipped)
-        }
-    }
-    #[inline(always)]
-    unsafe fn keep(m: __mmask8, v: __m512d) -> __m512d {
-        unsafe { _mm512_maskz_mov_pd(m, v) }
-    }
-    #[inline(always)]
-    unsafe fn decide(delta: __m512d, beta: __m512d, bits: [__m512i; 2]) -> __mmask8 {
-        // SAFETY: compiled with the features they need (this function's contract).
-        unsafe { decide_f64(delta, beta, bits[0]) }
-    }
-}
-
-/// `exp(-x)` for `0 <= x <= 80` in all lanes: `2^k' e^z` with `k' = round(-x log2 e)` and
-/// `z = -x - k' ln 2` (one rounding), `|z| <= ln(2) / 2`, `e^z` by its degree-5 Taylor
-/// polynomial in Horner's form (fewest instructions: this kernel is bound by their number),
-/// `2^k'` by `vscalefps`. The error bound of `real::approx_exp_neg_f32` holds (a test checks it).
-#[inline]
-#[target_feature(enable = "avx512f,fma")]
-fn exp_neg_f32(x: __m512) -> __m512 {
-    let c = _mm512_set1_ps;
-    let y = _mm512_mul_ps(x, c(-std::f32::consts::LOG2_E));
-    let k = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
-    let z = _mm512_fnmsub_ps(k, c(std::f32::consts::LN_2), x);
-    let mut poly = _mm512_fmadd_ps(z, c(1.0 / 120.0), c(1.0 / 24.0));
-    for coefficient in [1.0 / 6.0, 0.5, 1.0, 1.0] {
-        poly = _mm512_fmadd_ps(poly, z, c(coefficient));
-    }
-    _mm512_scalef_ps(poly, k)
-}
-
-/// `exp(-x)` for `0 <= x <= 37.5` in all lanes: as [`exp_neg_f32`], with the degree-8
-/// polynomial of `metropolis::approx_exp_neg` (relative error below `3e-10`, a test checks it).
-#[inline]
-#[target_feature(enable = "avx512f,fma")]
-fn exp_neg_f64(x: __m512d) -> __m512d {
-    let c = _mm512_set1_pd;
-    let y = _mm512_mul_pd(x, c(-std::f64::consts::LOG2_E));
-    let k = _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(y);
-    let z = _mm512_fnmsub_pd(k, c(std::f64::consts::LN_2), x);
-    let mut poly = _mm512_fmadd_pd(z, c(1.0 / 40320.0), c(1.0 / 5040.0));
-    for coefficient in [
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
-        poly = _mm512_fmadd_pd(poly, z, c(coefficient));
-    }
-    _mm512_scalef_pd(poly, k)
-}
-
-/// The `f32` decision of `real.rs`: the 23-bit uniforms (top 23 bits of each draw) against the
-/// degree-5 approximation inside a relative band of `3e-5`, libm in the band.
-#[inline]
-#[target_feature(enable = "avx512f,fma")]
-fn decide_f32(delta: __m512, beta: __m512, bits: [__m512i; 2]) -> __mmask16 {
-    // The high 32-bit halves of the 16 words, in lane order, shifted to 23 bits.
-    let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
-    let high = _mm512_permutex2var_epi32(bits[0], odd, bits[1]);
-    let one = _mm512_set1_epi32(0x3f80_0000);
-    let mantissa = _mm512_or_si512(_mm512_srli_epi32::<9>(high), one);
-    let u23 = _mm512_sub_ps(_mm512_castsi512_ps(mantissa), _mm512_set1_ps(1.0));
-    let x = _mm512_mul_ps(beta, delta);
-    // Above 80 only u23 = 0 can be below: libm decides (also for x = +inf).
-    let p = exp_neg_f32(_mm512_min_ps(x, _mm512_set1_ps(80.0)));
-    let below = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(
-        _mm512_add_ps(u23, _mm512_set1_ps(ULP_23)),
-        _mm512_mul_ps(p, _mm512_set1_ps(1.0 - BAND_F32)),
-    );
-    let inside =
-        _mm512_cmp_ps_mask::<_CMP_LT_OQ>(u23, _mm512_mul_ps(p, _mm512_set1_ps(1.0 + BAND_F32)));
-    let uphill = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(delta, _mm512_setzero_ps());
-    let flip = !uphill | below;
-    let unsure = uphill & inside & !below;
-    if unsure == 0 {
-        return flip;
-    }
-    let mut xs = [0f32; 16];
-    // SAFETY: 16 floats into an array of 16.
-    unsafe { _mm512_storeu_ps(xs.as_mut_ptr(), x) };
-    decide_with_libm(flip, unsure, bits, |i| f64::from(xs[i]))
-}
-
-/// The `f64` decision of `metropolis.rs`: the 52-bit uniform against the degree-8
-/// approximation (0 from `x = 745`) inside a relative band of `1e-9`, libm in the band.
-#[inline]
-#[target_feature(enable = "avx512f,fma")]
-fn decide_f64(delta: __m512d, beta: __m512d, bits: __m512i) -> __mmask8 {
-    let one = _mm512_set1_epi64(0x3ff0_0000_0000_0000);
-    let mantissa = _mm512_or_si512(_mm512_srli_epi64::<12>(bits), one);
-    let u = _mm512_sub_pd(_mm512_castsi512_pd(mantissa), _mm512_set1_pd(1.0));
-    let x = _mm512_mul_pd(beta, delta);
-    let approx = exp_neg_f64(_mm512_min_pd(x, _mm512_set1_pd(37.5)));
-    let finite = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(x, _mm512_set1_pd(745.0));
-    let p = _mm512_maskz_mov_pd(finite, approx);
-    let below =
-        _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u, _mm512_mul_pd(p, _mm512_set1_pd(1.0 - BAND_F64)));
-    let inside =
-        _mm512_cmp_pd_mask::<_CMP_LT_OQ>(u, _mm512_mul_pd(p, _mm512_set1_pd(1.0 + BAND_F64)));
-    let uphill = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(delta, _mm512_setzero_pd());
-    let flip = !uphill | below;
-    let unsure = uphill & inside & !below;
-    if unsure == 0 {
-        return flip;
-    }
-    let mut xs = [0f64; 8];
-    // SAFETY: 8 doubles into an array of 8.
-    unsafe { _mm512_storeu_pd(xs.as_mut_ptr(), x) };
-    decide_with_libm(flip.into(), unsure.into(), [bits, bits], |i| xs[i]) as __mmask8
-}
-
-/// The lanes in `unsure` decided by libm on their 52-bit uniforms, `x(i)` the lane's
-/// `beta dE`; the other lanes keep `flip`.
-#[cold]
-#[target_feature(enable = "avx512f")]
-fn decide_with_libm(flip: u16, unsure: u16, bits: [__m512i; 2], x: impl Fn(usize) -> f64) -> u16 {
-    let mut words = [0u64; 16];
-    // SAFETY: 16 words into an array of 16.
-    unsafe {
-        _mm512_storeu_si512(words.as_mut_ptr().cast(), bits[0]);
-        _mm512_storeu_si512(words[8..].as_mut_ptr().cast(), bits[1]);
-    }
-    let mut decided = flip & !unsure;
-    for (i, &w) in words.iter().enumerate() {
-        if unsure >> i & 1 == 1 && uniform(w) < (-x(i)).exp() {
-            decided |= 1 << i;
-        }
-    }
-    decided
-}
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::metropolis::test_draws;
     use crate::real::accepts;
 
-    /// The `f32` kernel's lanes.
-    const LANES: usize = 16;
-
+    /// The draws of 16 lanes in two registers.
     #[target_feature(enable = "avx512f")]
-    fn words(values: &[u64; LANES]) -> [__m512i; 2] {
+    fn words(values: &[u64; 16]) -> [__m512i; 2] {
         // SAFETY: 8 words from offsets 0 and 8 of 16.
         unsafe {
             [
@@ -611,38 +328,43 @@ mod tests {
         }
     }
 
-    /// `exp_neg` of both precisions at 16 points.
-    #[target_feature(enable = "avx512f,fma")]
-    fn exp_both(x: &[f32; LANES]) -> ([f32; LANES], [f64; LANES]) {
-        let (mut single, mut double) = ([0f32; LANES], [0f64; LANES]);
-        let wide = x.map(f64::from);
-        // SAFETY: whole arrays of the sizes the loads and stores read and write.
-        unsafe {
-            _mm512_storeu_ps(
-                single.as_mut_ptr(),
-                exp_neg_f32(_mm512_loadu_ps(x.as_ptr())),
-            );
-            for h in 0..2 {
-                let v = exp_neg_f64(_mm512_loadu_pd(wide[8 * h..].as_ptr()));
-                _mm512_storeu_pd(double[8 * h..].as_mut_ptr(), v);
-            }
+    /// `exp_neg` and `decide` of shape `W` on up to 16 lanes given as `f64`, through a line.
+    #[target_feature(enable = "avx512f,avx512vl,fma")]
+    fn lanes_of<W: Wide>(x: &[f64; 16], beta: f64, bits: &[u64; 16]) -> ([f64; 16], u16) {
+        // SAFETY: a row is an array of floats, for which all-zero bits are 0.0.
+        let mut line = Line(unsafe { std::mem::zeroed::<W::Row>() });
+        for (l, &v) in line.0.as_mut().iter_mut().zip(x) {
+            *l = W::Real::from_f64(v);
         }
-        (single, double)
+        // SAFETY: a valid line; the features are enabled.
+        unsafe {
+            let v = W::load(&line);
+            let p = W::to_f64(wide::exp_neg::<W>(v));
+            (p, decide::<W>(v, W::splat(beta), words(bits)).into())
+        }
     }
 
-    /// Both precisions' decisions for 16 lanes (the `f64` kernel in two registers).
-    #[target_feature(enable = "avx512f,fma")]
-    fn decide_both(delta: &[f32; LANES], beta: f32, bits: &[u64; LANES]) -> (u16, u16) {
-        let wide = delta.map(f64::from);
-        let w = words(bits);
-        // SAFETY: whole arrays of the sizes the loads read.
-        unsafe {
-            let single = decide_f32(_mm512_loadu_ps(delta.as_ptr()), _mm512_set1_ps(beta), w);
-            let beta = _mm512_set1_pd(f64::from(beta));
-            let lo = decide_f64(_mm512_loadu_pd(wide.as_ptr()), beta, w[0]);
-            let hi = decide_f64(_mm512_loadu_pd(wide[8..].as_ptr()), beta, w[1]);
-            (single, u16::from(lo) | u16::from(hi) << 8)
+    /// The lanes of shape `W`.
+    fn width<W: Wide>() -> usize {
+        std::mem::size_of::<W::Row>() / std::mem::size_of::<W::Real>()
+    }
+
+    /// Worst relative error of shape `W`'s approximation on [0, `to`].
+    fn worst_error<W: Wide>(to: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        let points = (to / 1e-4) as usize;
+        for start in (0..=points).step_by(16) {
+            let x: [f64; 16] = std::array::from_fn(|i| {
+                W::Real::from_f64((start + i).min(points) as f64 * 1e-4).to_f64()
+            });
+            // SAFETY: the callers checked `available()`.
+            let (p, _) = unsafe { lanes_of::<W>(&x, 1.0, &[0; 16]) };
+            for (&x, &p) in x.iter().zip(&p).take(width::<W>()) {
+                let exact = (-x).exp();
+                worst = worst.max(((p - exact) / exact).abs());
+            }
         }
+        worst
     }
 
     #[test]
@@ -651,22 +373,55 @@ mod tests {
             eprintln!("no AVX-512 on this CPU: the kernel is not used here");
             return;
         }
-        let (mut worst_f32, mut worst_f64): (f64, f64) = (0.0, 0.0);
-        for start in (0..800_000).step_by(LANES) {
-            let x: [f32; LANES] = std::array::from_fn(|i| (start + i) as f32 * 1e-4);
-            // SAFETY: `available()` checked the features.
-            let (single, double) = unsafe { exp_both(&x) };
-            for i in 0..LANES {
-                let exact = (-f64::from(x[i])).exp();
-                worst_f32 = worst_f32.max(((f64::from(single[i]) - exact) / exact).abs());
-                if x[i] <= 37.5 {
-                    worst_f64 = worst_f64.max(((double[i] - exact) / exact).abs());
-                }
-            }
-        }
         // The bands (3e-5, 1e-9) are three times the bounds the decisions rely on.
-        assert!(worst_f32 < 1e-5 && worst_f32 > 1e-7, "f32: {worst_f32:e}");
-        assert!(worst_f64 < 3e-10 && worst_f64 > 1e-13, "f64: {worst_f64:e}");
+        for (worst, bound) in [
+            (worst_error::<F32x16>(80.0), 1e-5),
+            (worst_error::<F32x8>(80.0), 1e-5),
+            (worst_error::<F64x8>(37.5), 3e-10),
+        ] {
+            assert!(
+                worst < bound && worst > bound / 1000.0,
+                "{worst:e} vs {bound:e}"
+            );
+        }
+    }
+
+    /// Checks shape `W`'s decisions against `real::accepts` for 16 energy changes.
+    fn check_decisions<W: Wide>(delta: [f64; 16], beta: f64, bits: [u64; 16]) {
+        // SAFETY: the callers checked `available()`.
+        let (_, mask) = unsafe { lanes_of::<W>(&delta, beta, &bits) };
+        for i in 0..width::<W>() {
+            let d = W::Real::from_f64(delta[i]);
+            // Not uphill (NaN included) flips, as in the scalar kernel.
+            let uphill = d > W::Real::ZERO;
+            let want = !uphill || accepts(W::Real::from_f64(beta) * d, bits[i]);
+            assert_eq!(
+                mask >> i & 1 == 1,
+                want,
+                "dE = {}, bits = {}",
+                delta[i],
+                bits[i]
+            );
+        }
+    }
+
+    /// Every check for one shape.
+    fn decisions_of<W: Wide>() {
+        let draws: Vec<(u64, u64)> = test_draws(400_000).collect();
+        for chunk in draws.chunks_exact(16) {
+            let delta = std::array::from_fn(|i| (chunk[i].0 % 5000) as f64 * 0.02 - 10.0);
+            check_decisions::<W>(delta, 0.7, std::array::from_fn(|i| chunk[i].1));
+        }
+        // Uniforms right at exp(-x), where libm decides, below 2^-23, and past 37.5 and 745.
+        for x in [0.1, 1.0, 7.3, 17.0, 30.0, 40.0, 60.0, 90.0, 744.0, 746.0] {
+            let p = (-W::Real::from_f64(x).to_f64()).exp();
+            let k = (p * (1u64 << 52) as f64) as u64;
+            let bits = std::array::from_fn(|i| (k + i as u64).saturating_sub(8) << 12);
+            check_decisions::<W>([x; 16], 1.0, bits);
+            check_decisions::<W>([x; 16], 1.0, std::array::from_fn(|i| (i as u64) << 12));
+        }
+        check_decisions::<W>([f64::INFINITY; 16], 1.0, [0; 16]);
+        check_decisions::<W>([f64::NAN; 16], 1.0, [0; 16]);
     }
 
     #[test]
@@ -675,45 +430,8 @@ mod tests {
             eprintln!("no AVX-512 on this CPU: the kernel is not used here");
             return;
         }
-        let check = |delta: [f32; LANES], beta: f32, bits: [u64; LANES]| {
-            // SAFETY: `available()` checked the features.
-            let (single, double) = unsafe { decide_both(&delta, beta, &bits) };
-            for i in 0..LANES {
-                // Not uphill (NaN included) flips, as in the scalar kernel.
-                let uphill = delta[i] > 0.0;
-                let want = !uphill || accepts(beta * delta[i], bits[i]);
-                assert_eq!(
-                    single >> i & 1 == 1,
-                    want,
-                    "f32: dE = {}, bits = {}",
-                    delta[i],
-                    bits[i]
-                );
-                let x = f64::from(beta) * f64::from(delta[i]);
-                let want = !uphill || accepts(x, bits[i]);
-                assert_eq!(
-                    double >> i & 1 == 1,
-                    want,
-                    "f64: dE = {}, bits = {}",
-                    delta[i],
-                    bits[i]
-                );
-            }
-        };
-        let draws: Vec<(u64, u64)> = test_draws(400_000).collect();
-        for chunk in draws.chunks_exact(LANES) {
-            let delta = std::array::from_fn(|i| (chunk[i].0 % 5000) as f32 * 0.02 - 10.0);
-            check(delta, 0.7, std::array::from_fn(|i| chunk[i].1));
-        }
-        // Uniforms right at exp(-x), where libm decides, below 2^-23, and past 37.5 and 745.
-        for x in [0.1f32, 1.0, 7.3, 17.0, 30.0, 40.0, 60.0, 90.0, 744.0, 746.0] {
-            let p = (-f64::from(x)).exp();
-            let k = (p * (1u64 << 52) as f64) as u64;
-            let bits = std::array::from_fn(|i| (k + i as u64).saturating_sub(8) << 12);
-            check([x; LANES], 1.0, bits);
-            check([x; LANES], 1.0, std::array::from_fn(|i| (i as u64) << 12));
-        }
-        check([f32::INFINITY; LANES], 1.0, [0; LANES]);
-        check([f32::NAN; LANES], 1.0, [0; LANES]);
+        decisions_of::<F32x16>();
+        decisions_of::<F32x8>();
+        decisions_of::<F64x8>();
     }
 }
