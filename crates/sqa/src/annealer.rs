@@ -7,7 +7,7 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
-use crate::lanes::{LANES_F32, LANES_F64, LaneBlock};
+use crate::lanes::{LaneBlock, NARROW, WIDE};
 use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, plan};
 use crate::real::Real;
 use crate::stream::Stream;
@@ -109,17 +109,13 @@ impl Annealer {
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
         match self.params.precision {
-            Precision::F64 => {
-                self.run_in::<f64, LANES_F64, O>(problem, seed, initial, lanes, observer)
-            }
-            Precision::F32 => {
-                self.run_in::<f32, LANES_F32, O>(problem, seed, initial, lanes, observer)
-            }
+            Precision::F64 => self.run_in::<f64, O>(problem, seed, initial, lanes, observer),
+            Precision::F32 => self.run_in::<f32, O>(problem, seed, initial, lanes, observer),
         }
     }
 
-    /// [`Self::run`] in precision `R`, `L` reads per lane block.
-    fn run_in<R: Real, const L: usize, O: FlipObserver + Send>(
+    /// [`Self::run`] in precision `R`.
+    fn run_in<R: Real, O: FlipObserver + Send>(
         &self,
         problem: &Ising,
         seed: u64,
@@ -164,14 +160,8 @@ impl Annealer {
                 for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
                     scalar(&mut state, read_out, rng, obs);
                 }
-            } else if rngs.len() >= L || L == LANES_F64 {
-                Self::lane_groups::<R, L>(&layout, &mut state, initial, schedule, out, rngs);
             } else {
-                // Fewer reads than a wide block (f32 with few reads per thread): 8-lane blocks
-                // waste fewer lanes. The lane width does not change the numbers.
-                Self::lane_groups::<R, LANES_F64>(
-                    &layout, &mut state, initial, schedule, out, rngs,
-                );
+                Self::lane_groups(&layout, &mut state, initial, schedule, out, rngs);
             }
         };
         // Each worker also attaches its reads' energies, recomputed from the final spins with
@@ -184,13 +174,13 @@ impl Annealer {
             Self::energies(problem, &trotter, out, e, r)
         };
         let threads = self.threads();
-        // Whole lane blocks per thread where lanes run: a thread with a partial block anneals
-        // its spare lanes for nothing.
-        let even = reads.div_ceil(threads);
-        let per_thread = if lanes && even >= L {
-            even.div_ceil(L) * L
+        // Where lanes run, threads get whole narrow blocks (spare lanes are annealed for
+        // nothing), as evenly as that allows.
+        let unit = if R::NARROW_BLOCKS { NARROW } else { WIDE };
+        let per_thread = if lanes {
+            reads.div_ceil(unit).div_ceil(threads) * unit
         } else {
-            even
+            reads.div_ceil(threads)
         };
         let chunks = spins
             .chunks_mut((per_thread * stack_len).max(1))
@@ -218,10 +208,10 @@ impl Annealer {
         self.sample_set(problem, spins, energies, replica_energies)
     }
 
-    /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
-    /// A short last group fills its spare lanes with copies of its first read; they are annealed
-    /// and thrown away (cheaper than scalar reads).
-    fn lane_groups<R: Real, const W: usize>(
+    /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
+    /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes). The lane
+    /// width does not change the numbers.
+    fn lane_groups<R: Real>(
         layout: &Layout<R>,
         state: &mut Replicas<R>,
         initial: Option<&[i8]>,
@@ -229,6 +219,31 @@ impl Annealer {
         out: &mut [i8],
         rngs: &[Xoshiro256PlusPlus],
     ) {
+        let tail = rngs.len() % WIDE;
+        let wide = if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
+            rngs.len() - tail
+        } else {
+            rngs.len()
+        };
+        let (wide_out, narrow_out) = out.split_at_mut(wide * state.spins.len());
+        Self::groups::<R, WIDE>(layout, state, initial, schedule, wide_out, &rngs[..wide]);
+        Self::groups::<R, NARROW>(layout, state, initial, schedule, narrow_out, &rngs[wide..]);
+    }
+
+    /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
+    /// A short last group fills its spare lanes with copies of its first read; they are annealed
+    /// and thrown away.
+    fn groups<R: Real, const W: usize>(
+        layout: &Layout<R>,
+        state: &mut Replicas<R>,
+        initial: Option<&[i8]>,
+        schedule: (&[Step], usize, SweepOrder),
+        out: &mut [i8],
+        rngs: &[Xoshiro256PlusPlus],
+    ) {
+        if rngs.is_empty() {
+            return;
+        }
         let stack_len = state.spins.len();
         let mut block = LaneBlock::<R, W>::new(state.replicas, layout.n);
         for (outs, group_rngs) in out.chunks_mut((W * stack_len).max(1)).zip(rngs.chunks(W)) {

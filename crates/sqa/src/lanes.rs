@@ -1,12 +1,15 @@
-//! The lane kernel: `LANES` reads annealed in lockstep, one read per vector lane.
+//! The lane kernel: `L` reads annealed in lockstep, one read per vector lane (blocks of
+//! [`WIDE`] reads, and [`NARROW`] for a thread's last few).
 //!
 //! Every lane runs exactly the scalar kernel's algorithm on its own read (same sweep order,
 //! same arithmetic in the same order, the same random draws: one word per attempt), so a
-//! read's result does not depend on whether it ran in
-//! a lane or alone; a test compares them bit for bit. What changes is that nothing depends on
-//! a data-dependent branch: the accept decision becomes a mask, a rejected move adds zero to
-//! the neighbours' fields, and the compiler vectorises the loops over lanes. Only sequential
-//! sweeps run here; random-site sweeps visit different sites in different reads.
+//! read's result does not depend on whether it ran in a lane or alone; a test compares them
+//! bit for bit. What changes is that nothing depends on a data-dependent branch: the accept
+//! decision becomes a mask, a rejected move adds zero to the neighbours' fields, and the
+//! compiler vectorises the loops over lanes. On CPUs with AVX-512 the blocks run the
+//! hand-written kernel of `lanes/avx512.rs` instead (same numbers, about twice as fast).
+//! Only sequential sweeps run here; random-site sweeps visit different sites in different
+//! reads.
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;
@@ -19,11 +22,13 @@ use crate::params::Step;
 use crate::real::Real;
 use crate::stream::Stream;
 
-/// Reads per block in `f64`: one 512-bit vector.
-pub(crate) const LANES_F64: usize = 8;
+/// Reads per wide block (both precisions): one 512-bit register in `f32`, two in `f64`.
+pub(crate) const WIDE: usize = 16;
 
-/// Reads per block in `f32`: one 512-bit vector.
-pub(crate) const LANES_F32: usize = 16;
+/// Reads per narrow block, for the last few reads of a thread in `f64` (where it costs about
+/// 0.6 of a wide block; in `f32` as much as a wide one, so `f32` has none, see
+/// [`Real::NARROW_BLOCKS`]).
+pub(crate) const NARROW: usize = 8;
 
 /// The replica stacks, cached fields and generator states of `L` reads, lane-interleaved.
 pub(crate) struct LaneBlock<R, const L: usize> {
@@ -233,16 +238,16 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 }
 
 impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// The AVX-512 kernel, where this block is one of its shapes (16 or 8 reads in `f32`, 8 in
+    /// The AVX-512 kernel, where this block is one of its shapes (16 reads in `f32`, 8 or 16 in
     /// `f64`) and the CPU has it.
     #[cfg(target_arch = "x86_64")]
     fn anneal_wide(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) -> bool {
-        use avx512::{F32x8, F32x16, F64x8};
+        use avx512::{F32x16, F64x8, Pair};
         let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
         let run = (steps, sweeps_per_step);
         try_shape::<F32x16, f32, 16>(block, layout, run)
-            .or_else(|| try_shape::<F32x8, f32, 8>(block, layout, run))
             .or_else(|| try_shape::<F64x8, f64, 8>(block, layout, run))
+            .or_else(|| try_shape::<Pair<F64x8>, f64, 16>(block, layout, run))
             .unwrap_or(false)
     }
 }

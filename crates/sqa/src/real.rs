@@ -40,6 +40,9 @@ pub(crate) trait Real:
     const TWO: Self;
     /// Steps between exact recomputations of the cached fields (`usize::MAX`: never).
     const REFRESH_EVERY: usize;
+    /// Whether a thread's share and its last few reads use narrow lane blocks (see
+    /// `lanes::NARROW`).
+    const NARROW_BLOCKS: bool;
 
     /// Rounds an `f64` to this type.
     fn from_f64(x: f64) -> Self;
@@ -59,6 +62,7 @@ impl Real for f64 {
     const ZERO: Self = 0.0;
     const TWO: Self = 2.0;
     const REFRESH_EVERY: usize = usize::MAX;
+    const NARROW_BLOCKS: bool = true;
 
     #[inline(always)]
     fn from_f64(x: f64) -> Self {
@@ -94,6 +98,7 @@ impl Real for f32 {
     const ZERO: Self = 0.0;
     const TWO: Self = 2.0;
     const REFRESH_EVERY: usize = 16;
+    const NARROW_BLOCKS: bool = false;
 
     #[inline(always)]
     fn from_f64(x: f64) -> Self {

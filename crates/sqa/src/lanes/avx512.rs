@@ -1,5 +1,8 @@
-//! The lane kernel written out for AVX-512: one 512-bit register of reads, 16 in `f32` or 8 in
-//! `f64`.
+//! The lane kernel written out for AVX-512: 16 reads in `f32` (one 512-bit register), 16 or 8
+//! in `f64` (two registers, or one for a thread's last few reads). Which instructions it
+//! takes per attempt, not how wide they are, sets its speed on the development machine (an
+//! 8-read `f32` block in 256-bit registers cost as much as a 16-read one), hence the pair of
+//! registers in `f64`: it shares the loop, index and neighbour bookkeeping over 16 reads.
 //!
 //! It is the generic lane kernel's algorithm, operation for operation where the result depends
 //! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them on this
@@ -33,7 +36,7 @@ use crate::params::Step;
 use crate::real::Real;
 
 use wide::decide;
-pub(super) use wide::{F32x8, F32x16, F64x8, Wide};
+pub(super) use wide::{F32x16, F64x8, Pair, Wide};
 
 /// One row of a block: spin `j` of one replica (or its field) in every read, on one cache line.
 #[repr(C, align(64))]
@@ -42,9 +45,7 @@ pub(super) struct Line<T>(T);
 
 /// Whether this CPU runs the kernel.
 pub(super) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512vl")
-        && std::arch::is_x86_feature_detected!("fma")
+    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// The block's state as the generic lane kernel holds it: `replicas x n` rows of spins and of
@@ -171,7 +172,7 @@ impl<W: Wide> Lines<W> {
         }
     }
 
-    #[target_feature(enable = "avx512f,avx512vl,fma")]
+    #[target_feature(enable = "avx512f,fma")]
     fn anneal(
         &mut self,
         rng: &mut [W::Words; 4],
@@ -225,7 +226,7 @@ impl<W: Wide> Lines<W> {
         }
     }
 
-    #[target_feature(enable = "avx512f,avx512vl,fma")]
+    #[target_feature(enable = "avx512f,fma")]
     fn sweep<const QUANTUM: bool, const HALVES: usize>(
         &mut self,
         layout: &Layout<W::Real>,
@@ -270,7 +271,7 @@ struct Rows<W: Wide> {
 /// `j < layout.n`, the four pointers valid for `layout.n` rows, the layout's CSR arrays
 /// consistent with neighbours below `n` (`Lines::new` checks both), and the CPU features.
 #[inline]
-#[target_feature(enable = "avx512f,avx512vl,fma")]
+#[target_feature(enable = "avx512f,fma")]
 unsafe fn attempt<W: Wide, const QUANTUM: bool, const HALVES: usize>(
     layout: &Layout<W::Real>,
     rows: &Rows<W>,
@@ -329,7 +330,7 @@ mod tests {
     }
 
     /// `exp_neg` and `decide` of shape `W` on up to 16 lanes given as `f64`, through a line.
-    #[target_feature(enable = "avx512f,avx512vl,fma")]
+    #[target_feature(enable = "avx512f,fma")]
     fn lanes_of<W: Wide>(x: &[f64; 16], beta: f64, bits: &[u64; 16]) -> ([f64; 16], u16) {
         // SAFETY: a row is an array of floats, for which all-zero bits are 0.0.
         let mut line = Line(unsafe { std::mem::zeroed::<W::Row>() });
@@ -376,8 +377,8 @@ mod tests {
         // The bands (3e-5, 1e-9) are three times the bounds the decisions rely on.
         for (worst, bound) in [
             (worst_error::<F32x16>(80.0), 1e-5),
-            (worst_error::<F32x8>(80.0), 1e-5),
             (worst_error::<F64x8>(37.5), 3e-10),
+            (worst_error::<Pair<F64x8>>(37.5), 3e-10),
         ] {
             assert!(
                 worst < bound && worst > bound / 1000.0,
@@ -431,7 +432,7 @@ mod tests {
             return;
         }
         decisions_of::<F32x16>();
-        decisions_of::<F32x8>();
         decisions_of::<F64x8>();
+        decisions_of::<Pair<F64x8>>();
     }
 }

@@ -1,5 +1,5 @@
 //! The vector types of the AVX-512 kernel, one per block shape: [`F32x16`] and [`F64x8`] fill a
-//! 512-bit register, [`F32x8`] a 256-bit one (AVX-512VL), for threads with 8 reads or fewer.
+//! 512-bit register, [`Pair`] puts two side by side (16 reads in `f64`).
 //!
 //! The Metropolis decision is written once, over [`Wide`] ([`decide`]), with each precision's
 //! constants: the `f32` test of `real.rs` (23-bit uniform, degree-5 approximation, band `3e-5`)
@@ -16,8 +16,8 @@ use crate::real::Real;
 ///
 /// # Safety
 ///
-/// Every `unsafe fn` needs AVX-512F, AVX-512VL and FMA: call them only from functions compiled
-/// with those features, entered after `avx512::available`.
+/// Every `unsafe fn` needs AVX-512F and FMA: call them only from functions compiled with those
+/// features, entered after `avx512::available`.
 pub(crate) trait Wide: 'static {
     /// The precision.
     type Real: Real;
@@ -162,9 +162,6 @@ fn decide_with_libm(flip: u16, unsure: u16, bits: [__m512i; 2], x: &[f64; 16]) -
 /// 16 reads in `f32`.
 pub(crate) struct F32x16;
 
-/// 8 reads in `f32`, in a 256-bit register.
-pub(crate) struct F32x8;
-
 /// 8 reads in `f64`.
 pub(crate) struct F64x8;
 
@@ -294,102 +291,6 @@ impl Wide for F32x16 {
     }
 }
 
-impl Wide for F32x8 {
-    type Real = f32;
-    const HALVES: usize = 1;
-    type Row = [f32; 8];
-    type Words = [u64; 8];
-    type V = __m256;
-    type Mask = __mmask8;
-    const BAND: f64 = F32x16::BAND;
-    const ULP: f64 = F32x16::ULP;
-    const CLAMP: f64 = F32x16::CLAMP;
-    const ZERO_FROM: f64 = F32x16::ZERO_FROM;
-    const TAYLOR: &'static [f64] = &TAYLOR_5;
-
-    #[inline(always)]
-    unsafe fn load(row: *const Line<[f32; 8]>) -> __m256 {
-        // SAFETY: a line holds 8 `f32` on a 64-byte boundary, what the load reads.
-        unsafe { _mm256_load_ps(row.cast()) }
-    }
-    #[inline(always)]
-    unsafe fn store(row: *mut Line<[f32; 8]>, v: __m256) {
-        // SAFETY: as in `load`, for writing.
-        unsafe { _mm256_store_ps(row.cast(), v) }
-    }
-    #[inline(always)]
-    unsafe fn splat(x: f64) -> __m256 {
-        unsafe { _mm256_set1_ps(x as f32) }
-    }
-    #[inline(always)]
-    unsafe fn vadd(a: __m256, b: __m256) -> __m256 {
-        unsafe { _mm256_add_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vsub(a: __m256, b: __m256) -> __m256 {
-        unsafe { _mm256_sub_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vmul(a: __m256, b: __m256) -> __m256 {
-        unsafe { _mm256_mul_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn vfma(a: __m256, b: __m256, c: __m256) -> __m256 {
-        unsafe { _mm256_fmadd_ps(a, b, c) }
-    }
-    #[inline(always)]
-    unsafe fn vfnms(a: __m256, b: __m256, c: __m256) -> __m256 {
-        unsafe { _mm256_fnmsub_ps(a, b, c) }
-    }
-    #[inline(always)]
-    unsafe fn vmin(a: __m256, b: __m256) -> __m256 {
-        unsafe { _mm256_min_ps(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn round(v: __m256) -> __m256 {
-        unsafe { _mm256_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(v) }
-    }
-    #[inline(always)]
-    unsafe fn scale(v: __m256, k: __m256) -> __m256 {
-        unsafe { _mm256_scalef_ps(v, k) }
-    }
-    #[inline(always)]
-    unsafe fn lt(a: __m256, b: __m256) -> __mmask8 {
-        unsafe { _mm256_cmp_ps_mask::<_CMP_LT_OQ>(a, b) }
-    }
-    #[inline(always)]
-    unsafe fn negate_where(m: __mmask8, v: __m256) -> __m256 {
-        unsafe {
-            let bits = _mm256_castps_si256(v);
-            let flipped = _mm256_mask_xor_epi32(bits, m, bits, _mm256_set1_epi32(i32::MIN));
-            _mm256_castsi256_ps(flipped)
-        }
-    }
-    #[inline(always)]
-    unsafe fn keep(m: __mmask8, v: __m256) -> __m256 {
-        unsafe { _mm256_maskz_mov_ps(m, v) }
-    }
-    #[inline(always)]
-    unsafe fn fast_uniform(bits: [__m512i; 2]) -> __m256 {
-        unsafe {
-            let one = _mm256_set1_epi32(0x3f80_0000);
-            let mantissa = _mm256_or_si256(top_23_bits(bits[0]), one);
-            _mm256_sub_ps(_mm256_castsi256_ps(mantissa), _mm256_set1_ps(1.0))
-        }
-    }
-    #[inline(always)]
-    unsafe fn to_f64(v: __m256) -> [f64; 16] {
-        let mut lanes = [0f32; 8];
-        // SAFETY: 8 floats into an array of 8.
-        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), v) };
-        std::array::from_fn(|i| lanes.get(i).map_or(0.0, |&x| f64::from(x)))
-    }
-    #[inline(always)]
-    fn mask_from(bits: u16) -> Self::Mask {
-        bits as u8
-    }
-}
-
 impl Wide for F64x8 {
     type Real = f64;
     const HALVES: usize = 1;
@@ -484,5 +385,116 @@ impl Wide for F64x8 {
     #[inline(always)]
     fn mask_from(bits: u16) -> Self::Mask {
         bits as u8
+    }
+}
+
+/// Two registers of shape `W` side by side: 16 reads, lanes 0-7 in the first.
+pub(crate) struct Pair<W>(std::marker::PhantomData<W>);
+
+/// The second half of a pair's row.
+#[inline(always)]
+fn second_half<W: Wide, T>(row: *const T) -> *const Line<W::Row> {
+    row.cast::<u8>()
+        .wrapping_add(std::mem::size_of::<W::Row>())
+        .cast()
+}
+
+/// Splits a pair's mask into its halves' masks.
+#[inline(always)]
+fn halves<W: Wide>(m: u16) -> (W::Mask, W::Mask) {
+    (W::mask_from(m & 0xff), W::mask_from(m >> 8))
+}
+
+impl<W: Wide<Words = [u64; 8]>> Wide for Pair<W>
+where
+    [W::Real; 16]: Copy + AsRef<[W::Real]> + AsMut<[W::Real]>,
+{
+    type Real = W::Real;
+    const HALVES: usize = 2;
+    type Row = [W::Real; 16];
+    type Words = [u64; 16];
+    type V = [W::V; 2];
+    type Mask = u16;
+    const BAND: f64 = W::BAND;
+    const ULP: f64 = W::ULP;
+    const CLAMP: f64 = W::CLAMP;
+    const ZERO_FROM: f64 = W::ZERO_FROM;
+    const TAYLOR: &'static [f64] = W::TAYLOR;
+
+    #[inline(always)]
+    unsafe fn load(row: *const Line<Self::Row>) -> Self::V {
+        // SAFETY: both halves lie inside the row.
+        unsafe { [W::load(row.cast()), W::load(second_half::<W, _>(row))] }
+    }
+    #[inline(always)]
+    unsafe fn store(row: *mut Line<Self::Row>, v: Self::V) {
+        // SAFETY: both halves lie inside the row.
+        unsafe {
+            W::store(row.cast(), v[0]);
+            W::store(second_half::<W, _>(row).cast_mut(), v[1]);
+        }
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Self::V {
+        unsafe { [W::splat(x); 2] }
+    }
+    #[inline(always)]
+    unsafe fn vadd(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { [W::vadd(a[0], b[0]), W::vadd(a[1], b[1])] }
+    }
+    #[inline(always)]
+    unsafe fn vsub(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { [W::vsub(a[0], b[0]), W::vsub(a[1], b[1])] }
+    }
+    #[inline(always)]
+    unsafe fn vmul(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { [W::vmul(a[0], b[0]), W::vmul(a[1], b[1])] }
+    }
+    #[inline(always)]
+    unsafe fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        unsafe { [W::vfma(a[0], b[0], c[0]), W::vfma(a[1], b[1], c[1])] }
+    }
+    #[inline(always)]
+    unsafe fn vfnms(a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        unsafe { [W::vfnms(a[0], b[0], c[0]), W::vfnms(a[1], b[1], c[1])] }
+    }
+    #[inline(always)]
+    unsafe fn vmin(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { [W::vmin(a[0], b[0]), W::vmin(a[1], b[1])] }
+    }
+    #[inline(always)]
+    unsafe fn round(v: Self::V) -> Self::V {
+        unsafe { [W::round(v[0]), W::round(v[1])] }
+    }
+    #[inline(always)]
+    unsafe fn scale(v: Self::V, k: Self::V) -> Self::V {
+        unsafe { [W::scale(v[0], k[0]), W::scale(v[1], k[1])] }
+    }
+    #[inline(always)]
+    unsafe fn lt(a: Self::V, b: Self::V) -> u16 {
+        unsafe { W::lt(a[0], b[0]).into() | W::lt(a[1], b[1]).into() << 8 }
+    }
+    #[inline(always)]
+    unsafe fn negate_where(m: u16, v: Self::V) -> Self::V {
+        let (lo, hi) = halves::<W>(m);
+        unsafe { [W::negate_where(lo, v[0]), W::negate_where(hi, v[1])] }
+    }
+    #[inline(always)]
+    unsafe fn keep(m: u16, v: Self::V) -> Self::V {
+        let (lo, hi) = halves::<W>(m);
+        unsafe { [W::keep(lo, v[0]), W::keep(hi, v[1])] }
+    }
+    #[inline(always)]
+    unsafe fn fast_uniform(bits: [__m512i; 2]) -> Self::V {
+        unsafe { [W::fast_uniform([bits[0]; 2]), W::fast_uniform([bits[1]; 2])] }
+    }
+    #[inline(always)]
+    unsafe fn to_f64(v: Self::V) -> [f64; 16] {
+        let (lo, hi) = unsafe { (W::to_f64(v[0]), W::to_f64(v[1])) };
+        std::array::from_fn(|i| if i < 8 { lo[i] } else { hi[i - 8] })
+    }
+    #[inline(always)]
+    fn mask_from(bits: u16) -> u16 {
+        bits
     }
 }
