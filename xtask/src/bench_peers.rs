@@ -342,7 +342,7 @@ fn report(ours: &[Case], peers: &[Case], problems: &[(String, Ising)]) -> String
     text
 }
 
-/// Wall time of one anneal with 1 and with 2 threads (best of 3), and their ratio.
+/// Wall time of one anneal with 1 and with 2 threads (best of 5), and their ratio.
 fn thread_scaling(
     problems: &[(String, Ising)],
     quick: bool,
@@ -353,10 +353,13 @@ fn thread_scaling(
         .find(|(n, _)| n == "chimera_16x16x4")
         .context("problem")?
         .1;
-    let mut text =
-        String::from("\nthreads (chimera_16x16x4, 5 replicas, 100 steps, best of 3):\n\n");
+    let mut text = String::from(
+        "\nthreads (chimera_16x16x4, 5 replicas, 100 steps, best of 5; threads get whole lane \
+         blocks of 16 reads, 8 for a thread's last few in f64, so the speed-up is bounded by \
+         how evenly the blocks split):\n\n",
+    );
     text.push_str("| reads | 1 thread | 2 threads | speed-up |\n|---:|---:|---:|---:|\n");
-    for reads in [16, 100] {
+    for reads in [16, 100, 256] {
         let mut seconds = [0.0; 2];
         for (slot, threads) in seconds.iter_mut().zip([1, 2]) {
             let mut params = bench_parameters(5, if quick { 20 } else { 100 }, reads);
@@ -364,7 +367,7 @@ fn thread_scaling(
             params.threads = threads;
             let annealer = Annealer::new(params)?;
             let mut best = f64::INFINITY;
-            for repeat in 0..3 {
+            for repeat in 0..5 {
                 let start = Instant::now();
                 std::hint::black_box(annealer.anneal(ising, repeat)?);
                 best = best.min(start.elapsed().as_secs_f64());

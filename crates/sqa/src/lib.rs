@@ -13,17 +13,19 @@
 //!
 //! Speed: every spin's local field is cached, so a rejected attempt costs O(1); the Metropolis
 //! test uses a fast `exp` approximation with libm as the referee in a narrow band, so every
-//! decision is exactly `u < exp(-x)`; with sequential sweeps, reads run 8 at a time in vector
-//! lanes (AVX-512 or AVX2, chosen at run time), bit-identical to the scalar kernel. On one core
-//! of the development machine that is about 2.5 ns per spin update for SQA and SA, against
+//! decision is exactly `u < exp(-x)`; with sequential sweeps, reads run 16 at a time in vector
+//! lanes (a hand-written AVX-512 kernel where the CPU has it, else the compiler's AVX2 or
+//! scalar code), bit-identical to the scalar kernel. On one core of the development machine
+//! that is about 1.6-1.8 ns per spin update for SQA in `f64` (1.0-1.1 ns in `f32`), against
 //! about 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
 //! (`cargo xtask-release bench-peers` measures it).
 //!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
-//! cached fields and energy changes are single precision and 16 reads share a vector (about 1.3
-//! times faster); decisions stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32`
-//! energy change, and the fields are recomputed from scratch every 16 steps. The kernels are generic
-//! over the precision, so scalar and lane kernels stay bit-identical in both.
+//! cached fields and energy changes are single precision (about 1.6 times faster); decisions
+//! stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32` energy change, and the
+//! fields are recomputed from scratch every 16 steps. A bias or coupling that overflows `f32`
+//! is an error. The kernels are generic over the precision, so scalar and lane kernels stay
+//! bit-identical in both.
 //!
 //! ```
 //! use ising_model::{topology::Chimera, Ising};
