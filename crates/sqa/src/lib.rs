@@ -21,7 +21,7 @@
 //! (`cargo xtask-release bench-peers` measures it).
 //!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
-//! cached fields and energy changes are single precision (about 1.6 times faster); decisions
+//! cached fields and energy changes are single precision (about 1.5 times faster); decisions
 //! stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32` energy change, and the
 //! fields are recomputed from scratch every 16 steps. A bias or coupling that overflows `f32`
 //! is an error. The kernels are generic over the precision, so scalar and lane kernels stay

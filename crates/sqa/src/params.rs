@@ -48,9 +48,10 @@ pub enum Precision {
     /// Spins, fields and energy changes in `f64` (the default).
     #[default]
     F64,
-    /// Spins, fields and energy changes in `f32`, 16 reads per 512-bit vector: about 1.3 times
-    /// faster. Decisions stay exactly libm's test for the `f32` energy change (see the crate
-    /// docs); the fields accumulate `f32` rounding and are recomputed every 16 steps.
+    /// Spins, fields and energy changes in `f32`, 16 reads per 512-bit vector: about 1.5 times
+    /// faster than `f64` on AVX-512. Decisions stay exactly libm's test for the `f32` energy
+    /// change (see the crate docs); the fields accumulate `f32` rounding and are recomputed
+    /// every 16 steps. A bias or coupling beyond `f32`'s range is an error.
     F32,
 }
 
