@@ -161,7 +161,12 @@ impl Annealer {
                     scalar(&mut state, read_out, rng, obs);
                 }
             } else {
-                Self::lane_groups(&layout, &mut state, initial, schedule, out, rngs);
+                let plan = BlockPlan {
+                    layout: &layout,
+                    initial,
+                    schedule,
+                };
+                plan.lane_groups(&mut state, out, rngs);
             }
         };
         // Each worker also attaches its reads' energies, recomputed from the final spins with
@@ -206,58 +211,6 @@ impl Annealer {
             })?;
         }
         self.sample_set(problem, spins, energies, replica_energies)
-    }
-
-    /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
-    /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes). The lane
-    /// width does not change the numbers.
-    fn lane_groups<R: Real>(
-        layout: &Layout<R>,
-        state: &mut Replicas<R>,
-        initial: Option<&[i8]>,
-        schedule: (&[Step], usize, SweepOrder),
-        out: &mut [i8],
-        rngs: &[Xoshiro256PlusPlus],
-    ) {
-        let tail = rngs.len() % WIDE;
-        let wide = if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
-            rngs.len() - tail
-        } else {
-            rngs.len()
-        };
-        let (wide_out, narrow_out) = out.split_at_mut(wide * state.spins.len());
-        Self::groups::<R, WIDE>(layout, state, initial, schedule, wide_out, &rngs[..wide]);
-        Self::groups::<R, NARROW>(layout, state, initial, schedule, narrow_out, &rngs[wide..]);
-    }
-
-    /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
-    /// A short last group fills its spare lanes with copies of its first read; they are annealed
-    /// and thrown away.
-    fn groups<R: Real, const W: usize>(
-        layout: &Layout<R>,
-        state: &mut Replicas<R>,
-        initial: Option<&[i8]>,
-        schedule: (&[Step], usize, SweepOrder),
-        out: &mut [i8],
-        rngs: &[Xoshiro256PlusPlus],
-    ) {
-        if rngs.is_empty() {
-            return;
-        }
-        let stack_len = state.spins.len();
-        let mut block = LaneBlock::<R, W>::new(state.replicas, layout.n);
-        for (outs, group_rngs) in out.chunks_mut((W * stack_len).max(1)).zip(rngs.chunks(W)) {
-            for lane in 0..W {
-                let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
-                let mut stream = Stream::continuing(rng);
-                Self::prepare(layout, state, initial, &mut stream);
-                block.load(lane, state, &stream);
-            }
-            block.anneal(layout, schedule.0, schedule.1);
-            for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
-                block.write(lane, read_out);
-            }
-        }
     }
 
     /// Sets a read's initial state: given, or drawn from the read's stream.
@@ -339,6 +292,60 @@ impl Annealer {
         match self.params.annealing {
             Annealing::TransverseField { .. } => "sqa",
             _ => "sa",
+        }
+    }
+}
+
+/// What the lane blocks of one call share: the problem's layout, the initial state (if given)
+/// and the schedule.
+struct BlockPlan<'a, R> {
+    layout: &'a Layout<R>,
+    initial: Option<&'a [i8]>,
+    schedule: (&'a [Step], usize, SweepOrder),
+}
+
+impl<R: Real> BlockPlan<'_, R> {
+    /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
+    /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes). The lane
+    /// width does not change the numbers.
+    fn lane_groups(&self, state: &mut Replicas<R>, out: &mut [i8], rngs: &[Xoshiro256PlusPlus]) {
+        let tail = rngs.len() % WIDE;
+        let wide = if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
+            rngs.len() - tail
+        } else {
+            rngs.len()
+        };
+        let (wide_out, narrow_out) = out.split_at_mut(wide * state.spins.len());
+        self.groups::<WIDE>(state, wide_out, &rngs[..wide]);
+        self.groups::<NARROW>(state, narrow_out, &rngs[wide..]);
+    }
+
+    /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
+    /// A short last group fills its spare lanes with copies of its first read; they are annealed
+    /// and thrown away.
+    fn groups<const W: usize>(
+        &self,
+        state: &mut Replicas<R>,
+        out: &mut [i8],
+        rngs: &[Xoshiro256PlusPlus],
+    ) {
+        if rngs.is_empty() {
+            return;
+        }
+        let (layout, (steps, sweeps_per_step, _)) = (self.layout, self.schedule);
+        let stack_len = state.spins.len();
+        let mut block = LaneBlock::<R, W>::new(state.replicas, layout.n);
+        for (outs, group_rngs) in out.chunks_mut((W * stack_len).max(1)).zip(rngs.chunks(W)) {
+            for lane in 0..W {
+                let rng = group_rngs.get(lane).unwrap_or(&group_rngs[0]);
+                let mut stream = Stream::continuing(rng);
+                Annealer::prepare(layout, state, self.initial, &mut stream);
+                block.load(lane, state, &stream);
+            }
+            block.anneal(layout, steps, sweeps_per_step);
+            for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
+                block.write(lane, read_out);
+            }
         }
     }
 }
