@@ -1,6 +1,7 @@
 //! Anneals (100 steps of one sequential sweep, one thread) of random Chimera problems, for SA
-//! (1 replica) and SQA (5 Trotter slices), with 1 read (the scalar kernel) and 16 reads (the
-//! paper's count; one lane block of 16 reads), in `f64` and, for 16 reads, `f32`. Throughput
+//! (1 replica) and SQA (5 Trotter slices), with 1 read (a lane block with spare lanes, about
+//! what the scalar kernel costs) and 16 reads (the paper's count; one lane block of 16 reads),
+//! in `f64` and, for 16 reads, `f32`. Throughput
 //! is in spin updates (Metropolis attempts on one spin of one replica), so criterion's
 //! "elements per second" inverts to nanoseconds per spin update.
 
