@@ -7,7 +7,7 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
-use crate::lanes::{LaneBlock, NARROW, WIDE};
+use crate::lanes::{LaneBlock, NARROW, WIDE, random_site_lanes};
 use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, plan};
 use crate::real::Real;
 use crate::stream::Stream;
@@ -143,7 +143,12 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        let lanes = lanes && self.params.sweep == SweepOrder::Sequential && n > 0;
+        let lanes = lanes
+            && n > 0
+            && match self.params.sweep {
+                SweepOrder::Sequential => true,
+                SweepOrder::RandomSite => random_site_lanes(&layout, replicas),
+            };
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
             |state: &mut Replicas<R>, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
@@ -332,7 +337,7 @@ impl<R: Real> BlockPlan<'_, R> {
         if rngs.is_empty() {
             return;
         }
-        let (layout, (steps, sweeps_per_step, _)) = (self.layout, self.schedule);
+        let layout = self.layout;
         let stack_len = state.spins.len();
         let mut block = LaneBlock::<R, W>::new(state.replicas, layout.n);
         for (outs, group_rngs) in out.chunks_mut((W * stack_len).max(1)).zip(rngs.chunks(W)) {
@@ -342,7 +347,7 @@ impl<R: Real> BlockPlan<'_, R> {
                 Annealer::prepare(layout, state, self.initial, &mut stream);
                 block.load(lane, state, &stream);
             }
-            block.anneal(layout, steps, sweeps_per_step);
+            block.anneal(layout, self.schedule);
             for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
                 block.write(lane, read_out);
             }

@@ -217,19 +217,24 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
             end: 0.0,
         },
     };
+    use SweepOrder::{RandomSite, Sequential};
+    // Random-site sweeps run in lanes with one replica (on AVX-512).
     let configs = [
-        (1, 8, None),
-        (1, 17, Some(cold)),
-        (2, 9, None),
-        (3, 16, None),
-        (5, 24, None),
+        (1, 8, None, Sequential),
+        (1, 17, Some(cold.clone()), Sequential),
+        (2, 9, None, Sequential),
+        (3, 16, None, Sequential),
+        (5, 24, None, Sequential),
+        (1, 16, None, RandomSite),
+        (1, 25, Some(cold), RandomSite),
+        (1, 7, None, RandomSite),
     ];
     let precisions = [crate::Precision::F64, crate::Precision::F32];
-    for ((replicas, reads, annealing), precision) in configs
+    for ((replicas, reads, annealing, sweep), precision) in configs
         .into_iter()
         .flat_map(|c| precisions.map(|p| (c.clone(), p)))
     {
-        let mut p = parameters(replicas, SweepOrder::Sequential, reads, 1);
+        let mut p = parameters(replicas, sweep, reads, 1);
         p.precision = precision;
         // 40 steps: the f32 kernels recompute their fields exactly twice on the way.
         p.steps = 40;
@@ -246,7 +251,7 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
                 .unwrap();
             assert_eq!(
                 scalar, lanes,
-                "{replicas} replicas, {reads} reads, {precision:?}"
+                "{replicas} replicas, {reads} reads, {precision:?}, {sweep:?}"
             );
         }
     }

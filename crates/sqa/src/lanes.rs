@@ -18,7 +18,7 @@ use std::any::Any;
 
 use crate::kernel::{Layout, Replicas, refresh_before, ring};
 use crate::metropolis::uniform;
-use crate::params::Step;
+use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 use crate::stream::Stream;
 
@@ -210,14 +210,23 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     }
 
     /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has
-    /// (a block of one 512-bit register on AVX-512: the hand-written kernel of `lanes/avx512.rs`).
+    /// (on AVX-512 the hand-written kernel of `lanes/avx512.rs`). Random-site sweeps only run
+    /// there: ask [`random_site_lanes`] first.
     #[allow(unsafe_code)]
-    pub(crate) fn anneal(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
+    pub(crate) fn anneal(
+        &mut self,
+        layout: &Layout<R>,
+        (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
+    ) {
         #[cfg(target_arch = "x86_64")]
         {
-            if self.anneal_wide(layout, steps, sweeps_per_step) {
+            if self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
                 return;
             }
+            assert!(
+                order == SweepOrder::Sequential,
+                "random-site lane blocks run only where random_site_lanes allows them"
+            );
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
                 && std::arch::is_x86_feature_detected!("avx512vl")
@@ -233,6 +242,10 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
                 return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step) };
             }
         }
+        assert!(
+            order == SweepOrder::Sequential,
+            "random-site lane blocks run only where random_site_lanes allows them"
+        );
         self.anneal_body::<false>(layout, steps, sweeps_per_step);
     }
 }
@@ -241,10 +254,9 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     /// The AVX-512 kernel, where this block is one of its shapes (16 reads in `f32`, 8 or 16 in
     /// `f64`) and the CPU has it.
     #[cfg(target_arch = "x86_64")]
-    fn anneal_wide(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) -> bool {
+    fn anneal_wide(&mut self, layout: &Layout<R>, run: (&[Step], usize, SweepOrder)) -> bool {
         use avx512::{F32x16, F64x8, Pair};
         let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
-        let run = (steps, sweeps_per_step);
         try_shape::<F32x16, f32, 16>(block, layout, run)
             .or_else(|| try_shape::<F64x8, f64, 8>(block, layout, run))
             .or_else(|| try_shape::<Pair<F64x8>, f64, 16>(block, layout, run))
@@ -258,7 +270,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 fn try_shape<W, R: Real, const L: usize>(
     block: &mut dyn Any,
     layout: &dyn Any,
-    (steps, sweeps_per_step): (&[Step], usize),
+    run: (&[Step], usize, SweepOrder),
 ) -> Option<bool>
 where
     W: avx512::Wide<Real = R, Row = [R; L], Words = [u64; L]>,
@@ -271,7 +283,21 @@ where
         field: &mut block.field,
         rng: &mut block.rng,
     };
-    Some(avx512::anneal(state, layout, steps, sweeps_per_step))
+    Some(avx512::anneal(state, layout, run))
+}
+
+/// Whether lane blocks anneal `layout` with random-site sweeps here: one replica, and the
+/// AVX-512 kernel runs it (the generic lane kernel has sequential sweeps only).
+pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, replicas: usize) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        replicas == 1 && avx512::runs(layout)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (layout, replicas);
+        false
+    }
 }
 
 /// A step's parameters in the kernel's precision.

@@ -32,7 +32,7 @@ use std::arch::x86_64::*;
 mod wide;
 
 use crate::kernel::{Layout, refresh_before, ring};
-use crate::params::Step;
+use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 
 use wide::decide;
@@ -42,6 +42,16 @@ pub(super) use wide::{F32x16, F64x8, Pair, Wide};
 #[repr(C, align(64))]
 #[derive(Clone, Copy)]
 pub(super) struct Line<T>(T);
+
+/// Whether the kernel runs `layout` here: a CPU with the features, spins, and couplings whose
+/// double is finite (the fused field update is exact only then, see `attempt`).
+pub(super) fn runs<R: Real>(layout: &Layout<R>) -> bool {
+    let finite_doubles = layout
+        .coupling
+        .iter()
+        .all(|&c| R::from_f64(2.0 * c.to_f64()).to_f64().is_finite());
+    available() && layout.n > 0 && finite_doubles
+}
 
 /// Whether this CPU runs the kernel.
 pub(super) fn available() -> bool {
@@ -62,23 +72,14 @@ pub(super) struct BlockState<'a, W: Wide> {
 pub(super) fn anneal<W: Wide>(
     state: BlockState<'_, W>,
     layout: &Layout<W::Real>,
-    steps: &[Step],
-    sweeps_per_step: usize,
+    (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
 ) -> bool {
-    if !available() || layout.n == 0 {
-        return false;
-    }
-    // Couplings so large that `2 J` overflows: the generic kernel (see `attempt`).
-    if !layout
-        .coupling
-        .iter()
-        .all(|&c| W::Real::from_f64(2.0 * c.to_f64()).to_f64().is_finite())
-    {
+    if !runs(layout) || (order == SweepOrder::RandomSite && state.replicas != 1) {
         return false;
     }
     let mut block = Lines::<W>::new(&state, layout);
     // SAFETY: `available()` checked every feature the function is compiled for.
-    unsafe { block.anneal(state.rng, layout, steps, sweeps_per_step) };
+    unsafe { block.anneal(state.rng, layout, (steps, sweeps_per_step, order)) };
     for (row, line) in state.spins.iter_mut().zip(&block.spins) {
         *row = line.0;
     }
@@ -177,8 +178,7 @@ impl<W: Wide> Lines<W> {
         &mut self,
         rng: &mut [W::Words; 4],
         layout: &Layout<W::Real>,
-        steps: &[Step],
-        sweeps_per_step: usize,
+        (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
     ) {
         let mut generators = Generators::load(rng);
         // SAFETY (all `Wide` calls here and below): compiled with the features they need.
@@ -195,6 +195,13 @@ impl<W: Wide> Lines<W> {
                 }
             };
             for _ in 0..sweeps_per_step {
+                if order == SweepOrder::RandomSite {
+                    match W::HALVES {
+                        2 => self.random_sites::<2>(layout, &lanes, &mut generators),
+                        _ => self.random_sites::<1>(layout, &lanes, &mut generators),
+                    }
+                    continue;
+                }
                 match (self.replicas > 1, W::HALVES) {
                     (true, 2) => self.sweep::<true, 2>(layout, &lanes, &mut generators),
                     (true, _) => self.sweep::<true, 1>(layout, &lanes, &mut generators),
@@ -250,6 +257,71 @@ impl<W: Wide> Lines<W> {
             for j in 0..n {
                 // SAFETY: `j < n`, and `layout` was checked in `Lines::new`.
                 unsafe { attempt::<W, QUANTUM, HALVES>(layout, &rows, j, step, generators) };
+            }
+        }
+    }
+}
+
+impl<W: Wide> Lines<W> {
+    /// One sweep of `n` attempts at random sites (one replica): every lane draws its own site
+    /// and then its decision word, as the scalar kernel does; the lanes' spins and fields are
+    /// gathered, the decision is the lanes' one, and each flipped lane updates its own
+    /// neighbours' fields in CSR order.
+    #[target_feature(enable = "avx512f,fma")]
+    fn random_sites<const HALVES: usize>(
+        &mut self,
+        layout: &Layout<W::Real>,
+        step: &StepLanes<W::V>,
+        generators: &mut Generators,
+    ) {
+        let n = layout.n;
+        let lanes = std::mem::size_of::<W::Row>() / std::mem::size_of::<W::Real>();
+        let spins = self.spins.as_mut_ptr().cast::<W::Real>();
+        let field = self.field.as_mut_ptr().cast::<W::Real>();
+        let range = _mm512_set1_epi64(n as i64);
+        let mut sites = [0u64; 16];
+        let mut old = [W::Real::ZERO; 16];
+        for _ in 0..n {
+            // `below(r >> 32, n)` of `kernel.rs`, per lane.
+            let words = generators.next::<HALVES>();
+            let site = words.map(|w| {
+                _mm512_srli_epi64::<32>(_mm512_mul_epu32(_mm512_srli_epi64::<32>(w), range))
+            });
+            // SAFETY: every site is below `n`, so every element gathered lies in the `n` rows
+            // of `lanes` values each (checked in `Lines::new`); the stores fill 16-entry
+            // arrays; the flipped lanes' indices are below `lanes`, their neighbours below
+            // `n`; the features are enabled.
+            unsafe {
+                let s = W::gather(spins, site, lanes, 0);
+                let f = W::gather(field, site, lanes, 0);
+                let minus_two_s = W::vmul(W::splat(-2.0), s);
+                let delta = W::vmul(minus_two_s, f);
+                let flip: u16 = decide::<W>(delta, step.beta, generators.next::<HALVES>()).into();
+                if flip == 0 {
+                    continue;
+                }
+                _mm512_storeu_si512(sites.as_mut_ptr().cast(), site[0]);
+                _mm512_storeu_si512(sites[8..].as_mut_ptr().cast(), site[1]);
+                W::store_lanes(old.as_mut_ptr(), s);
+                let mut pending = flip;
+                while pending != 0 {
+                    let i = pending.trailing_zeros() as usize;
+                    pending &= pending - 1;
+                    let j = sites[i] as usize;
+                    let s = old[i];
+                    *spins.add(j * lanes + i) = -s;
+                    let change = -W::Real::TWO * s;
+                    let (from, to) = (
+                        *layout.start.get_unchecked(j),
+                        *layout.start.get_unchecked(j + 1),
+                    );
+                    for e in from..to {
+                        let k = *layout.neighbour.get_unchecked(e) as usize;
+                        let f = field.add(k * lanes + i);
+                        // Exact as the generic `f + c J`: `c J` is exact (see `attempt`).
+                        *f = change.fused_mul_add(*layout.coupling.get_unchecked(e), *f);
+                    }
+                }
             }
         }
     }

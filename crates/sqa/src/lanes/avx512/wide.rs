@@ -79,8 +79,19 @@ pub(crate) trait Wide: 'static {
     unsafe fn keep(m: Self::Mask, v: Self::V) -> Self::V;
     /// The fast uniforms of the draws (lanes 0-7 in `bits[0]`, 8-15 in `bits[1]`).
     unsafe fn fast_uniform(bits: [__m512i; 2]) -> Self::V;
+    /// Element `sites[i] * row_len + first_lane + i` of `base` in lane `i` (the lanes' own
+    /// entries of rows `sites[i]`; sites as 64-bit lanes, 0-7 in `sites[0]`, 8-15 in
+    /// `sites[1]`); every element read must be valid.
+    unsafe fn gather(
+        base: *const Self::Real,
+        sites: [__m512i; 2],
+        row_len: usize,
+        first_lane: usize,
+    ) -> Self::V;
     /// The lanes as `f64`.
     unsafe fn to_f64(v: Self::V) -> [f64; 16];
+    /// Stores the lanes to `out` (valid for as many values as there are lanes).
+    unsafe fn store_lanes(out: *mut Self::Real, v: Self::V);
     /// The mask of the low bits of `bits`.
     fn mask_from(bits: u16) -> Self::Mask;
 }
@@ -279,6 +290,30 @@ impl Wide for F32x16 {
         }
     }
     #[inline(always)]
+    unsafe fn gather(
+        base: *const f32,
+        sites: [__m512i; 2],
+        row_len: usize,
+        first: usize,
+    ) -> __m512 {
+        unsafe {
+            let lo = _mm512_cvtepi64_epi32(sites[0]);
+            let hi = _mm512_cvtepi64_epi32(sites[1]);
+            let rows = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(lo), hi);
+            let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+            let offset = _mm512_add_epi32(lanes, _mm512_set1_epi32(first as i32));
+            let index = _mm512_add_epi32(
+                _mm512_mullo_epi32(rows, _mm512_set1_epi32(row_len as i32)),
+                offset,
+            );
+            _mm512_i32gather_ps::<4>(index, base)
+        }
+    }
+    #[inline(always)]
+    unsafe fn store_lanes(out: *mut f32, v: __m512) {
+        unsafe { _mm512_storeu_ps(out, v) }
+    }
+    #[inline(always)]
     unsafe fn to_f64(v: __m512) -> [f64; 16] {
         let mut lanes = [0f32; 16];
         // SAFETY: 16 floats into an array of 16.
@@ -374,6 +409,27 @@ impl Wide for F64x8 {
             let mantissa = _mm512_or_si512(_mm512_srli_epi64::<12>(bits[0]), one);
             _mm512_sub_pd(_mm512_castsi512_pd(mantissa), _mm512_set1_pd(1.0))
         }
+    }
+    #[inline(always)]
+    unsafe fn gather(
+        base: *const f64,
+        sites: [__m512i; 2],
+        row_len: usize,
+        first: usize,
+    ) -> __m512d {
+        unsafe {
+            let lanes = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
+            let offset = _mm512_add_epi64(lanes, _mm512_set1_epi64(first as i64));
+            let index = _mm512_add_epi64(
+                _mm512_mullox_epi64(sites[0], _mm512_set1_epi64(row_len as i64)),
+                offset,
+            );
+            _mm512_i64gather_pd::<8>(index, base)
+        }
+    }
+    #[inline(always)]
+    unsafe fn store_lanes(out: *mut f64, v: __m512d) {
+        unsafe { _mm512_storeu_pd(out, v) }
     }
     #[inline(always)]
     unsafe fn to_f64(v: __m512d) -> [f64; 16] {
@@ -487,6 +543,27 @@ where
     #[inline(always)]
     unsafe fn fast_uniform(bits: [__m512i; 2]) -> Self::V {
         unsafe { [W::fast_uniform([bits[0]; 2]), W::fast_uniform([bits[1]; 2])] }
+    }
+    #[inline(always)]
+    unsafe fn gather(
+        base: *const W::Real,
+        sites: [__m512i; 2],
+        row_len: usize,
+        first: usize,
+    ) -> Self::V {
+        unsafe {
+            [
+                W::gather(base, [sites[0]; 2], row_len, first),
+                W::gather(base, [sites[1]; 2], row_len, first + 8),
+            ]
+        }
+    }
+    #[inline(always)]
+    unsafe fn store_lanes(out: *mut W::Real, v: Self::V) {
+        unsafe {
+            W::store_lanes(out, v[0]);
+            W::store_lanes(out.add(8), v[1]);
+        }
     }
     #[inline(always)]
     unsafe fn to_f64(v: Self::V) -> [f64; 16] {
