@@ -8,8 +8,9 @@
 //! decision becomes a mask, a rejected move adds zero to the neighbours' fields, and the
 //! compiler vectorises the loops over lanes. On CPUs with AVX-512 the blocks run the
 //! hand-written kernel of `lanes/avx512.rs` instead (same numbers, about twice as fast).
-//! Only sequential sweeps run here; random-site sweeps visit different sites in different
-//! reads.
+//! The generic lane kernel runs sequential sweeps only; random-site sweeps (different sites in
+//! different reads) run in lanes only in the AVX-512 kernel, with one replica, where spins and
+//! fields are gathered per lane ([`random_site_lanes`] says when).
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;

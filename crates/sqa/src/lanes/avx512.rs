@@ -3,6 +3,9 @@
 //! takes per attempt, not how wide they are, sets its speed on the development machine (an
 //! 8-read `f32` block in 256-bit registers cost as much as a 16-read one), hence the pair of
 //! registers in `f64`: it shares the loop, index and neighbour bookkeeping over 16 reads.
+//! Random-site sweeps with one replica run here too (`Lines::random_sites`): each lane's own
+//! site, gathered spins and fields, the lanes' decision, and a scalar neighbour update per
+//! flipped lane.
 //!
 //! It is the generic lane kernel's algorithm, operation for operation where the result depends
 //! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them on this
