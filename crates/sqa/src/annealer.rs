@@ -147,7 +147,7 @@ impl Annealer {
             && n > 0
             && match self.params.sweep {
                 SweepOrder::Sequential => true,
-                SweepOrder::RandomSite => random_site_lanes(&layout, replicas),
+                SweepOrder::RandomSite => random_site_lanes(&layout),
             };
         // Anneals one read from its generator with the scalar kernel.
         let scalar =

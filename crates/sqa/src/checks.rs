@@ -218,7 +218,7 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         },
     };
     use SweepOrder::{RandomSite, Sequential};
-    // Random-site sweeps run in lanes with one replica (on AVX-512).
+    // Random-site sweeps run in lanes too (on AVX-512).
     let configs = [
         (1, 8, None, Sequential),
         (1, 17, Some(cold.clone()), Sequential),
@@ -226,8 +226,11 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         (3, 16, None, Sequential),
         (5, 24, None, Sequential),
         (1, 16, None, RandomSite),
-        (1, 25, Some(cold), RandomSite),
+        (1, 25, Some(cold.clone()), RandomSite),
         (1, 7, None, RandomSite),
+        (2, 16, None, RandomSite),
+        (3, 24, None, RandomSite),
+        (5, 9, None, RandomSite),
     ];
     let precisions = [crate::Precision::F64, crate::Precision::F32];
     for ((replicas, reads, annealing, sweep), precision) in configs

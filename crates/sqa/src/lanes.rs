@@ -9,8 +9,8 @@
 //! compiler vectorises the loops over lanes. On CPUs with AVX-512 the blocks run the
 //! hand-written kernel of `lanes/avx512.rs` instead (same numbers, about twice as fast).
 //! The generic lane kernel runs sequential sweeps only; random-site sweeps (different sites in
-//! different reads) run in lanes only in the AVX-512 kernel, with one replica, where spins and
-//! fields are gathered per lane ([`random_site_lanes`] says when).
+//! different reads) run in lanes only in the AVX-512 kernel, where spins and fields are
+//! gathered per lane ([`random_site_lanes`] says when).
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;
@@ -287,16 +287,16 @@ where
     Some(avx512::anneal(state, layout, run))
 }
 
-/// Whether lane blocks anneal `layout` with random-site sweeps here: one replica, and the
-/// AVX-512 kernel runs it (the generic lane kernel has sequential sweeps only).
-pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, replicas: usize) -> bool {
+/// Whether lane blocks anneal `layout` with random-site sweeps here: where the AVX-512 kernel
+/// runs it (the generic lane kernel has sequential sweeps only).
+pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        replicas == 1 && avx512::runs(layout)
+        avx512::runs(layout)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (layout, replicas);
+        let _ = layout;
         false
     }
 }

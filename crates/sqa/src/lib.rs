@@ -18,9 +18,8 @@
 //! scalar code), bit-identical to the scalar kernel. On one core of the development machine
 //! that is about 1.4-1.6 ns per spin update for SQA in `f64` (1.0 ns in `f32`), against about
 //! 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
-//! (`cargo xtask-release bench-peers` measures it). Random-site sweeps with one replica (the
-//! paper's SA) also run in lanes on AVX-512, at about 6-8 ns per update (14 ns in the scalar
-//! kernel).
+//! (`cargo xtask-release bench-peers` measures it). Random-site sweeps (the paper's SA) also
+//! run in lanes on AVX-512, at about 6-9 ns per update (14-17 ns in the scalar kernel).
 //!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
 //! cached fields and energy changes are single precision (about 1.5 times faster); decisions

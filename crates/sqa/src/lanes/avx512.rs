@@ -3,9 +3,9 @@
 //! takes per attempt, not how wide they are, sets its speed on the development machine (an
 //! 8-read `f32` block in 256-bit registers cost as much as a 16-read one), hence the pair of
 //! registers in `f64`: it shares the loop, index and neighbour bookkeeping over 16 reads.
-//! Random-site sweeps with one replica run here too (`Lines::random_sites`): each lane's own
-//! site, gathered spins and fields, the lanes' decision, and a scalar neighbour update per
-//! flipped lane.
+//! Random-site sweeps run here too (`Lines::random_sites`): each lane's own site and replica,
+//! gathered spins, fields and imaginary-time neighbours, the lanes' decision, and a scalar
+//! neighbour update per flipped lane.
 //!
 //! It is the generic lane kernel's algorithm, operation for operation where the result depends
 //! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them on this
@@ -77,7 +77,7 @@ pub(super) fn anneal<W: Wide>(
     layout: &Layout<W::Real>,
     (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
 ) -> bool {
-    if !runs(layout) || (order == SweepOrder::RandomSite && state.replicas != 1) {
+    if !runs(layout) {
         return false;
     }
     let mut block = Lines::<W>::new(&state, layout);
@@ -199,9 +199,15 @@ impl<W: Wide> Lines<W> {
             };
             for _ in 0..sweeps_per_step {
                 if order == SweepOrder::RandomSite {
-                    match W::HALVES {
-                        2 => self.random_sites::<2>(layout, &lanes, &mut generators),
-                        _ => self.random_sites::<1>(layout, &lanes, &mut generators),
+                    match (self.replicas > 1, W::HALVES) {
+                        (true, 2) => self.random_sites::<true, 2>(layout, &lanes, &mut generators),
+                        (true, _) => self.random_sites::<true, 1>(layout, &lanes, &mut generators),
+                        (false, 2) => {
+                            self.random_sites::<false, 2>(layout, &lanes, &mut generators)
+                        }
+                        (false, _) => {
+                            self.random_sites::<false, 1>(layout, &lanes, &mut generators)
+                        }
                     }
                     continue;
                 }
@@ -266,53 +272,96 @@ impl<W: Wide> Lines<W> {
 }
 
 impl<W: Wide> Lines<W> {
-    /// One sweep of `n` attempts at random sites (one replica): every lane draws its own site
-    /// and then its decision word, as the scalar kernel does; the lanes' spins and fields are
-    /// gathered, the decision is the lanes' one, and each flipped lane updates its own
-    /// neighbours' fields in CSR order.
+    /// One sweep of `replicas x n` attempts at random sites: every lane draws its own site (and
+    /// replica) and then its decision word, as the scalar kernel does; the lanes' spins, fields
+    /// and imaginary-time neighbours are gathered, the decision is the lanes' one, and each
+    /// flipped lane updates its own neighbours' fields in CSR order.
     #[target_feature(enable = "avx512f,fma")]
-    fn random_sites<const HALVES: usize>(
+    fn random_sites<const QUANTUM: bool, const HALVES: usize>(
         &mut self,
         layout: &Layout<W::Real>,
         step: &StepLanes<W::V>,
         generators: &mut Generators,
     ) {
-        let n = layout.n;
+        let (n, replicas) = (layout.n, self.replicas);
         let lanes = std::mem::size_of::<W::Row>() / std::mem::size_of::<W::Real>();
         let spins = self.spins.as_mut_ptr().cast::<W::Real>();
         let field = self.field.as_mut_ptr().cast::<W::Real>();
-        let range = _mm512_set1_epi64(n as i64);
-        let mut sites = [0u64; 16];
+        let (sites, slices) = (
+            _mm512_set1_epi64(n as i64),
+            _mm512_set1_epi64(replicas as i64),
+        );
+        let (mut rows, mut bases) = ([0u64; 16], [0u64; 16]);
         let mut old = [W::Real::ZERO; 16];
-        for _ in 0..n {
-            // `below(r >> 32, n)` of `kernel.rs`, per lane.
+        for _ in 0..n * replicas {
+            // `below(r >> 32, n)` and `below(r & 0xffff_ffff, replicas)` of `kernel.rs`, and the
+            // rows of the replica and of its two imaginary-time neighbours, per lane.
             let words = generators.next::<HALVES>();
-            let site = words.map(|w| {
-                _mm512_srli_epi64::<32>(_mm512_mul_epu32(_mm512_srli_epi64::<32>(w), range))
+            let below = |w: __m512i, range| _mm512_srli_epi64::<32>(_mm512_mul_epu32(w, range));
+            let site = words.map(|w| below(_mm512_srli_epi64::<32>(w), sites));
+            let slice = words.map(|w| {
+                if QUANTUM {
+                    below(w, slices)
+                } else {
+                    _mm512_setzero_si512()
+                }
             });
-            // SAFETY: every site is below `n`, so every element gathered lies in the `n` rows
-            // of `lanes` values each (checked in `Lines::new`); the stores fill 16-entry
-            // arrays; the flipped lanes' indices are below `lanes`, their neighbours below
-            // `n`; the features are enabled.
+            let row_of = |l: [__m512i; 2]| {
+                [0, 1].map(|h| _mm512_add_epi64(_mm512_mullox_epi64(l[h], sites), site[h]))
+            };
+            let row = if QUANTUM { row_of(slice) } else { site };
+            // SAFETY: every site is below `n` and every replica below `replicas`, so every
+            // element gathered lies in the `replicas x n` rows of `lanes` values each (checked
+            // in `Lines::new`); the stores fill 16-entry arrays; the flipped lanes' indices are
+            // below `lanes`, their neighbours below `n`; the features are enabled.
             unsafe {
-                let s = W::gather(spins, site, lanes, 0);
-                let f = W::gather(field, site, lanes, 0);
+                let s = W::gather(spins, row, lanes, 0);
+                let f = W::gather(field, row, lanes, 0);
                 let minus_two_s = W::vmul(W::splat(-2.0), s);
-                let delta = W::vmul(minus_two_s, f);
+                let delta = if QUANTUM {
+                    let last = _mm512_set1_epi64(replicas as i64 - 1);
+                    let one = _mm512_set1_epi64(1);
+                    let prev = slice.map(|l| {
+                        let first = _mm512_cmpeq_epi64_mask(l, _mm512_setzero_si512());
+                        _mm512_mask_blend_epi64(first, _mm512_sub_epi64(l, one), last)
+                    });
+                    let next = slice.map(|l| {
+                        let end = _mm512_cmpeq_epi64_mask(l, last);
+                        _mm512_maskz_mov_epi64(!end, _mm512_add_epi64(l, one))
+                    });
+                    let neighbours = W::vadd(
+                        W::gather(spins, row_of(prev), lanes, 0),
+                        W::gather(spins, row_of(next), lanes, 0),
+                    );
+                    let inner = W::vsub(
+                        W::vmul(f, step.inv_replicas),
+                        W::vmul(step.w_plus, neighbours),
+                    );
+                    W::vmul(minus_two_s, inner)
+                } else {
+                    W::vmul(minus_two_s, f)
+                };
                 let flip: u16 = decide::<W>(delta, step.beta, generators.next::<HALVES>()).into();
                 if flip == 0 {
                     continue;
                 }
-                _mm512_storeu_si512(sites.as_mut_ptr().cast(), site[0]);
-                _mm512_storeu_si512(sites[8..].as_mut_ptr().cast(), site[1]);
+                _mm512_storeu_si512(rows.as_mut_ptr().cast(), row[0]);
+                _mm512_storeu_si512(rows[8..].as_mut_ptr().cast(), row[1]);
+                if QUANTUM {
+                    // (With one replica every base stays 0.)
+                    let base = slice.map(|l| _mm512_mullox_epi64(l, sites));
+                    _mm512_storeu_si512(bases.as_mut_ptr().cast(), base[0]);
+                    _mm512_storeu_si512(bases[8..].as_mut_ptr().cast(), base[1]);
+                }
                 W::store_lanes(old.as_mut_ptr(), s);
                 let mut pending = flip;
                 while pending != 0 {
                     let i = pending.trailing_zeros() as usize;
                     pending &= pending - 1;
-                    let j = sites[i] as usize;
+                    let (row, base) = (rows[i] as usize, bases[i] as usize);
+                    let j = row - base;
                     let s = old[i];
-                    *spins.add(j * lanes + i) = -s;
+                    *spins.add(row * lanes + i) = -s;
                     let change = -W::Real::TWO * s;
                     let (from, to) = (
                         *layout.start.get_unchecked(j),
@@ -320,7 +369,7 @@ impl<W: Wide> Lines<W> {
                     );
                     for e in from..to {
                         let k = *layout.neighbour.get_unchecked(e) as usize;
-                        let f = field.add(k * lanes + i);
+                        let f = field.add((base + k) * lanes + i);
                         // Exact as the generic `f + c J`: `c J` is exact (see `attempt`).
                         *f = change.fused_mul_add(*layout.coupling.get_unchecked(e), *f);
                     }
