@@ -249,13 +249,19 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
             let scalar = annealer
                 .run(&ising, 3, initial.as_deref(), false, &mut || Unobserved)
                 .unwrap();
-            let lanes = annealer
-                .run(&ising, 3, initial.as_deref(), true, &mut || Unobserved)
-                .unwrap();
-            assert_eq!(
-                scalar, lanes,
-                "{replicas} replicas, {reads} reads, {precision:?}, {sweep:?}"
-            );
+            // The AVX-512 kernel where this CPU has it, and the generic lane kernel (with
+            // random sites: the scalar kernel again, which the generic one leaves them to).
+            for generic in [false, true] {
+                crate::lanes::GENERIC_ONLY.with(|g| g.set(generic));
+                let lanes = annealer
+                    .run(&ising, 3, initial.as_deref(), true, &mut || Unobserved)
+                    .unwrap();
+                crate::lanes::GENERIC_ONLY.with(|g| g.set(false));
+                assert_eq!(
+                    scalar, lanes,
+                    "{replicas} replicas, {reads} reads, {precision:?}, {sweep:?}, generic {generic}"
+                );
+            }
         }
     }
 }

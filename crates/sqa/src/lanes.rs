@@ -69,28 +69,6 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         }
     }
 
-    /// Recomputes every lane's cached fields as the scalar kernel does (the same `f64` sums in
-    /// the same order, all lanes at once).
-    fn refresh_fields(&mut self, layout: &Layout<R>) {
-        let n = layout.n;
-        for l in 0..self.replicas {
-            let spins = &self.spins[l * n..(l + 1) * n];
-            for j in 0..n {
-                let mut sum = [layout.bias(j); L];
-                for (k, coupling) in layout.neighbours_in_f64(j) {
-                    let row = &spins[k];
-                    for i in 0..L {
-                        sum[i] += coupling * row[i].to_f64();
-                    }
-                }
-                let field = &mut self.field[l * n + j];
-                for i in 0..L {
-                    field[i] = R::from_f64(sum[i]);
-                }
-            }
-        }
-    }
-
     /// One Metropolis attempt on spin `j` of the replica at `offsets`, in every lane.
     #[inline(always)]
     fn attempt<const QUANTUM: bool, const FMA: bool>(
@@ -181,7 +159,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         let inv_replicas = R::from_f64(1.0 / self.replicas as f64);
         for (t, step) in steps.iter().enumerate() {
             if refresh_before::<R>(t) {
-                self.refresh_fields(layout);
+                refresh_lane_fields(layout, &self.spins, &mut self.field);
             }
             let sweep = Sweep {
                 beta: R::from_f64(step.beta),
@@ -199,20 +177,14 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,fma")]
-    fn anneal_avx512(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
-        self.anneal_body::<true>(layout, steps, sweeps_per_step);
-    }
-
-    #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn anneal_avx2(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
         self.anneal_body::<true>(layout, steps, sweeps_per_step);
     }
 
-    /// Runs the whole schedule on all lanes, with the widest vector instructions the CPU has
-    /// (on AVX-512 the hand-written kernel of `lanes/avx512.rs`). Random-site sweeps only run
-    /// there: ask [`random_site_lanes`] first.
+    /// Runs the whole schedule on all lanes: the hand-written kernel of `lanes/avx512.rs` where
+    /// it runs, else the compiler's code for AVX2 or for the baseline CPU. Random-site sweeps
+    /// run only in the first: ask [`random_site_lanes`] first.
     #[allow(unsafe_code)]
     pub(crate) fn anneal(
         &mut self,
@@ -220,33 +192,19 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
     ) {
         #[cfg(target_arch = "x86_64")]
-        {
-            if self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
-                return;
-            }
-            assert!(
-                order == SweepOrder::Sequential,
-                "random-site lane blocks run only where random_site_lanes allows them"
-            );
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports every feature the function is compiled for.
-                return unsafe { self.anneal_avx512(layout, steps, sweeps_per_step) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
-                return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step) };
-            }
+        if !generic_only() && self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
+            return;
         }
         assert!(
             order == SweepOrder::Sequential,
             "random-site lane blocks run only where random_site_lanes allows them"
         );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
+            return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step) };
+        }
         self.anneal_body::<false>(layout, steps, sweeps_per_step);
     }
 }
@@ -292,12 +250,50 @@ where
 pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        avx512::runs(layout)
+        !generic_only() && avx512::runs(layout)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         let _ = layout;
         false
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Set by tests to run the generic lane kernel where the AVX-512 one would run, so that
+    /// both are compared with the scalar kernel on any CPU.
+    pub(crate) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this thread is to skip the AVX-512 kernel (tests only).
+fn generic_only() -> bool {
+    #[cfg(test)]
+    return GENERIC_ONLY.with(std::cell::Cell::get);
+    #[cfg(not(test))]
+    false
+}
+
+/// Recomputes the cached fields of `replicas x n` rows of up to [`WIDE`] lanes as the scalar
+/// kernel does: the same `f64` sums in CSR order, every lane at once, then rounded to `R`.
+pub(crate) fn refresh_lane_fields<R: Real, Row: AsRef<[R]> + AsMut<[R]>>(
+    layout: &Layout<R>,
+    spins: &[Row],
+    field: &mut [Row],
+) {
+    let n = layout.n;
+    for (replica_spins, replica_field) in spins.chunks(n.max(1)).zip(field.chunks_mut(n.max(1))) {
+        for (j, row) in replica_field.iter_mut().enumerate() {
+            let mut sum = [layout.bias(j); WIDE];
+            for (k, coupling) in layout.neighbours_in_f64(j) {
+                for (s, &spin) in sum.iter_mut().zip(replica_spins[k].as_ref()) {
+                    *s += coupling * spin.to_f64();
+                }
+            }
+            for (f, &s) in row.as_mut().iter_mut().zip(&sum) {
+                *f = R::from_f64(s);
+            }
+        }
     }
 }
 

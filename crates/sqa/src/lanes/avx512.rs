@@ -34,6 +34,7 @@ use std::arch::x86_64::*;
 
 mod wide;
 
+use super::refresh_lane_fields;
 use crate::kernel::{Layout, refresh_before, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
@@ -45,6 +46,18 @@ pub(super) use wide::{F32x16, F64x8, Pair, Wide};
 #[repr(C, align(64))]
 #[derive(Clone, Copy)]
 pub(super) struct Line<T>(T);
+
+impl<R, T: AsRef<[R]>> AsRef<[R]> for Line<T> {
+    fn as_ref(&self) -> &[R] {
+        self.0.as_ref()
+    }
+}
+
+impl<R, T: AsMut<[R]>> AsMut<[R]> for Line<T> {
+    fn as_mut(&mut self) -> &mut [R] {
+        self.0.as_mut()
+    }
+}
 
 /// Whether the kernel runs `layout` here: a CPU with the features, spins, and couplings whose
 /// double is finite (the fused field update is exact only then, see `attempt`).
@@ -99,31 +112,33 @@ struct Lines<W: Wide> {
     field: Vec<Line<W::Row>>,
 }
 
-/// Xoshiro256++ for the lanes: each state word in `halves` registers of eight lanes (the second
-/// unused in `f64`).
-struct Generators {
+/// Xoshiro256++ for the lanes of shape `W`: each state word in `W::HALVES` registers of eight
+/// lanes (the second unused where there are eight).
+struct Generators<W> {
     s: [[__m512i; 2]; 4],
-    halves: usize,
+    shape: std::marker::PhantomData<W>,
 }
 
-impl Generators {
+impl<W: Wide> Generators<W> {
     #[target_feature(enable = "avx512f")]
-    fn load(words: &[impl AsRef<[u64]>; 4]) -> Self {
+    fn load(words: &[W::Words; 4]) -> Self {
         let mut s = [[_mm512_setzero_si512(); 2]; 4];
-        let halves = words[0].as_ref().len() / 8;
         for (regs, w) in s.iter_mut().zip(words) {
-            for (h, reg) in regs.iter_mut().enumerate().take(halves) {
+            for (h, reg) in regs.iter_mut().enumerate().take(W::HALVES) {
                 // SAFETY: 8 words from offset 0 or 8 of a word array of 8 per half.
                 *reg = unsafe { _mm512_loadu_si512(w.as_ref()[8 * h..8 * h + 8].as_ptr().cast()) };
             }
         }
-        Generators { s, halves }
+        Generators {
+            s,
+            shape: std::marker::PhantomData,
+        }
     }
 
     #[target_feature(enable = "avx512f")]
-    fn store(&self, words: &mut [impl AsMut<[u64]>; 4]) {
+    fn store(&self, words: &mut [W::Words; 4]) {
         for (w, regs) in words.iter_mut().zip(&self.s) {
-            for (h, &r) in regs.iter().enumerate().take(self.halves) {
+            for (h, &r) in regs.iter().enumerate().take(W::HALVES) {
                 let out = &mut w.as_mut()[8 * h..8 * h + 8];
                 // SAFETY: 8 words to a slice of 8.
                 unsafe { _mm512_storeu_si512(out.as_mut_ptr().cast(), r) };
@@ -131,12 +146,12 @@ impl Generators {
         }
     }
 
-    /// The next output of every lane, as (lanes 0-7, lanes 8-15); `HALVES` is 1 or 2.
+    /// The next output of every lane, as (lanes 0-7, lanes 8-15).
     #[inline]
     #[target_feature(enable = "avx512f")]
-    fn next<const HALVES: usize>(&mut self) -> [__m512i; 2] {
+    fn next(&mut self) -> [__m512i; 2] {
         let mut out = [_mm512_setzero_si512(); 2];
-        for (h, o) in out.iter_mut().enumerate().take(HALVES) {
+        for (h, o) in out.iter_mut().enumerate().take(W::HALVES) {
             let [a, b, c, d] = [self.s[0][h], self.s[1][h], self.s[2][h], self.s[3][h]];
             *o = _mm512_add_epi64(_mm512_rol_epi64::<23>(_mm512_add_epi64(a, d)), a);
             let t = _mm512_slli_epi64::<17>(b);
@@ -188,7 +203,7 @@ impl<W: Wide> Lines<W> {
         let inv_replicas = unsafe { W::splat(1.0 / self.replicas as f64) };
         for (t, step) in steps.iter().enumerate() {
             if refresh_before::<W::Real>(t) {
-                self.refresh_fields(layout);
+                refresh_lane_fields(layout, &self.spins, &mut self.field);
             }
             let lanes = unsafe {
                 StepLanes {
@@ -198,56 +213,31 @@ impl<W: Wide> Lines<W> {
                 }
             };
             for _ in 0..sweeps_per_step {
-                if order == SweepOrder::RandomSite {
-                    match (self.replicas > 1, W::HALVES) {
-                        (true, 2) => self.random_sites::<true, 2>(layout, &lanes, &mut generators),
-                        (true, _) => self.random_sites::<true, 1>(layout, &lanes, &mut generators),
-                        (false, 2) => {
-                            self.random_sites::<false, 2>(layout, &lanes, &mut generators)
-                        }
-                        (false, _) => {
-                            self.random_sites::<false, 1>(layout, &lanes, &mut generators)
-                        }
+                match (order, self.replicas > 1) {
+                    (SweepOrder::Sequential, true) => {
+                        self.sweep::<true>(layout, &lanes, &mut generators)
                     }
-                    continue;
-                }
-                match (self.replicas > 1, W::HALVES) {
-                    (true, 2) => self.sweep::<true, 2>(layout, &lanes, &mut generators),
-                    (true, _) => self.sweep::<true, 1>(layout, &lanes, &mut generators),
-                    (false, 2) => self.sweep::<false, 2>(layout, &lanes, &mut generators),
-                    (false, _) => self.sweep::<false, 1>(layout, &lanes, &mut generators),
+                    (SweepOrder::Sequential, false) => {
+                        self.sweep::<false>(layout, &lanes, &mut generators)
+                    }
+                    (SweepOrder::RandomSite, true) => {
+                        self.random_sites::<true>(layout, &lanes, &mut generators)
+                    }
+                    (SweepOrder::RandomSite, false) => {
+                        self.random_sites::<false>(layout, &lanes, &mut generators)
+                    }
                 }
             }
         }
         generators.store(rng);
     }
 
-    /// The generic kernel's refresh: every field summed in `f64` in CSR order, then rounded.
-    fn refresh_fields(&mut self, layout: &Layout<W::Real>) {
-        let n = layout.n;
-        for l in 0..self.replicas {
-            let spins = &self.spins[l * n..(l + 1) * n];
-            for j in 0..n {
-                let mut sum = [layout.bias(j); 16];
-                for (k, coupling) in layout.neighbours_in_f64(j) {
-                    for (s, &spin) in sum.iter_mut().zip(spins[k].0.as_ref()) {
-                        *s += coupling * spin.to_f64();
-                    }
-                }
-                let field = self.field[l * n + j].0.as_mut();
-                for (f, &s) in field.iter_mut().zip(&sum) {
-                    *f = W::Real::from_f64(s);
-                }
-            }
-        }
-    }
-
     #[target_feature(enable = "avx512f,fma")]
-    fn sweep<const QUANTUM: bool, const HALVES: usize>(
+    fn sweep<const QUANTUM: bool>(
         &mut self,
         layout: &Layout<W::Real>,
         step: &StepLanes<W::V>,
-        generators: &mut Generators,
+        generators: &mut Generators<W>,
     ) {
         let n = layout.n;
         let (spins, field) = (self.spins.as_mut_ptr(), self.field.as_mut_ptr());
@@ -265,7 +255,7 @@ impl<W: Wide> Lines<W> {
             };
             for j in 0..n {
                 // SAFETY: `j < n`, and `layout` was checked in `Lines::new`.
-                unsafe { attempt::<W, QUANTUM, HALVES>(layout, &rows, j, step, generators) };
+                unsafe { attempt::<W, QUANTUM>(layout, &rows, j, step, generators) };
             }
         }
     }
@@ -277,11 +267,11 @@ impl<W: Wide> Lines<W> {
     /// and imaginary-time neighbours are gathered, the decision is the lanes' one, and each
     /// flipped lane updates its own neighbours' fields in CSR order.
     #[target_feature(enable = "avx512f,fma")]
-    fn random_sites<const QUANTUM: bool, const HALVES: usize>(
+    fn random_sites<const QUANTUM: bool>(
         &mut self,
         layout: &Layout<W::Real>,
         step: &StepLanes<W::V>,
-        generators: &mut Generators,
+        generators: &mut Generators<W>,
     ) {
         let (n, replicas) = (layout.n, self.replicas);
         let lanes = std::mem::size_of::<W::Row>() / std::mem::size_of::<W::Real>();
@@ -296,7 +286,7 @@ impl<W: Wide> Lines<W> {
         for _ in 0..n * replicas {
             // `below(r >> 32, n)` and `below(r & 0xffff_ffff, replicas)` of `kernel.rs`, and the
             // rows of the replica and of its two imaginary-time neighbours, per lane.
-            let words = generators.next::<HALVES>();
+            let words = generators.next();
             let below = |w: __m512i, range| _mm512_srli_epi64::<32>(_mm512_mul_epu32(w, range));
             let site = words.map(|w| below(_mm512_srli_epi64::<32>(w), sites));
             let slice = words.map(|w| {
@@ -317,8 +307,7 @@ impl<W: Wide> Lines<W> {
             unsafe {
                 let s = W::gather(spins, row, lanes, 0);
                 let f = W::gather(field, row, lanes, 0);
-                let minus_two_s = W::vmul(W::splat(-2.0), s);
-                let delta = if QUANTUM {
+                let (_, delta) = energy_change::<W, QUANTUM>(s, f, step, || {
                     let last = _mm512_set1_epi64(replicas as i64 - 1);
                     let one = _mm512_set1_epi64(1);
                     let prev = slice.map(|l| {
@@ -329,19 +318,12 @@ impl<W: Wide> Lines<W> {
                         let end = _mm512_cmpeq_epi64_mask(l, last);
                         _mm512_maskz_mov_epi64(!end, _mm512_add_epi64(l, one))
                     });
-                    let neighbours = W::vadd(
+                    W::vadd(
                         W::gather(spins, row_of(prev), lanes, 0),
                         W::gather(spins, row_of(next), lanes, 0),
-                    );
-                    let inner = W::vsub(
-                        W::vmul(f, step.inv_replicas),
-                        W::vmul(step.w_plus, neighbours),
-                    );
-                    W::vmul(minus_two_s, inner)
-                } else {
-                    W::vmul(minus_two_s, f)
-                };
-                let flip: u16 = decide::<W>(delta, step.beta, generators.next::<HALVES>()).into();
+                    )
+                });
+                let flip: u16 = decide::<W>(delta, step.beta, generators.next()).into();
                 if flip == 0 {
                     continue;
                 }
@@ -388,6 +370,36 @@ struct Rows<W: Wide> {
     field: *mut Line<W::Row>,
 }
 
+/// `(-2 s, dE)` for flipping spins `s` with cached fields `f`, the generic kernel's formula in
+/// its order: `(-2 s) (f / N_r - w (s_prev + s_next))` with several replicas (`neighbours` gives
+/// `s_prev + s_next`, asked only then), `(-2 s) f` with one.
+///
+/// # Safety
+///
+/// The CPU features of [`Wide`], and whatever `neighbours` needs.
+#[inline(always)]
+unsafe fn energy_change<W: Wide, const QUANTUM: bool>(
+    s: W::V,
+    f: W::V,
+    step: &StepLanes<W::V>,
+    neighbours: impl FnOnce() -> W::V,
+) -> (W::V, W::V) {
+    // SAFETY: the function's contract.
+    unsafe {
+        let minus_two_s = W::vmul(W::splat(-2.0), s);
+        let delta = if QUANTUM {
+            let inner = W::vsub(
+                W::vmul(f, step.inv_replicas),
+                W::vmul(step.w_plus, neighbours()),
+            );
+            W::vmul(minus_two_s, inner)
+        } else {
+            W::vmul(minus_two_s, f)
+        };
+        (minus_two_s, delta)
+    }
+}
+
 /// One Metropolis attempt on spin `j` of the replica of `rows`, in every lane.
 ///
 /// # Safety
@@ -396,29 +408,21 @@ struct Rows<W: Wide> {
 /// consistent with neighbours below `n` (`Lines::new` checks both), and the CPU features.
 #[inline]
 #[target_feature(enable = "avx512f,fma")]
-unsafe fn attempt<W: Wide, const QUANTUM: bool, const HALVES: usize>(
+unsafe fn attempt<W: Wide, const QUANTUM: bool>(
     layout: &Layout<W::Real>,
     rows: &Rows<W>,
     j: usize,
     step: &StepLanes<W::V>,
-    generators: &mut Generators,
+    generators: &mut Generators<W>,
 ) {
     // SAFETY: the function's contract.
     unsafe {
         let s = W::load(rows.spins.add(j));
         let f = W::load(rows.field.add(j));
-        let minus_two_s = W::vmul(W::splat(-2.0), s);
-        let delta = if QUANTUM {
-            let neighbours = W::vadd(W::load(rows.prev.add(j)), W::load(rows.next.add(j)));
-            let inner = W::vsub(
-                W::vmul(f, step.inv_replicas),
-                W::vmul(step.w_plus, neighbours),
-            );
-            W::vmul(minus_two_s, inner)
-        } else {
-            W::vmul(minus_two_s, f)
-        };
-        let flip = decide::<W>(delta, step.beta, generators.next::<HALVES>());
+        let (minus_two_s, delta) = energy_change::<W, QUANTUM>(s, f, step, || {
+            W::vadd(W::load(rows.prev.add(j)), W::load(rows.next.add(j)))
+        });
+        let flip = decide::<W>(delta, step.beta, generators.next());
         W::store(rows.spins.add(j), W::negate_where(flip, s));
         let change = W::keep(flip, minus_two_s);
         let (from, to) = (
