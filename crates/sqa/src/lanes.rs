@@ -31,11 +31,30 @@ pub(crate) const WIDE: usize = 16;
 /// [`Real::NARROW_BLOCKS`]).
 pub(crate) const NARROW: usize = 8;
 
+/// One row of a block: spin `j` of one replica (or its field) in every read, on 64-byte
+/// boundaries (one cache line per row of 16 `f32` or 8 `f64`).
+#[repr(C, align(64))]
+#[derive(Clone, Copy)]
+pub(crate) struct Line<T>(pub(crate) T);
+
+impl<T> std::ops::Deref for Line<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for Line<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
+    }
+}
+
 /// The replica stacks, cached fields and generator states of `L` reads, lane-interleaved.
 pub(crate) struct LaneBlock<R, const L: usize> {
     replicas: usize,
-    spins: Vec<[R; L]>,
-    field: Vec<[R; L]>,
+    spins: Vec<Line<[R; L]>>,
+    field: Vec<Line<[R; L]>>,
     rng: [[u64; L]; 4],
 }
 
@@ -43,8 +62,8 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     pub(crate) fn new(replicas: usize, n: usize) -> Self {
         LaneBlock {
             replicas,
-            spins: vec![[R::ZERO; L]; replicas * n],
-            field: vec![[R::ZERO; L]; replicas * n],
+            spins: vec![Line([R::ZERO; L]); replicas * n],
+            field: vec![Line([R::ZERO; L]); replicas * n],
             rng: [[0; L]; 4],
         }
     }
@@ -276,21 +295,21 @@ fn generic_only() -> bool {
 
 /// Recomputes the cached fields of `replicas x n` rows of up to [`WIDE`] lanes as the scalar
 /// kernel does: the same `f64` sums in CSR order, every lane at once, then rounded to `R`.
-pub(crate) fn refresh_lane_fields<R: Real, Row: AsRef<[R]> + AsMut<[R]>>(
+pub(crate) fn refresh_lane_fields<R: Real, T: AsRef<[R]> + AsMut<[R]>>(
     layout: &Layout<R>,
-    spins: &[Row],
-    field: &mut [Row],
+    spins: &[Line<T>],
+    field: &mut [Line<T>],
 ) {
     let n = layout.n;
     for (replica_spins, replica_field) in spins.chunks(n.max(1)).zip(field.chunks_mut(n.max(1))) {
         for (j, row) in replica_field.iter_mut().enumerate() {
             let mut sum = [layout.bias(j); WIDE];
             for (k, coupling) in layout.neighbours_in_f64(j) {
-                for (s, &spin) in sum.iter_mut().zip(replica_spins[k].as_ref()) {
+                for (s, &spin) in sum.iter_mut().zip(replica_spins[k].0.as_ref()) {
                     *s += coupling * spin.to_f64();
                 }
             }
-            for (f, &s) in row.as_mut().iter_mut().zip(&sum) {
+            for (f, &s) in row.0.as_mut().iter_mut().zip(&sum) {
                 *f = R::from_f64(s);
             }
         }

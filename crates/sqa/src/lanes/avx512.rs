@@ -34,30 +34,13 @@ use std::arch::x86_64::*;
 
 mod wide;
 
-use super::refresh_lane_fields;
+use super::{Line, refresh_lane_fields};
 use crate::kernel::{Layout, refresh_before, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 
 use wide::decide;
 pub(super) use wide::{F32x16, F64x8, Pair, Wide};
-
-/// One row of a block: spin `j` of one replica (or its field) in every read, on one cache line.
-#[repr(C, align(64))]
-#[derive(Clone, Copy)]
-pub(super) struct Line<T>(T);
-
-impl<R, T: AsRef<[R]>> AsRef<[R]> for Line<T> {
-    fn as_ref(&self) -> &[R] {
-        self.0.as_ref()
-    }
-}
-
-impl<R, T: AsMut<[R]>> AsMut<[R]> for Line<T> {
-    fn as_mut(&mut self) -> &mut [R] {
-        self.0.as_mut()
-    }
-}
 
 /// Whether the kernel runs `layout` here: a CPU with the features, spins, and couplings whose
 /// double is finite (the fused field update is exact only then, see `attempt`).
@@ -74,42 +57,47 @@ pub(super) fn available() -> bool {
     std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
 }
 
-/// The block's state as the generic lane kernel holds it: `replicas x n` rows of spins and of
-/// fields, and the four Xoshiro256++ words of every lane.
+/// The block's state as the lane kernel holds it: `replicas x n` rows of spins and of fields,
+/// and the four Xoshiro256++ words of every lane.
 pub(super) struct BlockState<'a, W: Wide> {
     pub(super) replicas: usize,
-    pub(super) spins: &'a mut [W::Row],
-    pub(super) field: &'a mut [W::Row],
+    pub(super) spins: &'a mut [Line<W::Row>],
+    pub(super) field: &'a mut [Line<W::Row>],
     pub(super) rng: &'a mut [W::Words; 4],
 }
 
 /// Runs the whole schedule on the block, or returns `false` (and touches nothing) where the CPU
-/// lacks AVX-512.
+/// lacks AVX-512 or the problem is not for this kernel (see [`runs`]).
 pub(super) fn anneal<W: Wide>(
     state: BlockState<'_, W>,
     layout: &Layout<W::Real>,
-    (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
+    schedule: (&[Step], usize, SweepOrder),
 ) -> bool {
     if !runs(layout) {
         return false;
     }
-    let mut block = Lines::<W>::new(&state, layout);
+    let BlockState {
+        replicas,
+        spins,
+        field,
+        rng,
+    } = state;
+    let mut block = Lines::<W> {
+        replicas,
+        spins,
+        field,
+    };
+    block.check(layout);
     // SAFETY: `available()` checked every feature the function is compiled for.
-    unsafe { block.anneal(state.rng, layout, (steps, sweeps_per_step, order)) };
-    for (row, line) in state.spins.iter_mut().zip(&block.spins) {
-        *row = line.0;
-    }
-    for (row, line) in state.field.iter_mut().zip(&block.field) {
-        *row = line.0;
-    }
+    unsafe { block.anneal(rng, layout, schedule) };
     true
 }
 
-/// The block in aligned lines.
-struct Lines<W: Wide> {
+/// The block's rows.
+struct Lines<'a, W: Wide> {
     replicas: usize,
-    spins: Vec<Line<W::Row>>,
-    field: Vec<Line<W::Row>>,
+    spins: &'a mut [Line<W::Row>],
+    field: &'a mut [Line<W::Row>],
 }
 
 /// Xoshiro256++ for the lanes of shape `W`: each state word in `W::HALVES` registers of eight
@@ -173,22 +161,16 @@ struct StepLanes<V> {
     inv_replicas: V,
 }
 
-impl<W: Wide> Lines<W> {
-    /// Copies the block into aligned lines, after checking what the attempts rely on to index
-    /// without bounds checks: `replicas x n` rows, and CSR arrays that stay inside them.
-    fn new(state: &BlockState<'_, W>, layout: &Layout<W::Real>) -> Self {
+impl<W: Wide> Lines<'_, W> {
+    /// Checks what the attempts rely on to index without bounds checks: `replicas x n` rows,
+    /// and CSR arrays that stay inside them.
+    fn check(&self, layout: &Layout<W::Real>) {
         let (n, edges) = (layout.n, layout.neighbour.len());
-        let rows = state.replicas * n;
-        assert!(state.spins.len() == rows && state.field.len() == rows);
+        let rows = self.replicas * n;
+        assert!(self.spins.len() == rows && self.field.len() == rows);
         assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
         assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
         assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
-        let lines = |rows: &[W::Row]| rows.iter().map(|&r| Line(r)).collect::<Vec<_>>();
-        Lines {
-            replicas: state.replicas,
-            spins: lines(state.spins),
-            field: lines(state.field),
-        }
     }
 
     #[target_feature(enable = "avx512f,fma")]
@@ -203,7 +185,7 @@ impl<W: Wide> Lines<W> {
         let inv_replicas = unsafe { W::splat(1.0 / self.replicas as f64) };
         for (t, step) in steps.iter().enumerate() {
             if refresh_before::<W::Real>(t) {
-                refresh_lane_fields(layout, &self.spins, &mut self.field);
+                refresh_lane_fields(layout, self.spins, self.field);
             }
             let lanes = unsafe {
                 StepLanes {
@@ -244,7 +226,7 @@ impl<W: Wide> Lines<W> {
         for l in 0..self.replicas {
             let (base, prev, next) = ring(l, self.replicas, n);
             // SAFETY: `base`, `prev` and `next` are multiples of `n` below `replicas x n`, the
-            // length of both arrays (checked in `Lines::new`).
+            // length of both arrays (checked in `Lines::check`).
             let rows = unsafe {
                 Rows {
                     spins: spins.add(base),
@@ -254,14 +236,14 @@ impl<W: Wide> Lines<W> {
                 }
             };
             for j in 0..n {
-                // SAFETY: `j < n`, and `layout` was checked in `Lines::new`.
+                // SAFETY: `j < n`, and `layout` was checked in `Lines::check`.
                 unsafe { attempt::<W, QUANTUM>(layout, &rows, j, step, generators) };
             }
         }
     }
 }
 
-impl<W: Wide> Lines<W> {
+impl<W: Wide> Lines<'_, W> {
     /// One sweep of `replicas x n` attempts at random sites: every lane draws its own site (and
     /// replica) and then its decision word, as the scalar kernel does; the lanes' spins, fields
     /// and imaginary-time neighbours are gathered, the decision is the lanes' one, and each
@@ -274,7 +256,8 @@ impl<W: Wide> Lines<W> {
         generators: &mut Generators<W>,
     ) {
         let (n, replicas) = (layout.n, self.replicas);
-        let lanes = std::mem::size_of::<W::Row>() / std::mem::size_of::<W::Real>();
+        // Values from one row to the next: the lanes, and any padding of the line.
+        let lanes = std::mem::size_of::<Line<W::Row>>() / std::mem::size_of::<W::Real>();
         let spins = self.spins.as_mut_ptr().cast::<W::Real>();
         let field = self.field.as_mut_ptr().cast::<W::Real>();
         let (sites, slices) = (
@@ -302,7 +285,7 @@ impl<W: Wide> Lines<W> {
             let row = if QUANTUM { row_of(slice) } else { site };
             // SAFETY: every site is below `n` and every replica below `replicas`, so every
             // element gathered lies in the `replicas x n` rows of `lanes` values each (checked
-            // in `Lines::new`); the stores fill 16-entry arrays; the flipped lanes' indices are
+            // in `Lines::check`); the stores fill 16-entry arrays; the flipped lanes' indices are
             // below `lanes`, their neighbours below `n`; the features are enabled.
             unsafe {
                 let s = W::gather(spins, row, lanes, 0);
@@ -405,7 +388,7 @@ unsafe fn energy_change<W: Wide, const QUANTUM: bool>(
 /// # Safety
 ///
 /// `j < layout.n`, the four pointers valid for `layout.n` rows, the layout's CSR arrays
-/// consistent with neighbours below `n` (`Lines::new` checks both), and the CPU features.
+/// consistent with neighbours below `n` (`Lines::check` checks both), and the CPU features.
 #[inline]
 #[target_feature(enable = "avx512f,fma")]
 unsafe fn attempt<W: Wide, const QUANTUM: bool>(
@@ -431,7 +414,7 @@ unsafe fn attempt<W: Wide, const QUANTUM: bool>(
         );
         for e in from..to {
             let row = rows.field.add(*layout.neighbour.get_unchecked(e) as usize);
-            // `f + c J` with `c` in {0, +-2}: `c J` is exact (`Lines::new` checked that `2 J`
+            // `f + c J` with `c` in {0, +-2}: `c J` is exact (`runs` checked that `2 J`
             // is finite), so the fused form rounds exactly as the generic kernel's two steps.
             let coupling = W::splat(layout.coupling.get_unchecked(e).to_f64());
             W::store(row, W::vfma(change, coupling, W::load(row)));
