@@ -223,6 +223,16 @@ impl Tt24 {
         vec![self.optics.r12_bpm * angle / self.observation_scale_m()]
     }
 
+    /// Starts an episode at the normalised `observation` (in `[-1, 1]`) instead of a random one.
+    pub fn reset_to_observation(&mut self, observation: f64) -> Result<Vec<f64>> {
+        if !(observation.is_finite() && observation.abs() <= 1.0) {
+            return Err(invalid("observation", "must be in [-1, 1]", observation));
+        }
+        self.angle = Some(self.angle_of_observation(observation));
+        self.limit.steps = 0;
+        Ok(vec![observation])
+    }
+
     /// The dipole angle (rad) of a normalised observation.
     pub fn angle_of_observation(&self, observation: f64) -> f64 {
         observation * self.observation_scale_m() / self.optics.r12_bpm
@@ -243,6 +253,119 @@ impl Tt24 {
             counted += 1;
             let best = if angle > 0.0 { 1 } else { 0 };
             optimal += usize::from(policy(&[observation]) == best);
+        }
+        if counted == 0 {
+            1.0
+        } else {
+            optimal as f64 / counted as f64
+        }
+    }
+}
+
+/// How the exact MDP solution treats the states where an episode ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Terminals {
+    /// A lost beam or a reached objective ends the episode: nothing follows.
+    Honoured,
+    /// The return continues past them as if the episode went on (the paper's code, whose TD
+    /// target ignored the terminal flag).
+    Bootstrapped,
+}
+
+impl Tt24 {
+    /// The return-optimal action (or `None` for a tie within `1e-9`) in each state of the
+    /// optimality grid (`states` observations as in [`optimality`](Self::optimality)), for the
+    /// discounted MDP of this line with `discount` and `terminals`.
+    ///
+    /// The actions move the angle by exactly one kick, so the states reachable from a grid state
+    /// form a lattice `theta + k kick`: value iteration on that lattice (wide enough to cover three
+    /// observation boxes; past its ends a state is taken to keep its reward for ever) solves the
+    /// MDP exactly, without discretisation error. The episode's step limit is not part of the
+    /// state and is not modelled (truncation bootstraps).
+    pub fn optimal_actions(
+        &self,
+        states: usize,
+        discount: f64,
+        terminals: Terminals,
+    ) -> Vec<Option<usize>> {
+        (0..states)
+            .map(|k| {
+                let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
+                self.optimal_action_at(self.angle_of_observation(observation), discount, terminals)
+            })
+            .collect()
+    }
+
+    fn optimal_action_at(&self, angle: f64, discount: f64, terminals: Terminals) -> Option<usize> {
+        let kick = self.config.kick_urad * 1e-6;
+        let half = (3.0 * self.angle_of_observation(1.0) / kick).ceil() as i64 + 1;
+        let lattice: Vec<f64> = (-half..=half).map(|k| angle + k as f64 * kick).collect();
+        // Reward and whether the episode ends on arriving at lattice index j, for j in -1..=n
+        // (stored at j + 1), computed once.
+        let n = lattice.len();
+        let arrivals: Vec<(f64, bool)> = (-1..=n as i64)
+            .map(|j| {
+                let a = angle + (j - half) as f64 * kick;
+                let ends = terminals == Terminals::Honoured
+                    && (self.observe(a)[0].abs() > 1.0 || self.reached(a));
+                (-100.0 * (1.0 - self.intensity_of_angle(a)), ends)
+            })
+            .collect();
+        let mut value = vec![0.0; n];
+        // The return of stepping to lattice index j (j may be just past the lattice).
+        let backup = |value: &[f64], j: i64| {
+            let (r, ends) = arrivals[(j + 1) as usize];
+            if ends {
+                r
+            } else if j < 0 || j >= n as i64 {
+                r / (1.0 - discount)
+            } else {
+                r + discount * value[j as usize]
+            }
+        };
+        // Action 0 raises the angle by one kick, action 1 lowers it (as `step`).
+        for _ in 0..10_000 {
+            let mut change: f64 = 0.0;
+            for i in 0..n {
+                let best = backup(&value, i as i64 + 1).max(backup(&value, i as i64 - 1));
+                change = change.max((best - value[i]).abs());
+                value[i] = best;
+            }
+            if change < 1e-12 {
+                break;
+            }
+        }
+        let centre = half;
+        let (up, down) = (backup(&value, centre + 1), backup(&value, centre - 1));
+        if (up - down).abs() < 1e-9 {
+            None
+        } else if up > down {
+            Some(0)
+        } else {
+            Some(1)
+        }
+    }
+
+    /// The share of the optimality grid's states outside the objective region (those
+    /// [`optimality`](Self::optimality) counts) where `policy` takes the return-optimal action of
+    /// [`optimal_actions`](Self::optimal_actions); ties count as optimal either way.
+    pub fn return_optimality(
+        &self,
+        states: usize,
+        discount: f64,
+        terminals: Terminals,
+        mut policy: impl FnMut(&[f64]) -> usize,
+    ) -> f64 {
+        let best = self.optimal_actions(states, discount, terminals);
+        let (mut counted, mut optimal) = (0usize, 0usize);
+        for (k, best) in best.into_iter().enumerate() {
+            let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
+            if self.reached(self.angle_of_observation(observation)) {
+                continue;
+            }
+            counted += 1;
+            let chosen = policy(&[observation]);
+            optimal += usize::from(best.is_none_or(|b| b == chosen));
         }
         if counted == 0 {
             1.0

@@ -3,8 +3,8 @@
 #![allow(clippy::unwrap_used)]
 
 use beamline_envs::{
-    Action, Env, EnvError, EpisodeRecorder, Space, StepInfo, TimeLimit, Tt24, Tt24Binary,
-    Tt24Config, Tt24Optics, erf,
+    Action, Env, EnvError, EpisodeRecorder, Space, StepInfo, Terminals, TimeLimit, Tt24,
+    Tt24Binary, Tt24Config, Tt24Optics, erf,
 };
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -251,4 +251,70 @@ fn default_episodes_are_truncated_after_fifteen_steps() {
         env.step(&Action::Discrete(0)),
         Err(EnvError::NeedsReset(_))
     ));
+}
+
+/// The discounted return of taking `first` and then the best action sequence of at most `depth`
+/// more steps in `env`'s current episode, by exhaustive search through the environment itself.
+fn best_return(env: &Tt24, first: usize, discount: f64, depth: usize) -> f64 {
+    let mut env = env.clone();
+    let step = env.step(&Action::Discrete(first)).unwrap();
+    if step.terminated || depth == 0 {
+        return step.reward;
+    }
+    let next = (0..2)
+        .map(|a| best_return(&env, a, discount, depth - 1))
+        .fold(f64::NEG_INFINITY, f64::max);
+    step.reward + discount * next
+}
+
+#[test]
+fn the_exact_mdp_solution_dumps_the_beam_near_the_edges_only_with_honest_terminals() {
+    let env = Tt24::new(
+        beamline_envs::Tt24Optics::paper().unwrap(),
+        beamline_envs::Tt24Config {
+            max_steps: 1000,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let gamma = 0.756;
+    let states = 200;
+    let towards_centre = |s: &[f64]| usize::from(s[0] > 0.0);
+    // Bootstrapped terminals: the reward rises towards the centre, so heading there is optimal
+    // everywhere, and the paper's metric and the MDP's agree.
+    let boot = env.return_optimality(states, gamma, Terminals::Bootstrapped, towards_centre);
+    assert_eq!(boot, 1.0);
+    // Honoured terminals: losing the beam costs one reward of about -100, while the way back
+    // from the edge costs several; the MDP dumps the beam in the outermost states.
+    let honest = env.optimal_actions(states, gamma, Terminals::Honoured);
+    let dumping: Vec<f64> = honest
+        .iter()
+        .enumerate()
+        .filter(|(k, a)| {
+            let obs = -1.0 + 2.0 * (*k as f64 + 0.5) / states as f64;
+            a.is_some_and(|a| a != towards_centre(&[obs]))
+        })
+        .map(|(k, _)| (-1.0 + 2.0 * (k as f64 + 0.5) / states as f64).abs())
+        .collect();
+    assert!(!dumping.is_empty());
+    let edge = dumping.iter().copied().fold(f64::INFINITY, f64::min);
+    eprintln!("the MDP dumps the beam for |obs| >= {edge:.3}");
+    assert!(edge > 0.8 && edge < 1.0, "{edge}");
+    let score = env.return_optimality(states, gamma, Terminals::Honoured, towards_centre);
+    assert!(score < 1.0 && score > 0.8, "{score}");
+    // Against exhaustive search through the environment (depth 16; the unsearched tail is worth
+    // at most 100 gamma^17 / (1 - gamma) = 3.4 either way, so only gaps above 7 are judged).
+    let mut judged = 0;
+    for k in (0..states).step_by(9) {
+        let obs = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
+        let mut placed = env.clone();
+        placed.reset_to_observation(obs).unwrap();
+        let q: Vec<f64> = (0..2).map(|a| best_return(&placed, a, gamma, 16)).collect();
+        if (q[0] - q[1]).abs() > 7.0 {
+            let brute = usize::from(q[1] > q[0]);
+            assert_eq!(honest[k], Some(brute), "state {obs}: {q:?}");
+            judged += 1;
+        }
+    }
+    assert!(judged >= 10, "{judged}");
 }
