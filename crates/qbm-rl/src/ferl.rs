@@ -7,13 +7,54 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, invalid};
-use crate::free_energy::FreeEnergy;
-use crate::qbm::{ClampedQbm, CouplingPattern, QbmLayout};
-use crate::replay::{Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule};
+use crate::free_energy::LogBase;
+use crate::qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
+use crate::replay::{
+    Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at,
+    paper_code_epsilon,
+};
+
+/// How the target QBM starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetInit {
+    /// A copy of the online QBM (DQN's way).
+    #[default]
+    Copy,
+    /// Its own random weights, drawn after the online QBM's (the paper's code).
+    Independent,
+}
+
+/// The shape of the epsilon and learning-rate schedules over a training of `T` steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedules {
+    /// Epsilon linear from start to end over `exploration_fraction * T` steps (reached at that
+    /// step), the learning rate linear over `T` steps (reached at step `T`, one past the last).
+    #[default]
+    Linear,
+    /// The paper code's numpy arrays indexed by the step: epsilon `linspace(start, end,
+    /// int(exploration_fraction * T))` then `end`; the learning rate `linspace(lr_start, lr_end,
+    /// T)`. Both reach their end values exactly, epsilon earlier than `Linear`'s.
+    NumpyLinspace,
+}
+
+/// When the action of the next step is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum NextAction {
+    /// At the start of the next step, after this step's update and target update.
+    #[default]
+    AfterUpdate,
+    /// Right after the environment step, before the update, with this step's epsilon and the
+    /// QBM as it was (the paper's code); a new episode's first action is chosen at its start.
+    BeforeUpdate,
+}
 
 /// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: the paper authors' tuned
-/// set as their code computes it, except `lr_start` (0.005 instead of 0.0478) and
-/// `learn_offset`, which this self-consistent QBM needs (see `configs/study-a.toml`).
+/// hyperparameters with the physically consistent mechanisms; `configs/study-a-paper-code.toml`
+/// switches on every mechanism of the authors' code (`q_model`, `bootstrap_terminal`,
+/// `weight_scale`, `target_init`, `schedules`, `entropy_log`, `next_action`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FerlConfig {
@@ -64,9 +105,17 @@ pub struct FerlConfig {
     /// so negative returns, as TT24's, cannot be represented; the paper's code escaped this only
     /// by sampling a different Hamiltonian (its QUBO) than the one its free energy evaluates.
     pub learn_offset: bool,
-    /// Sample the QUBO with the weights' coefficients, as the paper's code did, while
-    /// evaluating this QBM's Hamiltonian (see `ClampedQbm::paper_code_free_energy`).
-    pub paper_code_sampling: bool,
+    /// What is sampled and which free energy is Q (see [`QModel`]; the paper's code:
+    /// `negated-sampling`).
+    pub q_model: QModel,
+    /// The logarithm of the entropy (the paper's code: `ten`).
+    pub entropy_log: LogBase,
+    /// How the target QBM starts (the paper's code: `independent`).
+    pub target_init: TargetInit,
+    /// The schedules' shape (the paper's code: `numpy-linspace`).
+    pub schedules: Schedules,
+    /// When the next action is chosen (the paper's code: `before-update`).
+    pub next_action: NextAction,
 }
 
 impl Default for FerlConfig {
@@ -93,7 +142,11 @@ impl Default for FerlConfig {
             free_energy_beta: 0.746,
             free_energy_gamma: 0.0,
             learn_offset: true,
-            paper_code_sampling: false,
+            q_model: QModel::MinusFreeEnergy,
+            entropy_log: LogBase::Natural,
+            target_init: TargetInit::Copy,
+            schedules: Schedules::Linear,
+            next_action: NextAction::AfterUpdate,
         }
     }
 }
@@ -104,10 +157,28 @@ impl FerlConfig {
             ("discount", self.discount),
             ("exploration_fraction", self.exploration_fraction),
             ("tau", self.tau),
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(invalid(field, "must be in [0, 1]", v));
             }
+        }
+        for (field, v) in [
+            ("lr_start", self.lr_start),
+            ("lr_end", self.lr_end),
+            ("clip", self.clip),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(field, "must be non-negative and finite", v));
+            }
+        }
+        if !(self.free_energy_gamma.is_finite() && self.free_energy_gamma >= 0.0) {
+            return Err(invalid(
+                "free_energy_gamma",
+                "must be non-negative and finite",
+                self.free_energy_gamma,
+            ));
         }
         if !(self.free_energy_beta.is_finite() && self.free_energy_beta > 0.0) {
             return Err(invalid(
@@ -171,9 +242,13 @@ impl FerlAgent {
             1,
             config.pattern,
         )?;
-        let online = ClampedQbm::random(layout, config.weight_scale, rng)?;
+        let online = ClampedQbm::random(layout.clone(), config.weight_scale, rng)?;
+        let target = match config.target_init {
+            TargetInit::Copy => online.clone(),
+            TargetInit::Independent => ClampedQbm::random(layout, config.weight_scale, rng)?,
+        };
         Ok(FerlAgent {
-            target: online.clone(),
+            target,
             online,
             config,
             num_actions,
@@ -185,6 +260,11 @@ impl FerlAgent {
     /// The online QBM.
     pub fn qbm(&self) -> &ClampedQbm {
         &self.online
+    }
+
+    /// The target QBM.
+    pub fn target_qbm(&self) -> &ClampedQbm {
+        &self.target
     }
 
     fn visible(&self, state: &[f64], action: usize) -> Vec<f64> {
@@ -213,13 +293,17 @@ impl FerlAgent {
         action: usize,
         sampler: &dyn Sampler,
         seed: u64,
-    ) -> Result<FreeEnergy> {
+    ) -> Result<QValue> {
         let visible = self.visible(state, action);
-        if self.config.paper_code_sampling {
-            qbm.paper_code_free_energy(&visible, sampler, seed, self.point())
-        } else {
-            qbm.free_energy(&visible, sampler, seed, self.point())
-        }
+        let c = &self.config;
+        qbm.q_value(
+            &visible,
+            sampler,
+            seed,
+            self.point(),
+            c.q_model,
+            c.entropy_log,
+        )
     }
 
     /// Q-values of every action in `state`, from the QBM the configuration reads them from.
@@ -231,7 +315,7 @@ impl FerlAgent {
     ) -> Result<Vec<f64>> {
         let (qbm, offset) = self.reader();
         (0..self.num_actions)
-            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q() + offset))
+            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q + offset))
             .collect()
     }
 
@@ -246,6 +330,48 @@ impl FerlAgent {
         Ok(argmax(&q))
     }
 
+    /// Epsilon and learning rate at step `t` of `total`.
+    fn schedules(&self, t: usize, total: usize) -> (f64, f64) {
+        let c = &self.config;
+        match c.schedules {
+            Schedules::Linear => (
+                linear_schedule(
+                    c.epsilon_start,
+                    c.epsilon_end,
+                    c.exploration_fraction,
+                    t,
+                    total,
+                ),
+                linear_schedule(c.lr_start, c.lr_end, 1.0, t, total),
+            ),
+            Schedules::NumpyLinspace => (
+                paper_code_epsilon(
+                    c.epsilon_start,
+                    c.epsilon_end,
+                    c.exploration_fraction,
+                    t,
+                    total,
+                ),
+                linspace_at(c.lr_start, c.lr_end, total, t),
+            ),
+        }
+    }
+
+    /// An epsilon-greedy action in `state`; counts its anneals into `log`.
+    fn explore(
+        &self,
+        state: &[f64],
+        epsilon: f64,
+        sampler: &dyn Sampler,
+        rng: &mut Xoshiro256PlusPlus,
+        log: &mut TrainingLog,
+    ) -> Result<usize> {
+        epsilon_greedy(epsilon, self.num_actions, rng, |rng| {
+            log.anneals += self.num_actions;
+            self.greedy_action(state, sampler, rng)
+        })
+    }
+
     /// Trains for `steps` environment steps.
     pub fn train(
         &mut self,
@@ -257,22 +383,18 @@ impl FerlAgent {
         let mut log = TrainingLog::default();
         let mut buffer = ReplayBuffer::new(self.config.buffer_size);
         let mut interaction = Interaction::default();
+        let mut chosen: Option<usize> = None;
         for t in 0..steps {
-            let c = &self.config;
-            let epsilon = linear_schedule(
-                c.epsilon_start,
-                c.epsilon_end,
-                c.exploration_fraction,
-                t,
-                steps,
-            );
-            interaction.step(env, &mut buffer, rng, |s, rng| {
-                epsilon_greedy(epsilon, self.num_actions, rng, |rng| {
-                    log.anneals += self.num_actions;
-                    self.greedy_action(s, sampler, rng)
-                })
+            let (epsilon, lr) = self.schedules(t, steps);
+            interaction.step(env, &mut buffer, rng, |s, rng| match chosen.take() {
+                Some(action) => Ok(action),
+                None => self.explore(s, epsilon, sampler, rng, &mut log),
             })?;
-            let lr = linear_schedule(self.config.lr_start, self.config.lr_end, 1.0, t, steps);
+            if self.config.next_action == NextAction::BeforeUpdate
+                && let Some(next) = interaction.current()
+            {
+                chosen = Some(self.explore(next, epsilon, sampler, rng, &mut log)?);
+            }
             log.anneals += self.learn(&buffer, sampler, lr, rng)?;
             if (t + 1) % self.config.target_update_every == 0 {
                 self.target.polyak_towards(&self.online, self.config.tau);
@@ -314,17 +436,16 @@ impl FerlAgent {
                 for a in 0..self.num_actions {
                     let q = self
                         .evaluate(&self.target, &t.next_state, a, sampler, rng.random())?
-                        .q();
+                        .q;
                     best = best.max(q + self.target_offset);
                     anneals += 1;
                 }
                 best
             };
-            let td_error =
-                t.reward + self.config.discount * future - (current.q() + current_offset);
+            let td_error = t.reward + self.config.discount * future - (current.q + current_offset);
             let visible = self.visible(&t.state, t.action);
             self.online
-                .td_update(&visible, &current, td_error, lr, self.config.clip);
+                .td_update(&visible, &current.estimate, td_error, lr, self.config.clip);
             if self.config.learn_offset {
                 self.offset += (lr * td_error).clamp(-self.config.clip, self.config.clip);
             }
@@ -351,4 +472,159 @@ pub fn agent_rng(seed: u64, run: u64) -> Xoshiro256PlusPlus {
         rng.jump();
     }
     rng
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use beamline_envs::Tt24;
+    use ising_model::{Ising, SampleSet, SamplerError};
+    use sqa::{AnnealParameters, Annealer};
+    use std::sync::Mutex;
+
+    /// The paper code's annealer, recording every problem it is given.
+    struct Recording {
+        inner: Annealer,
+        problems: Mutex<Vec<Ising>>,
+    }
+
+    impl Recording {
+        fn new() -> Self {
+            let mut params = AnnealParameters::paper_ferl_simulated_annealing();
+            params.steps = 20;
+            params.num_reads = 4;
+            Recording {
+                inner: Annealer::new(params).unwrap(),
+                problems: Mutex::new(Vec::new()),
+            }
+        }
+
+        fn problems(&self) -> Vec<Ising> {
+            self.problems.lock().unwrap().clone()
+        }
+    }
+
+    impl Sampler for Recording {
+        fn sample(
+            &self,
+            problem: &Ising,
+            seed: u64,
+        ) -> std::result::Result<SampleSet, SamplerError> {
+            self.problems.lock().unwrap().push(problem.clone());
+            self.inner.sample(problem, seed)
+        }
+    }
+
+    /// TT24 with every episode starting at observation -0.6: two kicks from there neither reach
+    /// the objective nor lose the beam.
+    struct FixedStart(Tt24);
+
+    impl Env for FixedStart {
+        fn observation_space(&self) -> beamline_envs::Space {
+            self.0.observation_space()
+        }
+        fn action_space(&self) -> beamline_envs::Space {
+            self.0.action_space()
+        }
+        fn reset(&mut self, _: &mut Xoshiro256PlusPlus) -> beamline_envs::Result<Vec<f64>> {
+            self.0.reset_to_observation(-0.6)
+        }
+        fn step(
+            &mut self,
+            action: &beamline_envs::Action,
+        ) -> beamline_envs::Result<beamline_envs::Step> {
+            self.0.step(action)
+        }
+        fn current_reward(&self) -> beamline_envs::Result<f64> {
+            self.0.current_reward()
+        }
+    }
+
+    fn agent(config: FerlConfig, seed: u64) -> (FerlAgent, Xoshiro256PlusPlus) {
+        let mut rng = agent_rng(seed, 0);
+        (FerlAgent::new(config, 1, 2, &mut rng).unwrap(), rng)
+    }
+
+    #[test]
+    fn the_target_starts_as_a_copy_or_with_its_own_weights() {
+        let (copy, _) = agent(FerlConfig::default(), 3);
+        assert_eq!(copy.target_qbm(), copy.qbm());
+        let independent = FerlConfig {
+            target_init: TargetInit::Independent,
+            weight_scale: 5.0,
+            ..FerlConfig::default()
+        };
+        let (own, _) = agent(independent, 3);
+        // The online QBM is drawn first either way: only the target differs.
+        assert_eq!(own.qbm().weights().len(), copy.qbm().weights().len());
+        assert_ne!(own.target_qbm().weights(), own.qbm().weights());
+        assert!(own.target_qbm().weights().iter().any(|w| w.abs() > 1.0));
+    }
+
+    #[test]
+    fn terminal_transitions_bootstrap_only_when_asked() {
+        let terminal = Transition {
+            state: vec![0.5],
+            action: 1,
+            reward: -20.0,
+            next_state: vec![0.4],
+            terminal: true,
+        };
+        for (bootstrap, anneals) in [(false, 1), (true, 3)] {
+            let config = FerlConfig {
+                bootstrap_terminal: bootstrap,
+                ..FerlConfig::default()
+            };
+            let (mut agent, mut rng) = agent(config, 5);
+            let mut buffer = ReplayBuffer::new(4);
+            buffer.push(terminal.clone());
+            let sampler = Recording::new();
+            assert_eq!(
+                agent.learn(&buffer, &sampler, 0.01, &mut rng).unwrap(),
+                anneals
+            );
+            // The future Q-values are read at the next state (visible 0.4) from the target.
+            let problems = sampler.problems();
+            if bootstrap {
+                let expected = agent.target.clamp(&[0.4, -1.0]).unwrap();
+                assert_eq!(problems[1], expected);
+            }
+        }
+    }
+
+    #[test]
+    fn the_next_action_is_chosen_before_or_after_the_update() {
+        // Greedy throughout, one transition per update. Calls, after the first action's two:
+        // after-update: learn (current, two next), then the next action's two from the updated
+        // target; before-update: the next action's two from the target as it was, then learn,
+        // whose two next-state calls see that same target and problem.
+        for next_action in [NextAction::AfterUpdate, NextAction::BeforeUpdate] {
+            let config = FerlConfig {
+                epsilon_start: 0.0,
+                epsilon_end: 0.0,
+                replay: false,
+                next_action,
+                ..FerlConfig::default()
+            };
+            let (mut agent, mut rng) = agent(config, 7);
+            let mut env = FixedStart(Tt24::paper().unwrap());
+            let sampler = Recording::new();
+            let log = agent.train(&mut env, &sampler, 2, &mut rng).unwrap();
+            assert_eq!(log.episodes, 0, "the first two steps stay in the episode");
+            let p = sampler.problems();
+            // Before-update also chooses the third step's action at the end of the second.
+            let extra = usize::from(next_action == NextAction::BeforeUpdate) * 2;
+            assert_eq!(p.len(), 2 + 3 + 2 + 3 + extra);
+            match next_action {
+                NextAction::BeforeUpdate => assert_eq!(&p[2..4], &p[5..7]),
+                NextAction::AfterUpdate => {
+                    assert_ne!(&p[3..5], &p[5..7]);
+                    // The next action's problems are the next state's under the updated target.
+                    assert_eq!(p[5].h().len(), 16);
+                }
+            }
+        }
+    }
 }

@@ -8,7 +8,9 @@
 //! F       = <H_eff> - S / beta,       Q = -F
 //! ```
 //!
-//! Natural logarithms throughout (the paper's code used base 10 for both `w_plus` and `S`).
+//! Natural logarithms by default; [`LogBase::Ten`] computes `S` with base-10 logarithms as the
+//! paper's code did (its `beta` then acts as `beta ln 10` on the entropy term; its `w_plus` used
+//! base 10 too, which matters only with several replicas and a final field, never in its runs).
 //! For samples drawn exactly from the Boltzmann distribution of `H_eff`, this plug-in estimate
 //! equals `F + KL(P || p) / beta`: never below the true free energy, and above it by about
 //! `(K - 1) / (2 R beta)` for `K` states of non-negligible weight.
@@ -16,8 +18,20 @@
 use std::collections::HashMap;
 
 use ising_model::{Ising, SampleSet, TrotterHamiltonian};
+use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
+
+/// The logarithm of the entropy estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LogBase {
+    /// `ln`: the free energy of statistical physics.
+    #[default]
+    Natural,
+    /// `log10`, as the paper's code computed `S`.
+    Ten,
+}
 
 /// The estimate and the sample means the TD update uses.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,7 +40,7 @@ pub struct FreeEnergy {
     pub value: f64,
     /// `<H_eff>`.
     pub mean_energy: f64,
-    /// `S`, natural log.
+    /// `S`, in the estimate's [`LogBase`].
     pub entropy: f64,
     /// `<h_j>` over reads and replicas, per hidden unit.
     pub mean_hidden: Vec<f64>,
@@ -48,6 +62,25 @@ impl FreeEnergy {
         beta: f64,
         gamma: f64,
         hidden_pairs: &[(usize, usize)],
+    ) -> Result<Self> {
+        Self::estimate_in(
+            problem,
+            samples,
+            beta,
+            gamma,
+            hidden_pairs,
+            LogBase::Natural,
+        )
+    }
+
+    /// [`estimate`](Self::estimate) with the entropy in `log`.
+    pub fn estimate_in(
+        problem: &Ising,
+        samples: &SampleSet,
+        beta: f64,
+        gamma: f64,
+        hidden_pairs: &[(usize, usize)],
+        log: LogBase,
     ) -> Result<Self> {
         ising_model::sampler::check_matches(samples, problem)?;
         let (replicas, n) = (samples.num_replicas(), samples.num_spins());
@@ -76,7 +109,10 @@ impl FreeEnergy {
             .values()
             .map(|&c| {
                 let p = c as f64 / total;
-                p * p.ln()
+                match log {
+                    LogBase::Natural => p * p.ln(),
+                    LogBase::Ten => p * p.log10(),
+                }
             })
             .sum::<f64>();
         Ok(FreeEnergy {

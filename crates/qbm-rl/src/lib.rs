@@ -32,8 +32,13 @@ mod replay;
 
 pub use dqn::{DqnAgent, DqnConfig};
 pub use error::{Result, RlError};
-pub use ferl::{FerlAgent, FerlConfig, TrainingLog, agent_rng, argmax};
-pub use free_energy::FreeEnergy;
+pub use ferl::{
+    FerlAgent, FerlConfig, NextAction, Schedules, TargetInit, TrainingLog, agent_rng, argmax,
+};
+pub use free_energy::{FreeEnergy, LogBase};
 pub use mlp::{Activation, Adam, Mlp};
-pub use qbm::{ClampedQbm, CouplingPattern, QbmLayout};
-pub use replay::{Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule};
+pub use qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
+pub use replay::{
+    Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at,
+    paper_code_epsilon,
+};

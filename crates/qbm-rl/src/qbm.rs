@@ -187,9 +187,53 @@ impl ClampedQbm {
     }
 }
 
+/// What the annealer samples for a Q-value, and which free energy the Q-value is.
+///
+/// Write `H(v) = -sum w_ij v_i h_j - sum w_jk h_j h_k` for the clamped QBM (the paper's sign) and
+/// `E'(v) = -H(v)` for its negation. All three models have the same gradient formula,
+/// `dQ/dw_ij = v_i <h_j>`, `dQ/dw_jk = <h_j h_k>`, with `<.>` over the samples they draw:
+///
+/// * [`MinusFreeEnergy`](QModel::MinusFreeEnergy): sample `exp(-beta H)`, `Q = -F(H)`; exact for
+///   Boltzmann samples (`dF/dw = <dH/dw>`). `Q >= S / beta >= 0` without a learned offset.
+/// * [`NegatedSampling`](QModel::NegatedSampling): the paper authors' code. The annealer gets
+///   the negated problem `E'` (their SPIN model `h_j = +sum w v`, `J = +w`, handed as its QUBO to
+///   an annealer that turns it back into the same Ising problem) and the samples are evaluated
+///   with `H`: `Q = -<H_eff> + S / beta = <E'_eff> + S / beta`, about `min E' + S / beta` at low
+///   temperature. Not the free energy of anything sampled; kept to reproduce their numbers.
+/// * [`FreeEnergyOfNegated`](QModel::FreeEnergyOfNegated): the self-consistent counterpart of
+///   the authors' model: sample `exp(-beta E')`, `Q = F(E') = <E'_eff> - S / beta`, so that
+///   `dQ/dw = <dE'/dw>` exactly; `Q <= min E' <= 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum QModel {
+    /// Sample `H`, `Q = -F(H)`.
+    #[default]
+    MinusFreeEnergy,
+    /// Sample `E' = -H`, `Q = -F` evaluated with `H` on those samples (the authors' code).
+    NegatedSampling,
+    /// Sample `E' = -H`, `Q = F(E')`.
+    FreeEnergyOfNegated,
+}
+
+impl QModel {
+    /// Whether the annealer gets the negated clamped problem `E' = -H`.
+    pub fn samples_negated(self) -> bool {
+        self != QModel::MinusFreeEnergy
+    }
+}
+
+/// A Q-value and the estimate it came from (whose sample means the TD update uses).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QValue {
+    /// `Q(s, a)` under the [`QModel`].
+    pub q: f64,
+    /// The free-energy estimate and the sample means.
+    pub estimate: crate::FreeEnergy,
+}
+
 impl ClampedQbm {
     /// Anneals the clamped problem of `visible` with `sampler` and estimates its free energy at
-    /// the anneal's final point `(beta, gamma)`.
+    /// the anneal's final point `(beta, gamma)` (natural logarithms).
     pub fn free_energy(
         &self,
         visible: &[f64],
@@ -197,46 +241,51 @@ impl ClampedQbm {
         seed: u64,
         (beta, gamma): (f64, f64),
     ) -> Result<crate::FreeEnergy> {
-        self.estimate(visible, sampler, seed, (beta, gamma), |_| Ok(None))
-    }
-
-    /// As the paper authors' code computes it: the sampler gets the QUBO
-    /// `sum w_jk x_j x_k + sum_j (sum_i w_ij v_i) x_j` (x in {0, 1}, the same coefficients with
-    /// the opposite sign convention), and the returned spins are evaluated with this QBM's
-    /// Hamiltonian. The two Hamiltonians differ, so this is not a free energy of anything the
-    /// sampler sampled; it exists to compare with the paper's numbers.
-    pub fn paper_code_free_energy(
-        &self,
-        visible: &[f64],
-        sampler: &dyn ising_model::Sampler,
-        seed: u64,
-        (beta, gamma): (f64, f64),
-    ) -> Result<crate::FreeEnergy> {
-        self.estimate(visible, sampler, seed, (beta, gamma), |problem| {
-            // The clamped Ising problem has h = -(sum w v) and J = -w: the QUBO's coefficients
-            // are their negatives.
-            let linear = problem.h().iter().map(|h| -h).collect();
-            let quadratic = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
-            Ok(Some(ising_model::Qubo::new(linear, quadratic)?.to_ising()?))
-        })
-    }
-
-    /// Clamps, samples the problem `sampled` makes of the clamped one (`None`: the clamped one
-    /// itself), and estimates the clamped problem's free energy from those samples.
-    fn estimate(
-        &self,
-        visible: &[f64],
-        sampler: &dyn ising_model::Sampler,
-        seed: u64,
-        (beta, gamma): (f64, f64),
-        sampled: impl FnOnce(&Ising) -> Result<Option<Ising>>,
-    ) -> Result<crate::FreeEnergy> {
         let problem = self.clamp(visible)?;
-        let samples = match sampled(&problem)? {
-            Some(other) => sampler.sample(&other, seed)?,
-            None => sampler.sample(&problem, seed)?,
-        };
+        let samples = sampler.sample(&problem, seed)?;
         crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
+    }
+
+    /// The problem the annealer gets for `visible` under `model`: the clamped one, or its
+    /// negation (every bias and coupling with the opposite sign, bit for bit).
+    pub fn sampled_problem(&self, visible: &[f64], model: QModel) -> Result<Ising> {
+        let problem = self.clamp(visible)?;
+        if model.samples_negated() {
+            negated(&problem)
+        } else {
+            Ok(problem)
+        }
+    }
+
+    /// The Q-value of `visible` under `model`: anneals [`sampled_problem`](Self::sampled_problem)
+    /// and estimates the free energy the model names at `(beta, gamma)`, the entropy in `log`.
+    pub fn q_value(
+        &self,
+        visible: &[f64],
+        sampler: &dyn ising_model::Sampler,
+        seed: u64,
+        (beta, gamma): (f64, f64),
+        model: QModel,
+        log: crate::LogBase,
+    ) -> Result<QValue> {
+        let clamped = self.clamp(visible)?;
+        let sampled = if model.samples_negated() {
+            negated(&clamped)?
+        } else {
+            clamped.clone()
+        };
+        let samples = sampler.sample(&sampled, seed)?;
+        let pairs = &self.layout.hidden_pairs;
+        let (evaluated, sign) = match model {
+            QModel::MinusFreeEnergy | QModel::NegatedSampling => (&clamped, -1.0),
+            QModel::FreeEnergyOfNegated => (&sampled, 1.0),
+        };
+        let estimate =
+            crate::FreeEnergy::estimate_in(evaluated, &samples, beta, gamma, pairs, log)?;
+        Ok(QValue {
+            q: sign * estimate.value,
+            estimate,
+        })
     }
 
     /// `dQ/dw` at `visible` from a free-energy estimate: `v_i <h_j>` for a visible-hidden
@@ -270,4 +319,11 @@ impl ClampedQbm {
             .collect();
         self.apply_update(&step, clip);
     }
+}
+
+/// `problem` with every bias and coupling negated (the offset too).
+fn negated(problem: &Ising) -> Result<Ising> {
+    let h = problem.h().iter().map(|h| -h).collect();
+    let couplings = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
+    Ok(Ising::new(h, couplings)?.with_offset(-problem.offset())?)
 }

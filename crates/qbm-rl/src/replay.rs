@@ -100,6 +100,12 @@ pub struct Interaction {
 }
 
 impl Interaction {
+    /// The observation the next step acts on, or `None` when the next step starts a new
+    /// episode.
+    pub fn current(&self) -> Option<&[f64]> {
+        self.state.as_deref()
+    }
+
     /// Takes one step with the action `choose` picks for the current observation.
     pub fn step(
         &mut self,
@@ -152,6 +158,31 @@ pub fn linear_schedule(start: f64, end: f64, fraction: f64, step: usize, total: 
     start + (end - start) * progress
 }
 
+/// Element `index` of numpy's `linspace(start, end, points)`: `points` values evenly spaced
+/// from `start` to exactly `end` (`[start]` for one point); past the last point, `end`.
+pub fn linspace_at(start: f64, end: f64, points: usize, index: usize) -> f64 {
+    if index + 1 >= points {
+        return if points == 1 && index == 0 {
+            start
+        } else {
+            end
+        };
+    }
+    let step = (end - start) / (points - 1) as f64;
+    start + index as f64 * step
+}
+
+/// The paper code's epsilon array at `step` of `total`: `linspace(start, end, int(fraction *
+/// total))` followed by `end` for the remaining steps.
+pub fn paper_code_epsilon(start: f64, end: f64, fraction: f64, step: usize, total: usize) -> f64 {
+    let decay = (fraction * total as f64).floor() as usize;
+    if step < decay {
+        linspace_at(start, end, decay, step)
+    } else {
+        end
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,5 +225,27 @@ mod tests {
         assert_eq!(linear_schedule(1.0, 0.0, 0.5, 0, 100), 1.0);
         assert_eq!(linear_schedule(1.0, 0.0, 0.5, 25, 100), 0.5);
         assert_eq!(linear_schedule(1.0, 0.0, 0.5, 80, 100), 0.0);
+    }
+
+    #[test]
+    fn paper_code_schedules_are_numpy_linspace_arrays() {
+        // numpy.linspace(0.04778, 0.000201, 10): first and last exact, step (end - start) / 9.
+        let lr: Vec<f64> = (0..10)
+            .map(|i| linspace_at(0.04778, 0.000201, 10, i))
+            .collect();
+        assert_eq!((lr[0], lr[9]), (0.04778, 0.000201));
+        assert!((lr[1] - (0.04778 - (0.04778 - 0.000201) / 9.0)).abs() < 1e-15);
+        assert_eq!(linspace_at(3.0, 7.0, 1, 0), 3.0);
+        // T = 10, fraction 0.766: int(7.66) = 7 points from 1 to exactly 0, then 0.
+        let eps: Vec<f64> = (0..10)
+            .map(|t| paper_code_epsilon(1.0, 0.0, 0.766, t, 10))
+            .collect();
+        assert_eq!(eps[0], 1.0);
+        assert!((eps[1] - 5.0 / 6.0).abs() < 1e-15);
+        assert_eq!(&eps[6..], &[0.0, 0.0, 0.0, 0.0]);
+        assert!(eps[5] > 0.0);
+        // T = 3: int(2.298) = 2 points: [1, 0], then 0; the linear schedule is still at 1/3.
+        assert_eq!(paper_code_epsilon(1.0, 0.0, 0.766, 1, 3), 0.0);
+        assert!(linear_schedule(1.0, 0.0, 0.766, 1, 3) > 0.5);
     }
 }

@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used)]
 
 use ising_model::exact::{BoltzmannDistribution, free_energy};
-use qbm_rl::{ClampedQbm, CouplingPattern, FreeEnergy, QbmLayout};
+use qbm_rl::{ClampedQbm, CouplingPattern, FreeEnergy, LogBase, QModel, QbmLayout};
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
@@ -168,51 +168,130 @@ fn td_update_moves_q_towards_its_target() {
     }
 }
 
+/// A sampler that records every problem it is given and passes it on.
+struct Recording<S> {
+    inner: S,
+    problems: std::sync::Mutex<Vec<ising_model::Ising>>,
+}
+
+impl<S: ising_model::Sampler> ising_model::Sampler for Recording<S> {
+    fn sample(
+        &self,
+        problem: &ising_model::Ising,
+        seed: u64,
+    ) -> Result<ising_model::SampleSet, ising_model::SamplerError> {
+        self.problems.lock().unwrap().push(problem.clone());
+        self.inner.sample(problem, seed)
+    }
+}
+
 #[test]
-fn paper_code_sampling_samples_the_qubo_and_evaluates_the_ising_qbm() {
-    // At low temperature the paper code's sampler finds the QUBO's ground state x*, whose spins
-    // s = 2x* - 1 are generally not the Ising QBM's ground state: the estimate's mean energy is
-    // the QBM's energy of those spins, at or above the QBM's own ground-state energy.
+fn negated_models_sample_the_negated_problem_bit_for_bit() {
+    let layout = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 5.0, &mut rng(12)).unwrap();
+    let visible = [0.3, -1.0];
+    let clamped = qbm.clamp(&visible).unwrap();
+    let sampler = Recording {
+        inner: equilibrium_sampler(0.746, 16),
+        problems: Default::default(),
+    };
+    for model in [
+        QModel::MinusFreeEnergy,
+        QModel::NegatedSampling,
+        QModel::FreeEnergyOfNegated,
+    ] {
+        qbm.q_value(&visible, &sampler, 1, (0.746, 0.0), model, LogBase::Natural)
+            .unwrap();
+        let sampled = sampler.problems.lock().unwrap().pop().unwrap();
+        assert_eq!(sampled, qbm.sampled_problem(&visible, model).unwrap());
+        let sign = if model == QModel::MinusFreeEnergy {
+            1.0
+        } else {
+            -1.0
+        };
+        // h_j = -sign sum w v and J = -sign w, exactly (negation is exact in floating point).
+        for (a, b) in sampled.h().iter().zip(clamped.h()) {
+            assert_eq!(a.to_bits(), (sign * b).to_bits());
+        }
+        for (a, b) in sampled.couplings().iter().zip(clamped.couplings()) {
+            assert_eq!((a.i, a.j), (b.i, b.j));
+            assert_eq!(a.value.to_bits(), (sign * b.value).to_bits());
+        }
+    }
+}
+
+#[test]
+fn the_q_models_differ_by_what_they_evaluate_on_the_same_samples() {
+    // Same problem and seed: the two negated models see the very same samples. With one
+    // replica H = -E' on every sample, so the paper code's Q = -<H> + S / beta and the
+    // self-consistent Q = <E'> - S / beta differ by exactly 2 S / beta.
+    let layout = QbmLayout::chimera(1, 2, 1, 1, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 5.0, &mut rng(4)).unwrap();
+    let sampler = equilibrium_sampler(0.746, 16);
+    let visible = [-0.6, 1.0];
+    let q = |model, log| {
+        qbm.q_value(&visible, &sampler, 9, (0.746, 0.0), model, log)
+            .unwrap()
+    };
+    let paper = q(QModel::NegatedSampling, LogBase::Natural);
+    let own = q(QModel::FreeEnergyOfNegated, LogBase::Natural);
+    assert_eq!(paper.estimate.mean_hidden, own.estimate.mean_hidden);
+    assert!((paper.estimate.mean_energy + own.estimate.mean_energy).abs() < 1e-9);
+    let s = own.estimate.entropy;
+    assert!(s > 0.0);
+    assert!((paper.q - own.q - 2.0 * s / 0.746).abs() < 1e-9);
+    // Base-10 entropy: the same distribution, S divided by ln 10.
+    let ten = q(QModel::NegatedSampling, LogBase::Ten);
+    assert!((ten.estimate.entropy - s / std::f64::consts::LN_10).abs() < 1e-12);
+    assert!((paper.q - ten.q - (s - ten.estimate.entropy) / 0.746).abs() < 1e-9);
+    // The self-consistent Q is a free energy of an Ising energy without offset: never above 0.
+    assert!(own.q <= 0.0);
+}
+
+#[test]
+fn free_energy_of_negated_is_the_exact_free_energy_and_its_gradient() {
+    // One Chimera cell at beta = 1, exact Boltzmann samples of E' = -H: the estimate is F(E')
+    // plus the plug-in bias (as in the test above: at most 3 (K - 1) / (2 R beta)), and the
+    // gradient it reports, dQ/dw = <dE'/dw>, matches central differences of the exact F(E')
+    // within 5 standard errors of a +-1 mean (R = 200000: 0.011).
     let layout = QbmLayout::chimera(1, 1, 1, 1, CouplingPattern::Shores).unwrap();
-    let qbm = ClampedQbm::random(layout, 1.0, &mut rng(12)).unwrap();
-    let visible = [0.2, -1.0];
-    let cold = Annealer::new(AnnealParameters {
-        precision: Default::default(),
-        num_reads: 64,
-        replicas: 1,
-        steps: 400,
-        sweeps_per_step: 1,
-        sweep: SweepOrder::Sequential,
-        threads: 1,
-        annealing: Annealing::InverseTemperature {
-            beta: Schedule::Geometric {
-                start: 0.1,
-                end: 20.0,
-            },
-        },
-    })
-    .unwrap();
-    let own = qbm.free_energy(&visible, &cold, 3, (20.0, 0.0)).unwrap();
-    let paper = qbm
-        .paper_code_free_energy(&visible, &cold, 3, (20.0, 0.0))
+    let qbm = ClampedQbm::random(layout, 0.6, &mut rng(5)).unwrap();
+    let visible = [0.35, 1.0];
+    let beta = 1.0;
+    let reads = 200_000;
+    let estimate = qbm
+        .q_value(
+            &visible,
+            &equilibrium_sampler(beta, reads),
+            11,
+            (beta, 0.0),
+            QModel::FreeEnergyOfNegated,
+            LogBase::Natural,
+        )
         .unwrap();
-    let ground = ising_model::exact::ground_states(&qbm.clamp(&visible).unwrap())
-        .unwrap()
-        .energy;
-    eprintln!(
-        "ground {ground:.4}, own <E> {:.4}, paper-code <E> {:.4}",
-        own.mean_energy, paper.mean_energy
-    );
-    // Own samples sit at (or thermally just above) the QBM's ground state; the paper code's
-    // sit where the QUBO is low, far above it in the QBM's energy.
-    assert!(
-        own.mean_energy - ground < 0.1,
-        "{} vs {ground}",
-        own.mean_energy
-    );
-    assert!(
-        paper.mean_energy - ground > 1.0,
-        "{} vs {ground}",
-        paper.mean_energy
-    );
+    let exact_of = |q: &ClampedQbm| {
+        let negated = q
+            .sampled_problem(&visible, QModel::FreeEnergyOfNegated)
+            .unwrap();
+        free_energy(&negated, beta).unwrap()
+    };
+    let excess = estimate.q - exact_of(&qbm);
+    assert!(excess > -1e-9 && excess < 3.0 * 255.0 / (2.0 * reads as f64 * beta));
+    let gradient = qbm.q_gradient(&visible, &estimate.estimate);
+    let eps = 1e-5;
+    for k in [0, 3, 5, 8, 12, 20] {
+        let mut step = vec![0.0; qbm.weights().len()];
+        step[k] = eps;
+        let mut up = qbm.clone();
+        up.apply_update(&step, 1.0);
+        step[k] = -eps;
+        let mut down = qbm.clone();
+        down.apply_update(&step, 1.0);
+        let numeric = (exact_of(&up) - exact_of(&down)) / (2.0 * eps);
+        assert!(
+            (gradient[k] - numeric).abs() < 5.0 / (reads as f64).sqrt(),
+            "weight {k}: sampled {} vs exact {numeric}",
+            gradient[k]
+        );
+    }
 }
