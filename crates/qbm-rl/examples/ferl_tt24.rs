@@ -15,11 +15,11 @@ fn main() -> anyhow::Result<()> {
     let lr: f64 = std::env::var("LR")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(0.005);
+        .unwrap_or(FerlConfig::default().lr_start);
     let scale: f64 = std::env::var("SCALE")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1.0);
+        .unwrap_or(FerlConfig::default().weight_scale);
     let q_from_target = std::env::var("ONLINE").is_err();
     let config = FerlConfig {
         replay,

@@ -51,8 +51,10 @@ pub enum NextAction {
     BeforeUpdate,
 }
 
-/// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: the paper authors' tuned
-/// hyperparameters with the physically consistent mechanisms; `configs/study-a-paper-code.toml`
+/// Settings of a FERL agent (TOML, unknown keys rejected). Defaults: `configs/study-a.toml`'s
+/// self-consistent QBM (`free-energy-of-negated`, natural logs) with the paper authors' tuned
+/// hyperparameters, weights in `[-10, 10]`, terminals bootstrapped as in the paper's runs;
+/// `configs/study-a-paper-code.toml`
 /// switches on every mechanism of the authors' code (`q_model`, `bootstrap_terminal`,
 /// `weight_scale`, `target_init`, `schedules`, `entropy_log`, `next_action`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -100,10 +102,10 @@ pub struct FerlConfig {
     pub free_energy_beta: f64,
     /// The transverse field of the free energy's replica Hamiltonian (0 for SA).
     pub free_energy_gamma: f64,
-    /// Learn a constant added to every Q-value (`Q = -F + b`, `b += lr * td_error`). Without it
-    /// Q is never below `S / beta >= 0` (the minimum of an Ising energy without offset is <= 0),
-    /// so negative returns, as TT24's, cannot be represented; the paper's code escaped this only
-    /// by sampling a different Hamiltonian (its QUBO) than the one its free energy evaluates.
+    /// Learn a constant added to every Q-value (`Q = Q_model + b`, `b += lr * td_error`). The
+    /// `minus-free-energy` model needs it for negative returns such as TT24's: its `Q = -F(H)`
+    /// is never below `S / beta >= 0` (an Ising energy without offset has a minimum <= 0). The
+    /// negated models reach negative values by themselves.
     pub learn_offset: bool,
     /// What is sampled and which free energy is Q (see [`QModel`]; the paper's code:
     /// `negated-sampling`).
@@ -124,9 +126,9 @@ impl Default for FerlConfig {
             cell_rows: 1,
             cell_cols: 2,
             pattern: CouplingPattern::Shores,
-            weight_scale: 1.0,
-            lr_start: 0.005,
-            lr_end: 0.0002,
+            weight_scale: 10.0,
+            lr_start: 0.04778,
+            lr_end: 0.000201,
             discount: 0.756,
             exploration_fraction: 0.766,
             epsilon_start: 1.0,
@@ -137,15 +139,15 @@ impl Default for FerlConfig {
             buffer_size: 10_000,
             batch_size: 32,
             q_from_target: true,
-            bootstrap_terminal: false,
+            bootstrap_terminal: true,
             clip: 10.0,
             free_energy_beta: 0.746,
             free_energy_gamma: 0.0,
-            learn_offset: true,
-            q_model: QModel::MinusFreeEnergy,
+            learn_offset: false,
+            q_model: QModel::FreeEnergyOfNegated,
             entropy_log: LogBase::Natural,
             target_init: TargetInit::Copy,
-            schedules: Schedules::Linear,
+            schedules: Schedules::NumpyLinspace,
             next_action: NextAction::AfterUpdate,
         }
     }

@@ -6,7 +6,7 @@
 //! own stream (the study seed mixed with the run's key), so the numbers do not depend on the
 //! number of threads or on the order of the runs.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -14,15 +14,17 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use beamline_envs::{Env, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
+use beamline_envs::{Env, Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
 use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
 use serde::{Deserialize, Serialize};
 
 mod source;
 mod summary;
+mod variants;
 pub use source::{SampleSource, SamplerChoice};
 use sqa::AnnealParameters;
 use summary::summarise;
+pub use variants::{Variant, ferl_setup};
 
 /// The study's configuration (`configs/study-a.toml`; unknown keys rejected).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,8 +41,17 @@ pub struct StudyConfig {
     /// Worker threads (0: all cores).
     #[serde(default)]
     pub threads: usize,
-    /// Algorithms: `ferl`, `dqn`.
+    /// Algorithms: `ferl`, `dqn`, and `ferl-NAME` for each FERL variant of `[variants]`.
     pub algorithms: Vec<String>,
+    /// What the summary calls the `[ferl]` agent (default "FERL").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ferl_label: Option<String>,
+    /// FERL variants: overlays of `[ferl]`, `[annealer]` and `[tt24]`, run as `ferl-NAME`.
+    #[serde(default)]
+    pub variants: BTreeMap<String, Variant>,
+    /// What an algorithm runs where it differs from `replay` and `training_steps`.
+    #[serde(default)]
+    pub plans: BTreeMap<String, PlanOverride>,
     /// Replay settings to run.
     pub replay: Vec<bool>,
     /// `continuous` (the BPM reading) or `binary` (the appendix's 8 bits).
@@ -81,21 +92,125 @@ pub struct CapacityScan {
     pub widths: Vec<usize>,
 }
 
-/// Every algorithm of the study with the replay settings it runs with.
-fn algorithms(config: &StudyConfig) -> Vec<(String, Vec<bool>)> {
-    let mut list: Vec<(String, Vec<bool>)> = config
+/// An algorithm's own replay settings and training lengths (`[plans.NAME]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanOverride {
+    /// Replay settings (default: the study's `replay`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay: Option<Vec<bool>>,
+    /// Training lengths (default: the study's `training_steps`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training_steps: Option<Vec<usize>>,
+    /// Training lengths of the runs with replay (default: `training_steps`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay_training_steps: Option<Vec<usize>>,
+}
+
+/// What one algorithm of the study runs: its replay settings and training lengths.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Plan {
+    /// The algorithm's name in `runs.jsonl`.
+    pub name: String,
+    /// Replay settings.
+    pub replay: Vec<bool>,
+    /// Training lengths without replay.
+    steps: Vec<usize>,
+    /// Training lengths with replay.
+    replay_steps: Vec<usize>,
+}
+
+impl Plan {
+    /// The training lengths of the runs with or without replay.
+    pub fn steps(&self, replay: bool) -> &[usize] {
+        if replay {
+            &self.replay_steps
+        } else {
+            &self.steps
+        }
+    }
+}
+
+/// Every algorithm of the study with what it runs.
+fn algorithms(config: &StudyConfig) -> Vec<Plan> {
+    let mut list: Vec<Plan> = config
         .algorithms
         .iter()
-        .map(|a| (a.clone(), config.replay.clone()))
+        .map(|a| {
+            let plan = config.plans.get(a);
+            let steps = plan
+                .and_then(|p| p.training_steps.clone())
+                .unwrap_or_else(|| config.training_steps.clone());
+            Plan {
+                name: a.clone(),
+                replay: plan
+                    .and_then(|p| p.replay.clone())
+                    .unwrap_or_else(|| config.replay.clone()),
+                replay_steps: plan
+                    .and_then(|p| p.replay_training_steps.clone())
+                    .unwrap_or_else(|| steps.clone()),
+                steps,
+            }
+        })
         .collect();
     if let Some(scan) = &config.capacity {
         for &l in &scan.layers {
             for &w in &scan.widths {
-                list.push((format!("dqn-{l}x{w}"), vec![true]));
+                list.push(Plan {
+                    name: format!("dqn-{l}x{w}"),
+                    replay: vec![true],
+                    steps: config.training_steps.clone(),
+                    replay_steps: config.training_steps.clone(),
+                });
             }
         }
     }
     list
+}
+
+/// What the summary calls an algorithm.
+fn label(config: &StudyConfig, algorithm: &str) -> String {
+    if algorithm == "ferl" {
+        return config.ferl_label.clone().unwrap_or_else(|| "FERL".into());
+    }
+    if let Some(v) = variants::variant_name(algorithm).and_then(|n| config.variants.get(n)) {
+        return format!("FERL, {}", v.label);
+    }
+    if algorithm == "dqn" {
+        return "DQN".into();
+    }
+    algorithm.to_owned()
+}
+
+/// Checks every algorithm name and resolves every FERL setup, before anything is written.
+fn check(config: &StudyConfig) -> anyhow::Result<()> {
+    for name in config.plans.keys() {
+        if !config.algorithms.contains(name) {
+            bail!(
+                "[plans.{name}] names no algorithm of the study ({:?})",
+                config.algorithms
+            );
+        }
+    }
+    for (name, variant) in &config.variants {
+        if variant.label.trim().is_empty() {
+            bail!("[variants.{name}] label must not be empty");
+        }
+    }
+    for a in &config.algorithms {
+        match a.as_str() {
+            "dqn" => {}
+            name if name == "ferl" || variants::variant_name(name).is_some() => {
+                let setup = ferl_setup(config, name)?;
+                sqa::Annealer::new(setup.annealer.clone())
+                    .with_context(|| format!("the annealer of {name}"))?;
+                qbm_rl::FerlAgent::new(setup.ferl, 1, 2, &mut agent_rng(0, 0))
+                    .with_context(|| format!("the settings of {name}"))?;
+            }
+            other => bail!("unknown algorithm {other:?} (ferl, ferl-NAME or dqn)"),
+        }
+    }
+    Ok(())
 }
 
 /// The hidden layers of a `dqn-LxW` name.
@@ -127,8 +242,12 @@ pub struct RunResult {
     pub steps: usize,
     /// Run index.
     pub run: usize,
-    /// Optimality of the trained agent.
+    /// Optimality of the trained agent: the share of states where it takes the fewest steps to
+    /// the objective (the paper's metric).
     pub optimality: f64,
+    /// The share of states where it takes the return-optimal action of the exactly solved MDP
+    /// (its own discount and terminal handling).
+    pub return_optimality: f64,
     /// Episodes during training.
     pub episodes: usize,
     /// Sampler calls during training (FERL).
@@ -152,12 +271,16 @@ fn run_seed(seed: u64, key: &(String, bool, usize, usize)) -> u64 {
     })
 }
 
-fn environment(config: &StudyConfig, max_steps: usize) -> anyhow::Result<Box<dyn Env>> {
+fn environment(
+    config: &StudyConfig,
+    tt24: &Tt24Config,
+    max_steps: usize,
+) -> anyhow::Result<Box<dyn Env>> {
     let env = Tt24::new(
         Tt24Optics::paper()?,
         Tt24Config {
             max_steps,
-            ..config.tt24.clone()
+            ..tt24.clone()
         },
     )?;
     Ok(match config.variant.as_str() {
@@ -167,60 +290,77 @@ fn environment(config: &StudyConfig, max_steps: usize) -> anyhow::Result<Box<dyn
     })
 }
 
-/// Optimality over the continuous observation grid; the binary variant sees the bits of it.
+/// Both metrics over the continuous observation grid (the binary variant sees the bits of
+/// it), the policy asked once per state: `(optimality, return optimality)`.
 fn optimality(
     config: &StudyConfig,
-    mut policy: impl FnMut(&[f64]) -> usize,
-) -> anyhow::Result<f64> {
-    let env = Tt24::new(Tt24Optics::paper()?, config.tt24.clone())?;
+    tt24: &Tt24Config,
+    (discount, terminals): (f64, Terminals),
+    mut policy: impl FnMut(&[f64]) -> anyhow::Result<usize>,
+) -> anyhow::Result<(f64, f64)> {
+    let env = Tt24::new(Tt24Optics::paper()?, tt24.clone())?;
     let binary = Tt24Binary::new(env.clone(), 8)?;
     let is_binary = config.variant == "binary";
-    Ok(env.optimality(config.optimality_states, |s| {
-        if is_binary {
-            policy(&binary.encode(s[0]))
-        } else {
-            policy(s)
-        }
-    }))
+    let mut chosen: HashMap<u64, usize> = HashMap::new();
+    let mut failure = None;
+    let mut act = |s: &[f64]| {
+        *chosen.entry(s[0].to_bits()).or_insert_with(|| {
+            let answer = if is_binary {
+                policy(&binary.encode(s[0]))
+            } else {
+                policy(s)
+            };
+            answer.unwrap_or_else(|e| {
+                failure.get_or_insert(e);
+                0
+            })
+        })
+    };
+    let paper = env.optimality(config.optimality_states, &mut act);
+    let mdp = env.return_optimality(config.optimality_states, discount, terminals, &mut act);
+    match failure {
+        Some(e) => Err(e),
+        None => Ok((paper, mdp)),
+    }
 }
 
 fn train_one(
     config: &StudyConfig,
-    source: &SampleSource,
+    sources: &HashMap<String, SampleSource>,
     key: &(String, bool, usize, usize),
 ) -> anyhow::Result<RunResult> {
     let start = Instant::now();
     let (algorithm, replay, steps, run) = key.clone();
     let mut rng = agent_rng(run_seed(config.seed, key), 0);
     let state_dim = if config.variant == "binary" { 8 } else { 1 };
-    let (optimality, log) = match algorithm.as_str() {
-        "ferl" => {
+    let ((optimality, return_optimality), log) = match algorithm.as_str() {
+        name if name == "ferl" || variants::variant_name(name).is_some() => {
+            let setup = ferl_setup(config, name)?;
+            let source = sources
+                .get(name)
+                .with_context(|| format!("no sampler started for {name}"))?;
             let sampler = source.sampler()?;
             let sampler = sampler.as_ref();
-            let mut env = environment(config, config.tt24.max_steps)?;
+            let mut env = environment(config, &setup.tt24, setup.tt24.max_steps)?;
             let mut agent = FerlAgent::new(
                 FerlConfig {
                     replay,
-                    ..config.ferl.clone()
+                    ..setup.ferl.clone()
                 },
                 state_dim,
                 2,
                 &mut rng,
             )?;
             let log = agent.train(env.as_mut(), sampler, steps, &mut rng)?;
-            let mut failure = None;
-            let o = optimality(config, |s| {
-                agent
-                    .greedy_action(s, sampler, &mut rng)
-                    .unwrap_or_else(|e| {
-                        failure = Some(e);
-                        0
-                    })
+            let terminals = if setup.ferl.bootstrap_terminal {
+                Terminals::Bootstrapped
+            } else {
+                Terminals::Honoured
+            };
+            let metrics = optimality(config, &setup.tt24, (setup.ferl.discount, terminals), |s| {
+                Ok(agent.greedy_action(s, sampler, &mut rng)?)
             })?;
-            if let Some(e) = failure {
-                return Err(e.into());
-            }
-            (o, log)
+            (metrics, log)
         }
         name if name.starts_with("dqn") => {
             let mut dqn = config.dqn.clone();
@@ -237,12 +377,14 @@ fn train_one(
                     ..dqn
                 }
             };
-            let mut env = environment(config, config.dqn_max_steps)?;
+            let mut env = environment(config, &config.tt24, config.dqn_max_steps)?;
             let mut agent = DqnAgent::new(dqn, state_dim, 2, &mut rng)?;
             let log = agent.train(env.as_mut(), steps, &mut rng)?;
-            (optimality(config, |s| agent.greedy_action(s))?, log)
+            let point = (config.dqn.discount, Terminals::Honoured);
+            let metrics = optimality(config, &config.tt24, point, |s| Ok(agent.greedy_action(s)))?;
+            (metrics, log)
         }
-        other => bail!("unknown algorithm {other:?} (ferl or dqn)"),
+        other => bail!("unknown algorithm {other:?} (ferl, ferl-NAME or dqn)"),
     };
     Ok(RunResult {
         algorithm,
@@ -250,6 +392,7 @@ fn train_one(
         steps,
         run,
         optimality,
+        return_optimality,
         episodes: log.episodes,
         anneals: log.anneals,
         seconds: start.elapsed().as_secs_f64(),
@@ -269,17 +412,18 @@ fn finished_runs(path: &Path) -> anyhow::Result<Vec<RunResult>> {
 
 /// Runs (or resumes) the study into `out`.
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
+    check(config)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("config.toml"), toml::to_string(config)?)?;
     let runs_path = out.join("runs.jsonl");
     let mut results = finished_runs(&runs_path)?;
     let done: BTreeSet<_> = results.iter().map(RunResult::key).collect();
     let mut jobs = Vec::new();
-    for (algorithm, replays) in algorithms(config) {
-        for replay in replays {
-            for &steps in &config.training_steps {
+    for plan in algorithms(config) {
+        for &replay in &plan.replay {
+            for &steps in plan.steps(replay) {
                 for run in 0..config.runs {
-                    let key = (algorithm.clone(), replay, steps, run);
+                    let key = (plan.name.clone(), replay, steps, run);
                     if !done.contains(&key) {
                         jobs.push(key);
                     }
@@ -288,7 +432,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
         }
     }
     // Longest runs first, so that the threads finish together.
-    jobs.sort_by_key(|k| std::cmp::Reverse((k.0 == "ferl" && k.1, k.2)));
+    jobs.sort_by_key(|k| std::cmp::Reverse((k.0.starts_with("ferl") && k.1, k.2)));
     let total = jobs.len();
     eprintln!("study-a: {} runs done before, {total} to go", done.len());
     let file = Mutex::new(
@@ -297,7 +441,14 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
             .append(true)
             .open(&runs_path)?,
     );
-    let source = SampleSource::start(config.sampler, &config.annealer, config.dwave.as_ref())?;
+    let mut sources = HashMap::new();
+    for a in &config.algorithms {
+        if a == "ferl" || variants::variant_name(a).is_some() {
+            let annealer = ferl_setup(config, a)?.annealer;
+            let source = SampleSource::start(config.sampler, &annealer, config.dwave.as_ref())?;
+            sources.insert(a.clone(), source);
+        }
+    }
     let next = AtomicUsize::new(0);
     let fresh = Mutex::new(Vec::new());
     let failure = Mutex::new(None);
@@ -322,7 +473,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                     if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
                         break;
                     }
-                    match train_one(config, &source, &jobs[i]) {
+                    match train_one(config, &sources, &jobs[i]) {
                         Ok(result) => {
                             let line = serde_json::to_string(&result).unwrap_or_default();
                             if let Ok(mut f) = file.lock() {
@@ -330,14 +481,15 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                             }
                             bar.inc(1);
                             bar.suspend(|| eprintln!(
-                                "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3}",
+                                "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3} return-optimality={:.3}",
                                 i + 1,
                                 start.elapsed().as_secs_f64(),
                                 result.algorithm,
                                 result.replay,
                                 result.steps,
                                 result.run,
-                                result.optimality
+                                result.optimality,
+                                result.return_optimality
                             ));
                             if let Ok(mut v) = fresh.lock() {
                                 v.push(result);
@@ -367,7 +519,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
     )?;
     std::fs::write(
         out.join("optimality.svg"),
-        crate::svg::loglog_panels(&summary.panels(), "training steps", "optimality"),
+        crate::svg::loglog_panels(&summary.panels(config), "training steps", "optimality"),
     )?;
     if let Some(panel) = summary.capacity_panel(config) {
         let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
@@ -403,6 +555,16 @@ mod tests {
         config.threads = 2;
         config.ferl.batch_size = 4;
         config.annealer.steps = 30;
+        // ferl and dqn as the study's lists say; each variant with replay at 3 steps.
+        config.plans.clear();
+        for name in config.variants.keys() {
+            let plan = PlanOverride {
+                replay: Some(vec![true]),
+                training_steps: Some(vec![3]),
+                replay_training_steps: None,
+            };
+            config.plans.insert(format!("ferl-{name}"), plan);
+        }
         config
     }
 
@@ -417,8 +579,16 @@ mod tests {
             widths: vec![4],
         });
         let first = run(&config, &out).unwrap();
-        // ferl and dqn with and without replay, and dqn-1x4 with replay; 2 lengths, 2 runs.
-        assert_eq!(first.len(), (2 * 2 + 1) * 2 * 2);
+        // ferl and dqn with and without replay, and dqn-1x4 with replay; 2 lengths, 2 runs; the
+        // two FERL variants with replay at 3 steps, 2 runs.
+        assert_eq!(config.variants.len(), 2);
+        assert_eq!(first.len(), (2 * 2 + 1) * 2 * 2 + 2 * 2);
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(
+            summary.contains("| ours: FERL, paper-code mode (the authors' code), with replay |")
+        );
+        assert!(summary.contains("| the authors' code, re-run: FERL with replay"));
+        assert!(summary.contains("## Return optimality"));
         assert!(out.join("capacity.svg").exists());
         assert!(
             std::fs::read_to_string(out.join("summary.md"))
@@ -490,10 +660,12 @@ mod tests {
         config.training_steps = vec![4];
         config.runs = 1;
         let key = ("ferl".to_string(), true, 4, 0);
-        let direct = SampleSource::start(SamplerChoice::Sqa, &config.annealer, None).unwrap();
-        let local = SampleSource::start(SamplerChoice::LocalSapi, &config.annealer, None).unwrap();
-        let a = train_one(&config, &direct, &key).unwrap();
-        let b = train_one(&config, &local, &key).unwrap();
+        let start = |choice| {
+            let source = SampleSource::start(choice, &config.annealer, None).unwrap();
+            HashMap::from([("ferl".to_string(), source)])
+        };
+        let a = train_one(&config, &start(SamplerChoice::Sqa), &key).unwrap();
+        let b = train_one(&config, &start(SamplerChoice::LocalSapi), &key).unwrap();
         assert_eq!(
             (a.optimality, a.episodes, a.anneals),
             (b.optimality, b.episodes, b.anneals)
@@ -534,5 +706,32 @@ mod tests {
         .unwrap();
         let err = toml::from_str::<StudyConfig>(&format!("{text}\nrunz = 3\n")).unwrap_err();
         assert!(err.to_string().contains("runz"), "{err}");
+        // A variant's unknown key, a bad value in it, and an algorithm naming no variant: each
+        // refused by name before anything is written.
+        let out = std::env::temp_dir().join(format!("qbm-rl-bad-variant-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let bad = |edit: &dyn Fn(&mut StudyConfig)| {
+            let mut config: StudyConfig = toml::from_str(&text).unwrap();
+            edit(&mut config);
+            let err = format!("{:#}", run(&config, &out).unwrap_err());
+            assert!(!out.exists(), "{err}");
+            err
+        };
+        let err = bad(&|c| {
+            let v = c.variants.get_mut("honest").unwrap();
+            v.ferl
+                .insert("bootstrap_terminals".into(), toml::Value::Boolean(false));
+        });
+        assert!(
+            err.contains("[variants.honest] ferl") && err.contains("bootstrap_terminals"),
+            "{err}"
+        );
+        let err = bad(&|c| {
+            let v = c.variants.get_mut("honest").unwrap();
+            v.ferl.insert("tau".into(), toml::Value::Float(1.5));
+        });
+        assert!(err.contains("ferl-honest") && err.contains("tau"), "{err}");
+        let err = bad(&|c| c.algorithms.push("ferl-missing".into()));
+        assert!(err.contains("\"missing\""), "{err}");
     }
 }

@@ -1,63 +1,133 @@
-//! Study A's summary: mean optimality per setting, steps to reliably reach 100 %, the Markdown
-//! table beside the paper's numbers, and the plots' data.
+//! Study A's summary: mean optimality per setting under both metrics, steps to reliably reach
+//! 100 %, the Markdown tables beside the paper's and the paper code's numbers, and the plots'
+//! data.
 
 use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::{RunResult, StudyConfig, algorithms, dqn_weights};
+use super::{RunResult, StudyConfig, algorithms, dqn_weights, label};
 
-/// Mean and standard error of the optimality per algorithm, replay setting and length.
+/// A mean over runs and its standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stat {
+    /// Mean.
+    pub mean: f64,
+    /// Standard error of the mean.
+    pub se: f64,
+}
+
+impl Stat {
+    fn of(values: &[f64]) -> Stat {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        Stat {
+            mean,
+            se: (var / n).sqrt(),
+        }
+    }
+}
+
+/// One setting of the study: an algorithm, a replay setting and a training length.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    /// The algorithm's name in `runs.jsonl`.
+    pub algorithm: String,
+    /// Replay on or off.
+    pub replay: bool,
+    /// Training steps.
+    pub steps: usize,
+    /// Runs finished.
+    pub runs: usize,
+    /// The paper's metric: fewest steps to the objective.
+    pub optimality: Stat,
+    /// The exactly solved MDP's optimal action.
+    pub return_optimality: Stat,
+}
+
+/// The two metrics of a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    /// Fewest steps to the objective (the paper's).
+    Paper,
+    /// The MDP's return-optimal action.
+    Return,
+}
+
+impl Row {
+    fn stat(&self, metric: Metric) -> Stat {
+        match metric {
+            Metric::Paper => self.optimality,
+            Metric::Return => self.return_optimality,
+        }
+    }
+}
+
+/// Every setting's statistics.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
-    /// `(algorithm, replay, steps, runs, mean, standard error)`.
-    pub rows: Vec<(String, bool, usize, usize, f64, f64)>,
+    /// One row per setting with runs.
+    pub rows: Vec<Row>,
 }
 
 pub(super) fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary {
     let mut rows = Vec::new();
-    for (algorithm, replays) in algorithms(config) {
-        for replay in replays {
-            for &steps in &config.training_steps {
-                let values: Vec<f64> = results
+    for plan in algorithms(config) {
+        for &replay in &plan.replay {
+            for &steps in plan.steps(replay) {
+                let runs: Vec<&RunResult> = results
                     .iter()
-                    .filter(|r| r.algorithm == algorithm && r.replay == replay && r.steps == steps)
-                    .map(|r| r.optimality)
+                    .filter(|r| r.algorithm == plan.name && r.replay == replay && r.steps == steps)
                     .collect();
-                if values.is_empty() {
+                if runs.is_empty() {
                     continue;
                 }
-                let n = values.len() as f64;
-                let mean = values.iter().sum::<f64>() / n;
-                let var =
-                    values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-                rows.push((
-                    algorithm.clone(),
+                let paper: Vec<f64> = runs.iter().map(|r| r.optimality).collect();
+                let mdp: Vec<f64> = runs.iter().map(|r| r.return_optimality).collect();
+                rows.push(Row {
+                    algorithm: plan.name.clone(),
                     replay,
                     steps,
-                    values.len(),
-                    mean,
-                    (var / n).sqrt(),
-                ));
+                    runs: runs.len(),
+                    optimality: Stat::of(&paper),
+                    return_optimality: Stat::of(&mdp),
+                });
             }
         }
     }
     Summary { rows }
 }
 
+/// The paper authors' code re-run on this kind of machine (FERL with replay, continuous
+/// variant, `run_ferl.py` settings, 10 runs, their optimality helper fed the flattened states,
+/// 100 random states): training steps, mean and standard deviation of the optimality.
+const AUTHORS_CODE: &[(usize, f64, f64)] = &[
+    (3, 0.53, 0.15),
+    (5, 0.65, 0.15),
+    (10, 0.89, 0.10),
+    (20, 1.0, 0.0),
+    (50, 1.0, 0.0),
+];
+
+/// The training lengths the summary tables show.
+const COLUMNS: &[usize] = &[3, 5, 10, 20, 40];
+
 impl Summary {
-    /// The shortest training length from which every run (and every longer length's) reached
-    /// 100 % optimality: "reliably reaches 100 %".
-    pub fn reliable_steps(&self, algorithm: &str, replay: bool) -> Option<usize> {
-        let rows: Vec<_> = self
-            .rows
+    fn rows_of<'a>(&'a self, algorithm: &'a str, replay: bool) -> impl Iterator<Item = &'a Row> {
+        self.rows
             .iter()
-            .filter(|r| r.0 == algorithm && r.1 == replay)
-            .collect();
+            .filter(move |r| r.algorithm == algorithm && r.replay == replay)
+    }
+
+    /// The shortest training length from which every run (and every longer length's) reached
+    /// 100 % under `metric`: "reliably reaches 100 %".
+    pub fn reliable_steps(&self, algorithm: &str, replay: bool, metric: Metric) -> Option<usize> {
+        let rows: Vec<&Row> = self.rows_of(algorithm, replay).collect();
         let mut answer = None;
         for row in rows.iter().rev() {
-            if row.4 >= 1.0 - 1e-12 {
-                answer = Some(row.2);
+            if row.stat(metric).mean >= 1.0 - 1e-12 {
+                answer = Some(row.steps);
             } else {
                 break;
             }
@@ -65,7 +135,7 @@ impl Summary {
         answer
     }
 
-    pub(super) fn panels(&self) -> Vec<crate::svg::Panel> {
+    pub(super) fn panels(&self, config: &StudyConfig) -> Vec<crate::svg::Panel> {
         [true, false]
             .into_iter()
             .map(|replay| crate::svg::Panel {
@@ -74,15 +144,14 @@ impl Summary {
                 } else {
                     "without experience replay".into()
                 },
-                series: ["ferl", "dqn"]
-                    .into_iter()
+                series: config
+                    .algorithms
+                    .iter()
                     .map(|a| crate::svg::Series {
-                        label: a.to_uppercase(),
+                        label: label(config, a),
                         points: self
-                            .rows
-                            .iter()
-                            .filter(|r| r.0 == a && r.1 == replay)
-                            .map(|r| (r.2 as f64, r.4, r.5))
+                            .rows_of(a, replay)
+                            .map(|r| (r.steps as f64, r.optimality.mean, r.optimality.se))
                             .collect(),
                     })
                     .filter(|s| !s.points.is_empty())
@@ -92,41 +161,115 @@ impl Summary {
             .collect()
     }
 
-    /// The Markdown summary: the table beside the paper's numbers, then every row.
-    pub fn markdown(&self, config: &StudyConfig) -> String {
-        let mut text = format!(
-            "# Study A: FERL vs DQN on TT24-T4 ({} variant)\n\n{} runs per point, optimality over {} states; seed {}.\n\n",
-            config.variant, config.runs, config.optimality_states, config.seed
-        );
-        let paper = |a: &str, replay: bool| match (config.variant.as_str(), a, replay) {
-            ("continuous", "ferl", true) => "10",
-            ("continuous", "dqn", true) => "380",
-            ("continuous", "ferl", false) => "~100 (10x replay gain)",
-            ("continuous", "dqn", false) => "~150000 (400x replay gain)",
-            ("binary", "ferl", _) => "~100",
-            ("binary", "dqn", _) => "~220",
-            _ => "-",
+    /// The table of one metric: the paper's and the authors' code's rows (paper metric only),
+    /// then ours, one row per algorithm and replay setting.
+    fn metric_table(&self, config: &StudyConfig, metric: Metric) -> String {
+        let max_steps = config.training_steps.iter().max().copied().unwrap_or(0);
+        let columns: Vec<usize> = {
+            let shown: Vec<usize> = COLUMNS
+                .iter()
+                .copied()
+                .filter(|c| self.rows.iter().any(|r| r.steps == *c))
+                .collect();
+            if shown.is_empty() {
+                let mut all: Vec<usize> = self.rows.iter().map(|r| r.steps).collect();
+                all.sort_unstable();
+                all.dedup();
+                all
+            } else {
+                shown
+            }
         };
-        text.push_str("| algorithm | replay | steps to reliably reach 100 % (ours) | paper |\n|---|---|---:|---:|\n");
-        for a in &config.algorithms {
-            for &r in &config.replay {
-                let ours = self.reliable_steps(a, r).map_or_else(
+        let mut text = String::from("| agent |");
+        for c in &columns {
+            let _ = write!(text, " {c} steps |");
+        }
+        text.push_str(" steps to reliably reach 100 % |\n|---|");
+        text.push_str(&"---:|".repeat(columns.len() + 1));
+        text.push('\n');
+        let continuous = config.variant == "continuous";
+        let paper_row = |text: &mut String, agent: &str, reliable: &str| {
+            let _ = writeln!(
+                text,
+                "| {agent} |{} {reliable} |",
+                " - |".repeat(columns.len())
+            );
+        };
+        let ferl_with_replay = self
+            .rows
+            .iter()
+            .any(|r| r.algorithm.starts_with("ferl") && r.replay);
+        if metric == Metric::Paper && continuous && ferl_with_replay {
+            paper_row(&mut text, "paper: FERL with replay", "10");
+            let _ = write!(
+                text,
+                "| the authors' code, re-run: FERL with replay (10 runs; mean +- standard deviation) |"
+            );
+            for c in &columns {
+                match AUTHORS_CODE.iter().find(|p| p.0 == *c) {
+                    Some((_, m, sd)) => {
+                        let _ = write!(text, " {:.0} +- {:.0} % |", 100.0 * m, 100.0 * sd);
+                    }
+                    None => text.push_str(" - |"),
+                }
+            }
+            text.push_str(" 20 (100 % at 20 and 50) |\n");
+        }
+        for plan in algorithms(config)
+            .iter()
+            .filter(|p| !p.name.starts_with("dqn-"))
+        {
+            let a = &plan.name;
+            for &replay in &plan.replay {
+                if self.rows_of(a, replay).next().is_none() {
+                    continue;
+                }
+                if a == "dqn" && replay && metric == Metric::Paper && continuous {
+                    paper_row(&mut text, "paper: DQN with replay", "380");
+                }
+                let _ = write!(
+                    text,
+                    "| ours: {}, {} replay |",
+                    label(config, a),
+                    if replay { "with" } else { "without" }
+                );
+                for c in &columns {
+                    match self.rows_of(a, replay).find(|r| r.steps == *c) {
+                        Some(r) => {
+                            let s = r.stat(metric);
+                            let _ =
+                                write!(text, " {:.1} +- {:.1} % |", 100.0 * s.mean, 100.0 * s.se);
+                        }
+                        None => text.push_str(" - |"),
+                    }
+                }
+                let reliable = self.reliable_steps(a, replay, metric).map_or_else(
                     || {
-                        format!(
-                            "> {}",
-                            config.training_steps.iter().max().copied().unwrap_or(0)
-                        )
+                        let longest = self.rows_of(a, replay).map(|r| r.steps).max();
+                        format!("> {}", longest.unwrap_or(max_steps))
                     },
                     |s| s.to_string(),
                 );
-                let _ = writeln!(text, "| {a} | {r} | {ours} | {} |", paper(a, r));
+                let _ = writeln!(text, " {reliable} |");
             }
         }
-        text.push_str("\n| algorithm | replay | steps | runs | mean optimality | standard error |\n|---|---|---:|---:|---:|---:|\n");
+        text
+    }
+
+    /// The Markdown summary: a table per metric, the descriptive-power scan, then every row.
+    pub fn markdown(&self, config: &StudyConfig) -> String {
+        let mut text = format!(
+            "# Study A: FERL vs DQN on TT24-T4 ({} variant)\n\n{} runs per point, optimality over {} states; seed {}. Ours: mean +- standard error over the runs.\n\n",
+            config.variant, config.runs, config.optimality_states, config.seed
+        );
+        text.push_str("## Optimality: the share of states where the agent takes the fewest steps to the objective (the paper's metric)\n\n");
+        text.push_str(&self.metric_table(config, Metric::Paper));
+        text.push_str("\n## Return optimality: the share of states where the agent takes the optimal action of the MDP solved exactly\n\nValue iteration on the lattice of angles each state reaches, with each agent's discount and terminal handling: where terminals are honoured, dumping the beam is return-optimal near the box edges, which the paper's metric scores as wrong.\n\n");
+        text.push_str(&self.metric_table(config, Metric::Return));
         if let Some(scan) = &config.capacity {
             text.push_str("\n## Descriptive power (the paper's Fig. 7)\n\nSteps to reliably reach 100 % optimality with replay, against the number of weights.\n\n| network | weights | steps |\n|---|---:|---:|\n");
             let steps = |name: &str| {
-                self.reliable_steps(name, true)
+                self.reliable_steps(name, true, Metric::Paper)
                     .map_or_else(|| "> max".to_owned(), |s| s.to_string())
             };
             let ferl_weights = ferl_weights(config);
@@ -152,9 +295,20 @@ impl Summary {
                 }
             }
         }
-        text.push_str("\n| algorithm | replay | steps | runs | mean optimality | standard error |\n|---|---|---:|---:|---:|---:|\n");
-        for (a, r, s, n, m, e) in &self.rows {
-            let _ = writeln!(text, "| {a} | {r} | {s} | {n} | {m:.3} | {e:.3} |");
+        text.push_str("\n## Every setting\n\n| algorithm | replay | steps | runs | optimality | standard error | return optimality | standard error |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+        for r in &self.rows {
+            let _ = writeln!(
+                text,
+                "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                r.algorithm,
+                r.replay,
+                r.steps,
+                r.runs,
+                r.optimality.mean,
+                r.optimality.se,
+                r.return_optimality.mean,
+                r.return_optimality.se
+            );
         }
         text
     }
@@ -171,7 +325,8 @@ impl Summary {
                     .widths
                     .iter()
                     .filter_map(|&w| {
-                        let steps = self.reliable_steps(&format!("dqn-{l}x{w}"), true)?;
+                        let name = format!("dqn-{l}x{w}");
+                        let steps = self.reliable_steps(&name, true, Metric::Paper)?;
                         Some((
                             dqn_weights(state_dim(config), &vec![w; l]) as f64,
                             steps as f64,
@@ -181,7 +336,7 @@ impl Summary {
                     .collect(),
             })
             .collect();
-        if let Some(steps) = self.reliable_steps("ferl", true) {
+        if let Some(steps) = self.reliable_steps("ferl", true, Metric::Paper) {
             series.push(crate::svg::Series {
                 label: format!("FERL ({} weights)", ferl_weights(config)),
                 points: vec![(ferl_weights(config) as f64, steps as f64, 0.0)],
