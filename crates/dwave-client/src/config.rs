@@ -348,46 +348,53 @@ pub fn region_endpoint(region: &str) -> Result<String> {
     }
 }
 
-/// Appends the trailing `/` and refuses plain http except to loopback.
+/// Parses `endpoint` as the HTTP client will, appends the trailing `/` to its path and refuses
+/// plain http unless the parsed host is loopback (`localhost`, `127.0.0.0/8`, `[::1]`). The
+/// decision is on the host of the parsed URL, never on the text: in `http://evil.example?@localhost/`
+/// and `http://evil.example\@localhost/` the host is `evil.example`. Returns the URL as parsed.
 pub fn check_endpoint(endpoint: &str) -> Result<String> {
-    let endpoint = endpoint.trim();
-    let mut url = endpoint.to_string();
-    if !url.ends_with('/') {
-        url.push('/');
-    }
-    if let Some(rest) = url.strip_prefix("http://") {
-        let host = host_of(rest);
-        let loopback = host == "localhost"
-            || host
-                .trim_start_matches('[')
-                .trim_end_matches(']')
-                .parse::<std::net::IpAddr>()
-                .is_ok_and(|ip| ip.is_loopback());
-        if !loopback {
+    let text = endpoint.trim();
+    let mut url = reqwest::Url::parse(text)
+        .map_err(|e| config("endpoint", format!("{text:?} is not a URL: {e}")))?;
+    match url.scheme() {
+        "https" => {}
+        "http" if is_loopback(url.host_str()) => {}
+        "http" => {
             return Err(ClientError::InsecureEndpoint {
-                endpoint: endpoint.into(),
+                endpoint: text.into(),
             });
         }
-    } else if !url.starts_with("https://") {
+        _ => {
+            return Err(config(
+                "endpoint",
+                format!("{text:?} is not an http(s) URL"),
+            ));
+        }
+    }
+    if url.query().is_some() || url.fragment().is_some() {
         return Err(config(
             "endpoint",
-            format!("{endpoint:?} is not an http(s) URL"),
+            format!("{text:?} must not have a query or fragment"),
         ));
     }
-    Ok(url)
+    if !url.path().ends_with('/') {
+        let path = format!("{}/", url.path());
+        url.set_path(&path);
+    }
+    Ok(url.into())
 }
 
-fn host_of(rest: &str) -> &str {
-    let authority = rest.split('/').next().unwrap_or(rest);
-    let authority = authority.rsplit('@').next().unwrap_or(authority);
-    if authority.starts_with('[') {
-        authority
-            .split(']')
-            .next()
-            .map_or(authority, |h| &authority[..h.len() + 1])
-    } else {
-        authority.split(':').next().unwrap_or(authority)
-    }
+/// Whether a parsed URL's host is on the loopback interface.
+fn is_loopback(host: Option<&str>) -> bool {
+    let Some(host) = host else {
+        return false;
+    };
+    host == "localhost"
+        || host
+            .trim_start_matches('[')
+            .trim_end_matches(']')
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
 }
 
 fn parse_headers(text: &str) -> Result<Vec<(String, String)>> {
@@ -604,10 +611,25 @@ endpoint = http://127.0.0.1:9000/sapi/v2
         assert!(check_endpoint("http://127.0.0.1:8080/sapi/v2").is_ok());
         assert!(check_endpoint("http://localhost/sapi/").is_ok());
         assert!(check_endpoint("http://[::1]:80/sapi/").is_ok());
+        // Forms a URL parser reads differently from a naive split on '@' or '/'.
+        assert!(check_endpoint("HTTP://LOCALHOST:8080/sapi").is_ok());
+        assert!(check_endpoint("http://user:pw@127.0.0.1/").is_ok());
+        assert_eq!(
+            check_endpoint("http://127.0.0.1:8080/sapi/v2").unwrap(),
+            "http://127.0.0.1:8080/sapi/v2/"
+        );
         for bad in [
             "http://cloud.dwavesys.com/sapi/",
             "http://127.0.0.1.evil.example/",
             "http://user@10.0.0.1/",
+            "http://evil.example?@localhost/",
+            "http://evil.example\\@localhost/",
+            "http://evil.example#@localhost/",
+            "http://evil.example/@localhost/",
+            "http://127.0.0.1@evil.example/",
+            "http://localhost.evil.example/",
+            "http://localhost:80@evil.example/",
+            "http://[::1]@evil.example/",
         ] {
             assert!(
                 matches!(
