@@ -1,6 +1,6 @@
 //! `cargo xtask experiment NAME`: the paper's studies (being built).
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 
 /// The studies of the paper, by the name `cargo xtask experiment NAME` takes.
 const EXPERIMENTS: &[(&str, &str)] = &[
@@ -22,7 +22,8 @@ pub struct Args {
     /// Its config file (default `configs/NAME.toml`).
     #[arg(long)]
     config: Option<std::path::PathBuf>,
-    /// Output folder (default `results/NAME`); an existing one is resumed.
+    /// Output folder (default `results/` and the config file's name); an existing one is
+    /// resumed, if it holds the runs of the same resolved config.
     #[arg(long)]
     out: Option<std::path::PathBuf>,
 }
@@ -51,12 +52,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::study_a::default_out(&args.name));
+        .unwrap_or_else(|| crate::study_a::default_out(&config_path));
     match args.name.as_str() {
         "study-a" => {
             let config = crate::study_a::load(&config_path)?;
             let start = std::time::Instant::now();
-            crate::study_a::run(&config, &out)?;
+            crate::study_a::run(&config, &out).with_context(|| {
+                format!(
+                    "study-a with --config {} --out {}",
+                    config_path.display(),
+                    out.display()
+                )
+            })?;
             let summary = std::fs::read_to_string(out.join("summary.md"))?;
             println!(
                 "{summary}\nwritten to {} in {:.0} s",

@@ -410,11 +410,70 @@ fn finished_runs(path: &Path) -> anyhow::Result<Vec<RunResult>> {
         .collect())
 }
 
+/// FNV-1a of a resolved config's text: its fingerprint in `config.hash`.
+fn fingerprint(text: &str) -> String {
+    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{hash:016x}")
+}
+
+/// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml` and
+/// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
+/// hashes and their first differing line, so that a resume never mixes two configs' runs.
+fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stored_path = out.join("config.toml");
+    match std::fs::read_to_string(&stored_path) {
+        Ok(stored) if stored != resolved => {
+            let differs = stored
+                .lines()
+                .zip(resolved.lines())
+                .find(|(a, b)| a != b)
+                .map_or_else(
+                    || "one is longer".to_owned(),
+                    |(a, b)| format!("`{a}` there, `{b}` here"),
+                );
+            bail!(
+                "{} holds the runs of another config (hash {}, this one {}; first difference:                  {differs}); resume it with its own config or choose another --out",
+                out.display(),
+                fingerprint(&stored),
+                fingerprint(resolved)
+            );
+        }
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if std::fs::metadata(out.join("runs.jsonl")).is_ok_and(|m| m.len() > 0) {
+                bail!(
+                    "{} holds runs.jsonl but no config.toml: its runs cannot be told apart from                      another config's; choose another --out",
+                    out.display()
+                );
+            }
+        }
+        Err(e) => return Err(e).with_context(|| format!("reading {}", stored_path.display())),
+    }
+    std::fs::write(&stored_path, resolved)
+        .with_context(|| format!("writing {}", stored_path.display()))?;
+    let hash_path = out.join("config.hash");
+    std::fs::write(&hash_path, fingerprint(resolved) + "\n")
+        .with_context(|| format!("writing {}", hash_path.display()))
+}
+
+/// Appends one finished run to `runs.jsonl` and flushes it.
+fn append(file: &Mutex<std::fs::File>, result: &RunResult, path: &Path) -> anyhow::Result<()> {
+    let line = serde_json::to_string(result)?;
+    let mut f = file
+        .lock()
+        .map_err(|_| anyhow::anyhow!("{}: a writer panicked", path.display()))?;
+    writeln!(f, "{line}")
+        .and_then(|()| f.flush())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Runs (or resumes) the study into `out`.
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
     check(config)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join("config.toml"), toml::to_string(config)?)?;
+    claim(out, &toml::to_string(config)?)?;
     let runs_path = out.join("runs.jsonl");
     let mut results = finished_runs(&runs_path)?;
     let done: BTreeSet<_> = results.iter().map(RunResult::key).collect();
@@ -473,12 +532,12 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                     if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
                         break;
                     }
-                    match train_one(config, &sources, &jobs[i]) {
+                    let outcome = train_one(config, &sources, &jobs[i]).and_then(|result| {
+                        append(&file, &result, &runs_path)?;
+                        Ok(result)
+                    });
+                    match outcome {
                         Ok(result) => {
-                            let line = serde_json::to_string(&result).unwrap_or_default();
-                            if let Ok(mut f) = file.lock() {
-                                let _ = writeln!(f, "{line}").and_then(|()| f.flush());
-                            }
                             bar.inc(1);
                             bar.suspend(|| eprintln!(
                                 "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3} return-optimality={:.3}",
@@ -535,9 +594,13 @@ pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
     toml::from_str(&text).with_context(|| format!("{}", path.display()))
 }
 
-/// The default output folder of a study.
-pub fn default_out(name: &str) -> PathBuf {
-    PathBuf::from("results").join(name)
+/// The default output folder of a study run from `config`: `results/` and the config file's
+/// name without `.toml` (`configs/study-a-sqa.toml` writes `results/study-a-sqa/`).
+pub fn default_out(config: &Path) -> PathBuf {
+    let stem = config
+        .file_stem()
+        .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("results").join(stem)
 }
 
 #[cfg(test)]
@@ -648,6 +711,54 @@ mod tests {
             assert_eq!((a.key(), a.optimality), (b.key(), b.optimality));
         }
         let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn a_resume_with_another_config_is_refused_and_write_errors_fail_the_run() {
+        let out = std::env::temp_dir().join(format!("qbm-rl-study-a-claim-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut config = tiny();
+        config.algorithms = vec!["dqn".into()];
+        config.plans.clear();
+        config.replay = vec![true];
+        config.training_steps = vec![3];
+        config.runs = 1;
+        run(&config, &out).unwrap();
+        let lines = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+        let other = StudyConfig {
+            runs: 2,
+            ..config.clone()
+        };
+        let err = format!("{:#}", run(&other, &out).unwrap_err());
+        assert!(
+            err.contains("another config") && err.contains("`runs = 1` there, `runs = 2` here"),
+            "{err}"
+        );
+        // Nothing of the earlier runs was touched; the same config still resumes.
+        assert_eq!(
+            std::fs::read_to_string(out.join("runs.jsonl")).unwrap(),
+            lines
+        );
+        assert_eq!(run(&config, &out).unwrap().len(), 1);
+        // A full disk: appending a run is an error naming the file (the workers stop the study
+        // on it, keeping what was written).
+        let result = run(&config, &out).unwrap().remove(0);
+        let disk = std::fs::OpenOptions::new()
+            .append(true)
+            .open("/dev/full")
+            .unwrap();
+        let err = append(&Mutex::new(disk), &result, &out.join("runs.jsonl")).unwrap_err();
+        let err = format!("{err:#}");
+        assert!(err.contains("runs.jsonl") && err.contains("space"), "{err}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn the_default_folder_is_named_after_the_config_file() {
+        assert_eq!(
+            default_out(Path::new("configs/study-a-sqa.toml")),
+            PathBuf::from("results/study-a-sqa")
+        );
     }
 
     #[test]
