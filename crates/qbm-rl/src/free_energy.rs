@@ -5,8 +5,11 @@
 //! ```text
 //! <H_eff> = mean over reads of H_eff(c)
 //! S       = -sum_c P(c) ln P(c),      P(c) the empirical frequency of the distinct stacks
-//! F       = <H_eff> - S / beta,       Q = -F
+//! F       = <H_eff> - S / beta
 //! ```
+//!
+//! (`H_eff` of whichever problem is passed in; which one, and the sign that makes it a Q-value,
+//! is the [`QModel`](crate::QModel)'s choice.)
 //!
 //! Natural logarithms by default; [`LogBase::Ten`] computes `S` with base-10 logarithms as the
 //! paper's code did (its `beta` then acts as `beta ln 10` on the entropy term; its `w_plus` used
@@ -49,7 +52,8 @@ pub struct FreeEnergy {
 }
 
 impl FreeEnergy {
-    /// The Q-value, `-F`.
+    /// `-F`: the Q-value under [`QModel::MinusFreeEnergy`](crate::QModel::MinusFreeEnergy)
+    /// (the other models' Q-values come from [`ClampedQbm::q_value`](crate::ClampedQbm::q_value)).
     pub fn q(&self) -> f64 {
         -self.value
     }

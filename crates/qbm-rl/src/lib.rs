@@ -3,8 +3,11 @@
 //! * [`ClampedQbm`] on a [`QbmLayout`] (hidden units on a Chimera graph, the paper's coupling
 //!   pattern or full coupling): clamping a state-action input gives an Ising problem for any
 //!   [`ising_model::Sampler`];
-//! * [`FreeEnergy`]: the estimate `F = <H_eff> - S / beta` from samples (natural logs), the
-//!   Q-value `-F`, and the sample means of the TD update;
+//! * [`QModel`]: what the annealer samples for a Q-value and which free energy Q is (the paper's
+//!   `-F(H)`, the authors' code's negated sampling, and the self-consistent `F(-H)`, the
+//!   default); [`ClampedQbm::q_value`] computes it;
+//! * [`FreeEnergy`]: the estimate `F = <H_eff> - S / beta` from samples (natural or base-10
+//!   logs, [`LogBase`]) and the sample means of the TD update;
 //! * [`FerlAgent`]: FERL Q-learning (epsilon-greedy, target QBM with Polyak updates, replay),
 //!   with [`ReplayBuffer`] and [`linear_schedule`];
 //! * [`DqnAgent`]: the classical twin (Stable-Baselines3's DQN) on our own [`Mlp`] and [`Adam`].
