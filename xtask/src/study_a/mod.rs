@@ -184,6 +184,30 @@ fn label(config: &StudyConfig, algorithm: &str) -> String {
 
 /// Checks every algorithm name and resolves every FERL setup, before anything is written.
 fn check(config: &StudyConfig) -> anyhow::Result<()> {
+    for (field, empty) in [
+        ("algorithms", config.algorithms.is_empty()),
+        ("replay", config.replay.is_empty()),
+        ("training_steps", config.training_steps.is_empty()),
+    ] {
+        if empty {
+            bail!("{field} is empty: a study needs at least one");
+        }
+    }
+    for (field, value) in [
+        ("runs", config.runs),
+        ("optimality_states", config.optimality_states),
+        ("dqn_max_steps", config.dqn_max_steps),
+    ] {
+        if value == 0 {
+            bail!("{field} = 0: must be at least 1");
+        }
+    }
+    if config.training_steps.contains(&0) {
+        bail!(
+            "training_steps = {:?}: every length must be at least 1",
+            config.training_steps
+        );
+    }
     for name in config.plans.keys() {
         if !config.algorithms.contains(name) {
             bail!(
@@ -844,5 +868,13 @@ mod tests {
         assert!(err.contains("ferl-honest") && err.contains("tau"), "{err}");
         let err = bad(&|c| c.algorithms.push("ferl-missing".into()));
         assert!(err.contains("\"missing\""), "{err}");
+        // An empty study, or one that would score nothing, is an error, not a summary.
+        assert!(bad(&|c| c.runs = 0).contains("runs = 0"));
+        assert!(bad(&|c| c.optimality_states = 0).contains("optimality_states = 0"));
+        assert!(bad(&|c| c.training_steps.clear()).contains("training_steps is empty"));
+        assert!(bad(&|c| c.algorithms.clear()).contains("algorithms is empty"));
+        assert!(bad(&|c| c.dqn_max_steps = 0).contains("dqn_max_steps = 0"));
+        let err = bad(&|c| c.ferl.clip = f64::NAN);
+        assert!(err.contains("clip"), "{err}");
     }
 }
