@@ -562,7 +562,12 @@ mod tests {
         // The online QBM is drawn first either way: only the target differs.
         assert_eq!(own.qbm().weights().len(), copy.qbm().weights().len());
         assert_ne!(own.target_qbm().weights(), own.qbm().weights());
-        assert!(own.target_qbm().weights().iter().any(|w| w.abs() > 1.0));
+        // weight_scale bounds both: uniform in [-5, 5], so (52 weights) some beyond 4 (the chance
+        // of none is 0.8^52 ~ 1e-5 per QBM).
+        for qbm in [own.qbm(), own.target_qbm()] {
+            assert!(qbm.weights().iter().all(|w| w.abs() <= 5.0));
+            assert!(qbm.weights().iter().any(|w| w.abs() > 4.0));
+        }
     }
 
     #[test]
