@@ -5,8 +5,15 @@
 //! ```text
 //! <H_eff> = mean over reads of H_eff(c)
 //! S       = -sum_c P(c) ln P(c),      P(c) the empirical frequency of the distinct stacks
-//! F       = <H_eff> - S / beta
+//! F       = <H_eff> - S / beta - ln(A^(n N_r)) / beta
 //! ```
+//!
+//! The last term is the Suzuki-Trotter normalisation ([`TrotterHamiltonian::ln_prefactor`]): with
+//! it `F` estimates the quantum free energy `-ln Tr exp(-beta H) / beta`, not only the replica
+//! sum's. It does not depend on the state or the weights, but a TD target sees it: for 16 hidden
+//! units, 5 replicas, `beta = Gamma = 0.5` it is +239.5, the mean size of the replica coupling
+//! term `-w_plus sum s s` it cancels. It is 0 for one replica without a field (SA), and taken
+//! as 0 for several replicas without a field, where the replicas are independent reads.
 //!
 //! (`H_eff` of whichever problem is passed in; which one, and the sign that makes it a Q-value,
 //! is the [`QModel`](crate::QModel)'s choice.)
@@ -39,12 +46,14 @@ pub enum LogBase {
 /// The estimate and the sample means the TD update uses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FreeEnergy {
-    /// `F = <H_eff> - S / beta`.
+    /// `F = <H_eff> - S / beta + trotter_constant`.
     pub value: f64,
     /// `<H_eff>`.
     pub mean_energy: f64,
     /// `S`, in the estimate's [`LogBase`].
     pub entropy: f64,
+    /// `-ln_prefactor / beta`, the Suzuki-Trotter normalisation (natural log).
+    pub trotter_constant: f64,
     /// `<h_j>` over reads and replicas, per hidden unit.
     pub mean_hidden: Vec<f64>,
     /// `<h_j h_k>` over reads and replicas, per hidden pair of the layout.
@@ -119,10 +128,16 @@ impl FreeEnergy {
                 }
             })
             .sum::<f64>();
+        let trotter_constant = if replicas > 1 && gamma == 0.0 {
+            0.0
+        } else {
+            -trotter.ln_prefactor()? / beta
+        };
         Ok(FreeEnergy {
-            value: mean_energy - entropy / beta,
+            value: mean_energy - entropy / beta + trotter_constant,
             mean_energy,
             entropy,
+            trotter_constant,
             mean_hidden,
             mean_hidden_pairs,
         })

@@ -198,8 +198,9 @@ impl ClampedQbm {
 /// * [`NegatedSampling`](QModel::NegatedSampling): the paper authors' code. The annealer gets
 ///   the negated problem `E'` (their SPIN model `h_j = +sum w v`, `J = +w`, handed as its QUBO to
 ///   an annealer that turns it back into the same Ising problem) and the samples are evaluated
-///   with `H`: `Q = -<H_eff> + S / beta = <E'_eff> + S / beta`, about `min E' + S / beta` at low
-///   temperature. Not the free energy of anything sampled; kept to reproduce their numbers.
+///   with `H`: `Q = -<H_eff> + S / beta`, about `min E' + S / beta` at low temperature, without
+///   the Trotter normalisation. Not the free energy of anything sampled; kept to reproduce their
+///   numbers.
 /// * [`FreeEnergyOfNegated`](QModel::FreeEnergyOfNegated): the self-consistent counterpart of
 ///   the authors' model: sample `exp(-beta E')`, `Q = F(E') = <E'_eff> - S / beta`, so that
 ///   `dQ/dw = <dE'/dw>` exactly; `Q <= min E' <= 0`.
@@ -282,8 +283,13 @@ impl ClampedQbm {
         };
         let estimate =
             crate::FreeEnergy::estimate_in(evaluated, &samples, beta, gamma, pairs, log)?;
+        // The authors' code had no Trotter normalisation in its free energy.
+        let value = match model {
+            QModel::NegatedSampling => estimate.value - estimate.trotter_constant,
+            QModel::MinusFreeEnergy | QModel::FreeEnergyOfNegated => estimate.value,
+        };
         Ok(QValue {
-            q: sign * estimate.value,
+            q: sign * value,
             estimate,
         })
     }

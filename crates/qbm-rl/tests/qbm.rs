@@ -295,3 +295,52 @@ fn free_energy_of_negated_is_the_exact_free_energy_and_its_gradient() {
         );
     }
 }
+
+#[test]
+fn with_replicas_the_estimate_is_the_quantum_free_energy() {
+    // Two spins, N_r = 4 (stacks of 8 spins, K = 256), beta = Gamma = 1, equilibrium SQA. The
+    // plug-in identity holds for the replica sum as for any Boltzmann distribution: the estimate
+    // minus the exact replica free energy (with its Trotter normalisation) is KL / beta, in
+    // [0, 3 (K - 1) / (2 R beta)] as above. The normalisation is what makes it the quantum free
+    // energy: with it the estimate is within the Trotter error of the exact -ln Tr e^(-beta H),
+    // without it off by the constant itself.
+    let ising = ising_model::Ising::new(vec![0.3, -0.2], [(0, 1, 0.5)]).unwrap();
+    let (beta, gamma, replicas, reads) = (1.0, 1.0, 4, 200_000);
+    let sampler = Annealer::new(AnnealParameters {
+        precision: Default::default(),
+        num_reads: reads,
+        replicas,
+        steps: 100,
+        sweeps_per_step: 1,
+        sweep: SweepOrder::Sequential,
+        threads: 0,
+        annealing: Annealing::TransverseField {
+            beta,
+            gamma: Schedule::Linear {
+                start: gamma,
+                end: gamma,
+            },
+        },
+    })
+    .unwrap();
+    let samples = ising_model::Sampler::sample(&sampler, &ising, 3).unwrap();
+    let estimate = FreeEnergy::estimate(&ising, &samples, beta, gamma, &[(0, 1)]).unwrap();
+    let trotter = ising_model::TrotterHamiltonian::new(&ising, replicas, beta, gamma).unwrap();
+    let ln_prefactor = trotter.ln_prefactor().unwrap();
+    assert!((estimate.trotter_constant + ln_prefactor / beta).abs() < 1e-12);
+    let replica_f =
+        -(ising_model::exact::replica_ln_partition(&trotter).unwrap() + ln_prefactor) / beta;
+    let excess = estimate.value - replica_f;
+    assert!(
+        excess > -1e-9 && excess < 3.0 * 255.0 / (2.0 * reads as f64 * beta),
+        "{excess}"
+    );
+    let quantum = ising_model::exact::quantum_free_energy(&ising, beta, gamma).unwrap();
+    let with = (estimate.value - quantum).abs();
+    let without = (estimate.value - estimate.trotter_constant - quantum).abs();
+    eprintln!(
+        "F estimate {:.5}, quantum {quantum:.5}; off by {with:.2e} with the normalisation, {without:.3} without",
+        estimate.value
+    );
+    assert!(with < without / 10.0, "{with} vs {without}");
+}
