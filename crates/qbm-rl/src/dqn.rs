@@ -63,6 +63,42 @@ impl Default for DqnConfig {
     }
 }
 
+impl DqnConfig {
+    /// Every value in range, or an error naming the field and the value.
+    fn check(&self) -> Result<()> {
+        for (field, v) in [
+            ("batch_size", self.batch_size),
+            ("buffer_size", self.buffer_size),
+            ("train_freq", self.train_freq),
+            ("target_update_interval", self.target_update_interval),
+        ] {
+            if v == 0 {
+                return Err(invalid(field, "must be at least 1", 0));
+            }
+        }
+        if let Some(i) = self.layers.iter().position(|&w| w == 0) {
+            return Err(invalid(&format!("layers[{i}]"), "must be at least 1", 0));
+        }
+        for (field, v) in [
+            ("discount", self.discount),
+            ("tau", self.tau),
+            ("exploration_fraction", self.exploration_fraction),
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(invalid(field, "must be in [0, 1]", v));
+            }
+        }
+        for (field, v) in [("lr", self.lr), ("max_grad_norm", self.max_grad_norm)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(field, "must be positive and finite", v));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A DQN agent for discrete actions.
 #[derive(Debug, Clone)]
 pub struct DqnAgent {
@@ -81,13 +117,7 @@ impl DqnAgent {
         num_actions: usize,
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
-        if config.batch_size == 0 || config.train_freq == 0 || config.target_update_interval == 0 {
-            return Err(invalid(
-                "batch_size, train_freq, target_update_interval",
-                "must be at least 1",
-                0,
-            ));
-        }
+        config.check()?;
         let mut sizes = vec![state_dim];
         sizes.extend(&config.layers);
         sizes.push(num_actions);
@@ -187,5 +217,68 @@ impl DqnAgent {
             gradient.iter_mut().for_each(|g| *g *= scale);
         }
         self.adam.step(self.q.params_mut(), &gradient);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
+        let bad: [(&str, DqnConfig); 6] = [
+            (
+                "lr",
+                DqnConfig {
+                    lr: f64::NAN,
+                    ..Default::default()
+                },
+            ),
+            (
+                "lr",
+                DqnConfig {
+                    lr: 0.0,
+                    ..Default::default()
+                },
+            ),
+            (
+                "max_grad_norm",
+                DqnConfig {
+                    max_grad_norm: f64::INFINITY,
+                    ..Default::default()
+                },
+            ),
+            (
+                "epsilon_start",
+                DqnConfig {
+                    epsilon_start: 5.0,
+                    ..Default::default()
+                },
+            ),
+            (
+                "layers[1]",
+                DqnConfig {
+                    layers: vec![8, 0],
+                    ..Default::default()
+                },
+            ),
+            (
+                "buffer_size",
+                DqnConfig {
+                    buffer_size: 0,
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (field, config) in bad {
+            let mut rng = crate::agent_rng(1, 0);
+            let err = DqnAgent::new(config, 1, 2, &mut rng)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
+        assert!(DqnAgent::new(DqnConfig::default(), 1, 2, &mut crate::agent_rng(1, 0)).is_ok());
     }
 }

@@ -221,6 +221,10 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
             bail!("[variants.{name}] label must not be empty");
         }
     }
+    if config.algorithms.iter().any(|a| a == "dqn") || config.capacity.is_some() {
+        DqnAgent::new(config.dqn.clone(), 1, 2, &mut agent_rng(0, 0))
+            .context("the [dqn] settings")?;
+    }
     for a in &config.algorithms {
         match a.as_str() {
             "dqn" => {}
@@ -876,5 +880,7 @@ mod tests {
         assert!(bad(&|c| c.dqn_max_steps = 0).contains("dqn_max_steps = 0"));
         let err = bad(&|c| c.ferl.clip = f64::NAN);
         assert!(err.contains("clip"), "{err}");
+        let err = bad(&|c| c.dqn.lr = f64::NAN);
+        assert!(err.contains("[dqn]") && err.contains("lr"), "{err}");
     }
 }
