@@ -7,8 +7,9 @@
 //!   Cai-Macready-Roy heuristic for any graph; chains, chain strength, unembedding.
 //! * [`DWaveSampler`]: an [`ising_model::Sampler`] on a QPU, so every agent and study runs on
 //!   hardware by changing one line of config.
-//! * [`server`]: a SAPI-compatible server on loopback that anneals with `sqa`, with fault
-//!   injection, so that all of the above runs offline and in tests.
+//! * `server` (cargo feature `server`): a SAPI-compatible server on loopback that anneals with
+//!   `sqa`, with fault injection, so that all of the above runs offline and in tests. A plain
+//!   client compiles neither the server (axum) nor the annealer.
 //!
 //! ```no_run
 //! use dwave_client::{Client, ClientConfig, ConfigOptions, Job, SolverFilter};
@@ -31,6 +32,7 @@ pub mod embedding;
 mod error;
 pub mod media;
 mod sampler;
+#[cfg(feature = "server")]
 pub mod server;
 mod solver;
 
