@@ -1,18 +1,46 @@
 //! `cargo xtask experiment NAME`: the paper's studies (being built).
 
+use std::path::Path;
+
 use anyhow::{Context, bail};
 
-/// The studies of the paper, by the name `cargo xtask experiment NAME` takes.
-const EXPERIMENTS: &[(&str, &str)] = &[
+/// How a study runs: its config file and its output folder.
+type RunStudy = fn(&Path, &Path) -> anyhow::Result<()>;
+
+/// The studies of the paper, by the name `cargo xtask experiment NAME` takes: what each is, and
+/// how it runs (`None`: being built). Listing and dispatch both read this one table.
+const EXPERIMENTS: &[(&str, &str, Option<RunStudy>)] = &[
     (
         "study-a",
         "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)",
+        Some(study_a),
     ),
     (
         "study-b",
-        "hybrid actor-critic vs DDPG on the AWAKE electron line",
+        "hybrid actor-critic vs DDPG on the AWAKE electron line (being built)",
+        None,
     ),
 ];
+
+/// Study A from `config_path` into `out`.
+fn study_a(config_path: &Path, out: &Path) -> anyhow::Result<()> {
+    let config = crate::study_a::load(config_path)?;
+    let start = std::time::Instant::now();
+    crate::study_a::run(&config, out).with_context(|| {
+        format!(
+            "study-a with --config {} --out {}",
+            config_path.display(),
+            out.display()
+        )
+    })?;
+    let summary = std::fs::read_to_string(out.join("summary.md"))?;
+    println!(
+        "{summary}\nwritten to {} in {:.0} s",
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
 
 /// Arguments of `experiment`.
 #[derive(clap::Args)]
@@ -31,7 +59,7 @@ pub struct Args {
 /// Prints the studies.
 pub fn list() {
     println!("studies (cargo xtask experiment NAME):");
-    for (name, what) in EXPERIMENTS {
+    for (name, what, _) in EXPERIMENTS {
         println!("  {name:<12} {what}");
     }
     println!(
@@ -41,10 +69,16 @@ pub fn list() {
 
 /// Runs a study.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if !EXPERIMENTS.iter().any(|(n, _)| *n == args.name) {
+    let Some((_, _, runner)) = EXPERIMENTS.iter().find(|(n, _, _)| *n == args.name) else {
         list();
         bail!("unknown experiment {:?}", args.name);
-    }
+    };
+    let Some(runner) = runner else {
+        bail!(
+            "experiment {}: not implemented yet (see the open issues)",
+            args.name
+        );
+    };
     let config_path = args
         .config
         .clone()
@@ -53,25 +87,5 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| crate::study_a::default_out(&config_path));
-    match args.name.as_str() {
-        "study-a" => {
-            let config = crate::study_a::load(&config_path)?;
-            let start = std::time::Instant::now();
-            crate::study_a::run(&config, &out).with_context(|| {
-                format!(
-                    "study-a with --config {} --out {}",
-                    config_path.display(),
-                    out.display()
-                )
-            })?;
-            let summary = std::fs::read_to_string(out.join("summary.md"))?;
-            println!(
-                "{summary}\nwritten to {} in {:.0} s",
-                out.display(),
-                start.elapsed().as_secs_f64()
-            );
-            Ok(())
-        }
-        other => bail!("experiment {other}: not implemented yet (see the open issues)"),
-    }
+    runner(&config_path, &out)
 }

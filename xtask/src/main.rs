@@ -1,11 +1,13 @@
 //! Project automation: `cargo xtask <command>`.
 //!
 //! One module per command: [`experiment`] (the studies of the paper), [`bench_peers`] (the
-//! annealer against the samplers people use today) and [`sapi_serve`] (the local SAPI server).
+//! annealer against the samplers people use today) and [`sapi_serve`] (the local SAPI server);
+//! [`source`] starts the sampler a study's config names, for every study.
 
 mod bench_peers;
 mod experiment;
 mod sapi_serve;
+mod source;
 mod study_a;
 mod svg;
 

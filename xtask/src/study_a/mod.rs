@@ -18,10 +18,9 @@ use beamline_envs::{Env, Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
 use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
 use serde::{Deserialize, Serialize};
 
-mod source;
 mod summary;
 mod variants;
-pub use source::{SampleSource, SamplerChoice};
+pub use crate::source::{SampleSource, SamplerChoice};
 use sqa::AnnealParameters;
 use summary::summarise;
 pub use variants::{Variant, ferl_setup};
