@@ -6,7 +6,7 @@ use beamline_envs::Env;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, invalid};
+use crate::error::{Result, check_counts, check_finite, check_fractions, invalid};
 use crate::ferl::{TrainingLog, argmax};
 use crate::mlp::{Activation, Adam, Mlp};
 use crate::replay::{Interaction, ReplayBuffer, epsilon_greedy, linear_schedule};
@@ -66,36 +66,26 @@ impl Default for DqnConfig {
 impl DqnConfig {
     /// Every value in range, or an error naming the field and the value.
     fn check(&self) -> Result<()> {
-        for (field, v) in [
+        check_counts(&[
             ("batch_size", self.batch_size),
             ("buffer_size", self.buffer_size),
             ("train_freq", self.train_freq),
             ("target_update_interval", self.target_update_interval),
-        ] {
-            if v == 0 {
-                return Err(invalid(field, "must be at least 1", 0));
-            }
-        }
+        ])?;
         if let Some(i) = self.layers.iter().position(|&w| w == 0) {
             return Err(invalid(&format!("layers[{i}]"), "must be at least 1", 0));
         }
-        for (field, v) in [
+        check_fractions(&[
             ("discount", self.discount),
             ("tau", self.tau),
             ("exploration_fraction", self.exploration_fraction),
             ("epsilon_start", self.epsilon_start),
             ("epsilon_end", self.epsilon_end),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(invalid(field, "must be in [0, 1]", v));
-            }
-        }
-        for (field, v) in [("lr", self.lr), ("max_grad_norm", self.max_grad_norm)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(field, "must be positive and finite", v));
-            }
-        }
-        Ok(())
+        ])?;
+        check_finite(
+            &[("lr", self.lr), ("max_grad_norm", self.max_grad_norm)],
+            true,
+        )
     }
 }
 

@@ -37,3 +37,31 @@ pub(crate) fn invalid(field: &str, requirement: &str, value: impl ToString) -> R
         value: value.to_string(),
     }
 }
+
+/// Every `(field, value)` in `[0, 1]` (a probability, a discount, a Polyak factor), or an error
+/// naming the first that is not (NaN included).
+pub(crate) fn check_fractions(fields: &[(&str, f64)]) -> Result<()> {
+    match fields.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+        Some(&(field, v)) => Err(invalid(field, "must be in [0, 1]", v)),
+        None => Ok(()),
+    }
+}
+
+/// Every `(field, value)` finite and at least 0 (`strict`: above 0), or an error naming the
+/// first that is not.
+pub(crate) fn check_finite(fields: &[(&str, f64)], strict: bool) -> Result<()> {
+    let bad = |v: f64| !v.is_finite() || v < 0.0 || (strict && v == 0.0);
+    match fields.iter().find(|(_, v)| bad(*v)) {
+        Some(&(field, v)) if strict => Err(invalid(field, "must be positive and finite", v)),
+        Some(&(field, v)) => Err(invalid(field, "must be non-negative and finite", v)),
+        None => Ok(()),
+    }
+}
+
+/// Every `(field, count)` at least 1, or an error naming the first that is 0.
+pub(crate) fn check_counts(fields: &[(&str, usize)]) -> Result<()> {
+    match fields.iter().find(|(_, v)| *v == 0) {
+        Some(&(field, _)) => Err(invalid(field, "must be at least 1", 0)),
+        None => Ok(()),
+    }
+}

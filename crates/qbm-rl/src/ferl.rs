@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, invalid};
+use crate::error::{Result, check_counts, check_finite, check_fractions, invalid};
 use crate::free_energy::LogBase;
 use crate::qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 use crate::replay::{
@@ -155,50 +155,28 @@ impl Default for FerlConfig {
 
 impl FerlConfig {
     fn check(&self) -> Result<()> {
-        for (field, v) in [
+        check_fractions(&[
             ("discount", self.discount),
             ("exploration_fraction", self.exploration_fraction),
             ("tau", self.tau),
             ("epsilon_start", self.epsilon_start),
             ("epsilon_end", self.epsilon_end),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(invalid(field, "must be in [0, 1]", v));
-            }
-        }
-        for (field, v) in [
-            ("lr_start", self.lr_start),
-            ("lr_end", self.lr_end),
-            ("clip", self.clip),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(invalid(field, "must be non-negative and finite", v));
-            }
-        }
-        if !(self.free_energy_gamma.is_finite() && self.free_energy_gamma >= 0.0) {
-            return Err(invalid(
-                "free_energy_gamma",
-                "must be non-negative and finite",
-                self.free_energy_gamma,
-            ));
-        }
-        if !(self.free_energy_beta.is_finite() && self.free_energy_beta > 0.0) {
-            return Err(invalid(
-                "free_energy_beta",
-                "must be positive and finite",
-                self.free_energy_beta,
-            ));
-        }
-        for (field, v) in [
+        ])?;
+        check_finite(
+            &[
+                ("lr_start", self.lr_start),
+                ("lr_end", self.lr_end),
+                ("clip", self.clip),
+                ("free_energy_gamma", self.free_energy_gamma),
+            ],
+            false,
+        )?;
+        check_finite(&[("free_energy_beta", self.free_energy_beta)], true)?;
+        check_counts(&[
             ("batch_size", self.batch_size),
             ("target_update_every", self.target_update_every),
             ("buffer_size", self.buffer_size),
-        ] {
-            if v == 0 {
-                return Err(invalid(field, "must be at least 1", 0));
-            }
-        }
-        Ok(())
+        ])
     }
 }
 
@@ -559,8 +537,16 @@ mod tests {
             ..FerlConfig::default()
         };
         let (own, _) = agent(independent, 3);
-        // The online QBM is drawn first either way: only the target differs.
-        assert_eq!(own.qbm().weights().len(), copy.qbm().weights().len());
+        // The online QBM is drawn first either way (same seed, same scale): only the target
+        // differs.
+        let (copy5, _) = agent(
+            FerlConfig {
+                weight_scale: 5.0,
+                ..FerlConfig::default()
+            },
+            3,
+        );
+        assert_eq!(own.qbm(), copy5.qbm());
         assert_ne!(own.target_qbm().weights(), own.qbm().weights());
         // weight_scale bounds both: uniform in [-5, 5], so (52 weights) some beyond 4 (the chance
         // of none is 0.8^52 ~ 1e-5 per QBM).
@@ -646,11 +632,15 @@ mod tests {
             let p = sampler.problems();
             assert!(p.len() >= 2 + 3 + 2, "{}", p.len());
             match next_action {
-                NextAction::BeforeUpdate => assert_eq!(&p[2..4], &p[5..7]),
+                NextAction::BeforeUpdate => {
+                    assert!(!p[..2].contains(&p[2]), "the next state's, not the first's");
+                    assert_eq!(&p[2..4], &p[5..7]);
+                }
                 NextAction::AfterUpdate => {
+                    // Right after the first choice comes the update: its current Q is one of
+                    // the two problems just sampled; the next choice sees the updated target.
+                    assert!(p[..2].contains(&p[2]));
                     assert_ne!(&p[3..5], &p[5..7]);
-                    // The next action's problems are the next state's under the updated target.
-                    assert_eq!(p[5].h().len(), 16);
                 }
             }
         }

@@ -202,8 +202,9 @@ impl ClampedQbm {
 ///   the Trotter normalisation. Not the free energy of anything sampled; kept to reproduce their
 ///   numbers.
 /// * [`FreeEnergyOfNegated`](QModel::FreeEnergyOfNegated): the self-consistent counterpart of
-///   the authors' model: sample `exp(-beta E')`, `Q = F(E') = <E'_eff> - S / beta`, so that
-///   `dQ/dw = <dE'/dw>` exactly; `Q <= min E' <= 0`.
+///   the authors' model: sample `exp(-beta E')`, `Q = F(E')` (with the Trotter normalisation
+///   of [`FreeEnergy`](crate::FreeEnergy)), so that `dQ/dw = <dE'/dw>` exactly; with one replica
+///   and no field `Q <= min E' <= 0`, so positive returns need `learn_offset`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum QModel {
@@ -251,11 +252,7 @@ impl ClampedQbm {
     /// negation (every bias and coupling with the opposite sign, bit for bit).
     pub fn sampled_problem(&self, visible: &[f64], model: QModel) -> Result<Ising> {
         let problem = self.clamp(visible)?;
-        if model.samples_negated() {
-            negated(&problem)
-        } else {
-            Ok(problem)
-        }
+        Ok(negated_for(&problem, model)?.unwrap_or(problem))
     }
 
     /// The Q-value of `visible` under `model`: anneals [`sampled_problem`](Self::sampled_problem)
@@ -270,16 +267,13 @@ impl ClampedQbm {
         log: crate::LogBase,
     ) -> Result<QValue> {
         let clamped = self.clamp(visible)?;
-        let sampled = if model.samples_negated() {
-            negated(&clamped)?
-        } else {
-            clamped.clone()
-        };
-        let samples = sampler.sample(&sampled, seed)?;
+        let negated = negated_for(&clamped, model)?;
+        let sampled = negated.as_ref().unwrap_or(&clamped);
+        let samples = sampler.sample(sampled, seed)?;
         let pairs = &self.layout.hidden_pairs;
         let (evaluated, sign) = match model {
             QModel::MinusFreeEnergy | QModel::NegatedSampling => (&clamped, -1.0),
-            QModel::FreeEnergyOfNegated => (&sampled, 1.0),
+            QModel::FreeEnergyOfNegated => (sampled, 1.0),
         };
         let estimate =
             crate::FreeEnergy::estimate_in(evaluated, &samples, beta, gamma, pairs, log)?;
@@ -327,9 +321,15 @@ impl ClampedQbm {
     }
 }
 
-/// `problem` with every bias and coupling negated (the offset too).
-fn negated(problem: &Ising) -> Result<Ising> {
+/// The negation of the clamped `problem` (every bias and coupling, and the offset, with the
+/// opposite sign) where `model` samples it, `None` where it samples `problem` itself.
+fn negated_for(problem: &Ising, model: QModel) -> Result<Option<Ising>> {
+    if !model.samples_negated() {
+        return Ok(None);
+    }
     let h = problem.h().iter().map(|h| -h).collect();
     let couplings = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
-    Ok(Ising::new(h, couplings)?.with_offset(-problem.offset())?)
+    Ok(Some(
+        Ising::new(h, couplings)?.with_offset(-problem.offset())?,
+    ))
 }
