@@ -243,21 +243,34 @@ impl Tt24 {
     /// optimal action is the one that moves the beam towards the target centre (for `x > 0`,
     /// action 1). States inside the objective region are not counted.
     pub fn optimality(&self, states: usize, mut policy: impl FnMut(&[f64]) -> usize) -> f64 {
-        let (mut counted, mut optimal) = (0usize, 0usize);
+        self.grid_share(states, |_, observation, angle| {
+            let best = if angle > 0.0 { 1 } else { 0 };
+            policy(&[observation]) == best
+        })
+    }
+
+    /// Observation `k` of the optimality grid of `states` evenly spread over the box.
+    fn grid_observation(k: usize, states: usize) -> f64 {
+        -1.0 + 2.0 * (k as f64 + 0.5) / states as f64
+    }
+
+    /// The share of the grid's states outside the objective region for which `right(k,
+    /// observation, angle)` holds (1 if there are none).
+    fn grid_share(&self, states: usize, mut right: impl FnMut(usize, f64, f64) -> bool) -> f64 {
+        let (mut counted, mut hits) = (0usize, 0usize);
         for k in 0..states {
-            let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
+            let observation = Self::grid_observation(k, states);
             let angle = self.angle_of_observation(observation);
             if self.reached(angle) {
                 continue;
             }
             counted += 1;
-            let best = if angle > 0.0 { 1 } else { 0 };
-            optimal += usize::from(policy(&[observation]) == best);
+            hits += usize::from(right(k, observation, angle));
         }
         if counted == 0 {
             1.0
         } else {
-            optimal as f64 / counted as f64
+            hits as f64 / counted as f64
         }
     }
 }
@@ -290,8 +303,8 @@ impl Tt24 {
     ) -> Vec<Option<usize>> {
         (0..states)
             .map(|k| {
-                let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
-                self.optimal_action_at(self.angle_of_observation(observation), discount, terminals)
+                let angle = self.angle_of_observation(Self::grid_observation(k, states));
+                self.optimal_action_at(angle, discount, terminals)
             })
             .collect()
     }
@@ -299,10 +312,9 @@ impl Tt24 {
     fn optimal_action_at(&self, angle: f64, discount: f64, terminals: Terminals) -> Option<usize> {
         let kick = self.config.kick_urad * 1e-6;
         let half = (3.0 * self.angle_of_observation(1.0) / kick).ceil() as i64 + 1;
-        let lattice: Vec<f64> = (-half..=half).map(|k| angle + k as f64 * kick).collect();
-        // Reward and whether the episode ends on arriving at lattice index j, for j in -1..=n
-        // (stored at j + 1), computed once.
-        let n = lattice.len();
+        // Lattice index i is the angle `angle + (i - half) kick`, i in 0..n. Reward and whether
+        // the episode ends on arriving at index j, for j in -1..=n (stored at j + 1), once.
+        let n = (2 * half + 1) as usize;
         let arrivals: Vec<(f64, bool)> = (-1..=n as i64)
             .map(|j| {
                 let a = angle + (j - half) as f64 * kick;
@@ -357,21 +369,10 @@ impl Tt24 {
         mut policy: impl FnMut(&[f64]) -> usize,
     ) -> f64 {
         let best = self.optimal_actions(states, discount, terminals);
-        let (mut counted, mut optimal) = (0usize, 0usize);
-        for (k, best) in best.into_iter().enumerate() {
-            let observation = -1.0 + 2.0 * (k as f64 + 0.5) / states as f64;
-            if self.reached(self.angle_of_observation(observation)) {
-                continue;
-            }
-            counted += 1;
+        self.grid_share(states, |k, observation, _| {
             let chosen = policy(&[observation]);
-            optimal += usize::from(best.is_none_or(|b| b == chosen));
-        }
-        if counted == 0 {
-            1.0
-        } else {
-            optimal as f64 / counted as f64
-        }
+            best[k].is_none_or(|b| b == chosen)
+        })
     }
 }
 

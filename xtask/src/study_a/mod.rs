@@ -462,7 +462,8 @@ fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
                     |(a, b)| format!("`{a}` there, `{b}` here"),
                 );
             bail!(
-                "{} holds the runs of another config (hash {}, this one {}; first difference:                  {differs}); resume it with its own config or choose another --out",
+                "{} holds the runs of another config (hash {}, this one {}; first difference: \
+                 {differs}); resume it with its own config or choose another --out",
                 out.display(),
                 fingerprint(&stored),
                 fingerprint(resolved)
@@ -472,7 +473,8 @@ fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             if std::fs::metadata(out.join("runs.jsonl")).is_ok_and(|m| m.len() > 0) {
                 bail!(
-                    "{} holds runs.jsonl but no config.toml: its runs cannot be told apart from                      another config's; choose another --out",
+                    "{} holds runs.jsonl but no config.toml: its runs cannot be told apart from \
+                     another config's; choose another --out",
                     out.display()
                 );
             }
@@ -757,6 +759,7 @@ mod tests {
             ..config.clone()
         };
         let err = format!("{:#}", run(&other, &out).unwrap_err());
+        assert!(!err.contains("  "), "{err}");
         assert!(
             err.contains("another config") && err.contains("`runs = 1` there, `runs = 2` here"),
             "{err}"

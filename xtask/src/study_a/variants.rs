@@ -99,13 +99,14 @@ mod tests {
     #[test]
     fn an_overlay_replaces_only_its_keys_and_rejects_unknown_ones() {
         let base = FerlConfig::default();
+        assert!(base.bootstrap_terminal && base.lr_start != 0.1);
         let keys: toml::Table =
-            toml::from_str("bootstrap_terminal = true\nlr_start = 0.1").unwrap();
+            toml::from_str("bootstrap_terminal = false\nlr_start = 0.1").unwrap();
         let changed = overlay(&base, &keys).unwrap();
         assert_eq!(
             changed,
             FerlConfig {
-                bootstrap_terminal: true,
+                bootstrap_terminal: false,
                 lr_start: 0.1,
                 ..base.clone()
             }
