@@ -23,7 +23,7 @@ mod variants;
 pub use crate::source::{SampleSource, SamplerChoice};
 use sqa::AnnealParameters;
 use summary::summarise;
-pub use variants::{Variant, ferl_setup};
+pub use variants::{FerlSetup, Variant, ferl_setup};
 
 /// The study's configuration (`configs/study-a.toml`; unknown keys rejected).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -181,8 +181,9 @@ fn label(config: &StudyConfig, algorithm: &str) -> String {
     algorithm.to_owned()
 }
 
-/// Checks every algorithm name and resolves every FERL setup, before anything is written.
-fn check(config: &StudyConfig) -> anyhow::Result<()> {
+/// Checks every algorithm name and resolves every FERL setup, before anything is written; returns
+/// the FERL setups by algorithm name.
+fn check(config: &StudyConfig) -> anyhow::Result<HashMap<String, FerlSetup>> {
     for (field, empty) in [
         ("algorithms", config.algorithms.is_empty()),
         ("replay", config.replay.is_empty()),
@@ -224,6 +225,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
         DqnAgent::new(config.dqn.clone(), 1, 2, &mut agent_rng(0, 0))
             .context("the [dqn] settings")?;
     }
+    let mut setups = HashMap::new();
     for a in &config.algorithms {
         match a.as_str() {
             "dqn" => {}
@@ -231,13 +233,36 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
                 let setup = ferl_setup(config, name)?;
                 sqa::Annealer::new(setup.annealer.clone())
                     .with_context(|| format!("the annealer of {name}"))?;
-                qbm_rl::FerlAgent::new(setup.ferl, 1, 2, &mut agent_rng(0, 0))
+                qbm_rl::FerlAgent::new(setup.ferl.clone(), 1, 2, &mut agent_rng(0, 0))
                     .with_context(|| format!("the settings of {name}"))?;
+                setups.insert(name.to_owned(), setup);
             }
             other => bail!("unknown algorithm {other:?} (ferl, ferl-NAME or dqn)"),
         }
     }
-    Ok(())
+    Ok(setups)
+}
+
+/// A FERL algorithm of a running study: its settings and the started source of its samples.
+struct FerlRun {
+    setup: FerlSetup,
+    source: SampleSource,
+}
+
+/// Starts the sample source of every FERL setup (the config's `sampler`, each its annealer).
+fn start_ferl(
+    config: &StudyConfig,
+    setups: HashMap<String, FerlSetup>,
+) -> anyhow::Result<HashMap<String, FerlRun>> {
+    setups
+        .into_iter()
+        .map(|(name, setup)| {
+            let source =
+                SampleSource::start(config.sampler, &setup.annealer, config.dwave.as_ref())
+                    .with_context(|| format!("starting the sampler of {name}"))?;
+            Ok((name, FerlRun { setup, source }))
+        })
+        .collect()
 }
 
 /// The hidden layers of a `dqn-LxW` name.
@@ -353,7 +378,7 @@ fn optimality(
 
 fn train_one(
     config: &StudyConfig,
-    sources: &HashMap<String, SampleSource>,
+    ferl: &HashMap<String, FerlRun>,
     key: &(String, bool, usize, usize),
 ) -> anyhow::Result<RunResult> {
     let start = Instant::now();
@@ -361,11 +386,8 @@ fn train_one(
     let mut rng = agent_rng(run_seed(config.seed, key), 0);
     let state_dim = if config.variant == "binary" { 8 } else { 1 };
     let ((optimality, return_optimality), log) = match algorithm.as_str() {
-        name if name == "ferl" || variants::variant_name(name).is_some() => {
-            let setup = ferl_setup(config, name)?;
-            let source = sources
-                .get(name)
-                .with_context(|| format!("no sampler started for {name}"))?;
+        name if ferl.contains_key(name) => {
+            let FerlRun { setup, source } = &ferl[name];
             let sampler = source.sampler()?;
             let sampler = sampler.as_ref();
             let mut env = environment(config, &setup.tt24, setup.tt24.max_steps)?;
@@ -501,7 +523,7 @@ fn append(file: &Mutex<std::fs::File>, result: &RunResult, path: &Path) -> anyho
 
 /// Runs (or resumes) the study into `out`.
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    check(config)?;
+    let setups = check(config)?;
     claim(out, &toml::to_string(config)?)?;
     let runs_path = out.join("runs.jsonl");
     let mut results = finished_runs(&runs_path)?;
@@ -529,14 +551,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
             .append(true)
             .open(&runs_path)?,
     );
-    let mut sources = HashMap::new();
-    for a in &config.algorithms {
-        if a == "ferl" || variants::variant_name(a).is_some() {
-            let annealer = ferl_setup(config, a)?.annealer;
-            let source = SampleSource::start(config.sampler, &annealer, config.dwave.as_ref())?;
-            sources.insert(a.clone(), source);
-        }
-    }
+    let ferl = start_ferl(config, setups)?;
     let next = AtomicUsize::new(0);
     let fresh = Mutex::new(Vec::new());
     let failure = Mutex::new(None);
@@ -561,7 +576,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
                     if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
                         break;
                     }
-                    let outcome = train_one(config, &sources, &jobs[i]).and_then(|result| {
+                    let outcome = train_one(config, &ferl, &jobs[i]).and_then(|result| {
                         append(&file, &result, &runs_path)?;
                         Ok(result)
                     });
@@ -679,7 +694,17 @@ mod tests {
         assert!(
             summary.contains("| ours: FERL, paper-code mode (the authors' code), with replay |")
         );
-        assert!(summary.contains("| the authors' code, re-run: FERL with replay"));
+        assert!(summary.contains("| the authors' code, re-run: FERL, with replay"));
+        // The paper's number beside each of its agents and replay settings.
+        for (agent, steps) in [
+            ("FERL, with replay", "10"),
+            ("FERL, without replay", "~100 (10x replay gain)"),
+            ("DQN, with replay", "380"),
+            ("DQN, without replay", "~150000 (400x replay gain)"),
+        ] {
+            let row = format!("| paper: {agent} | - | {steps} |");
+            assert!(summary.contains(&row), "{row}\n{summary}");
+        }
         assert!(summary.contains("## Return optimality"));
         assert!(out.join("capacity.svg").exists());
         assert!(
@@ -797,13 +822,17 @@ mod tests {
         // local server, DWaveSampler, qp encoding, polling, unembedding): identical results.
         let mut config = tiny();
         config.algorithms = vec!["ferl".into()];
+        config.plans.clear();
         config.replay = vec![true];
         config.training_steps = vec![4];
         config.runs = 1;
         let key = ("ferl".to_string(), true, 4, 0);
-        let start = |choice| {
-            let source = SampleSource::start(choice, &config.annealer, None).unwrap();
-            HashMap::from([("ferl".to_string(), source)])
+        let start = |sampler| {
+            let config = StudyConfig {
+                sampler,
+                ..config.clone()
+            };
+            start_ferl(&config, check(&config).unwrap()).unwrap()
         };
         let a = train_one(&config, &start(SamplerChoice::Sqa), &key).unwrap();
         let b = train_one(&config, &start(SamplerChoice::LocalSapi), &key).unwrap();

@@ -110,6 +110,36 @@ const AUTHORS_CODE: &[(usize, f64, f64)] = &[
     (50, 1.0, 0.0),
 ];
 
+/// The paper's steps to reliably reach 100 % (Fig. 6; the appendix for the binary variant), for
+/// its two agents, as the summary quotes them.
+fn paper_steps(variant: &str, algorithm: &str, replay: bool) -> Option<&'static str> {
+    Some(match (variant, algorithm, replay) {
+        ("continuous", "ferl", true) => "10",
+        ("continuous", "dqn", true) => "380",
+        ("continuous", "ferl", false) => "~100 (10x replay gain)",
+        ("continuous", "dqn", false) => "~150000 (400x replay gain)",
+        ("binary", "ferl", _) => "~100",
+        ("binary", "dqn", _) => "~220",
+        _ => return None,
+    })
+}
+
+/// The row of the authors' code as re-run (FERL with replay, continuous variant).
+fn authors_code_row(text: &mut String, columns: &[usize]) {
+    text.push_str(
+        "| the authors' code, re-run: FERL, with replay (10 runs; mean +- standard deviation) |",
+    );
+    for c in columns {
+        match AUTHORS_CODE.iter().find(|p| p.0 == *c) {
+            Some((_, m, sd)) => {
+                let _ = write!(text, " {:.0} +- {:.0} % |", 100.0 * m, 100.0 * sd);
+            }
+            None => text.push_str(" - |"),
+        }
+    }
+    text.push_str(" 20 (100 % at 20 and 50) |\n");
+}
+
 /// The training lengths the summary tables show.
 const COLUMNS: &[usize] = &[3, 5, 10, 20, 40];
 
@@ -164,7 +194,6 @@ impl Summary {
     /// The table of one metric: the paper's and the authors' code's rows (paper metric only),
     /// then ours, one row per algorithm and replay setting.
     fn metric_table(&self, config: &StudyConfig, metric: Metric) -> String {
-        let max_steps = config.training_steps.iter().max().copied().unwrap_or(0);
         let columns: Vec<usize> = {
             let shown: Vec<usize> = COLUMNS
                 .iter()
@@ -195,26 +224,6 @@ impl Summary {
                 " - |".repeat(columns.len())
             );
         };
-        let ferl_with_replay = self
-            .rows
-            .iter()
-            .any(|r| r.algorithm.starts_with("ferl") && r.replay);
-        if metric == Metric::Paper && continuous && ferl_with_replay {
-            paper_row(&mut text, "paper: FERL with replay", "10");
-            let _ = write!(
-                text,
-                "| the authors' code, re-run: FERL with replay (10 runs; mean +- standard deviation) |"
-            );
-            for c in &columns {
-                match AUTHORS_CODE.iter().find(|p| p.0 == *c) {
-                    Some((_, m, sd)) => {
-                        let _ = write!(text, " {:.0} +- {:.0} % |", 100.0 * m, 100.0 * sd);
-                    }
-                    None => text.push_str(" - |"),
-                }
-            }
-            text.push_str(" 20 (100 % at 20 and 50) |\n");
-        }
         for plan in algorithms(config)
             .iter()
             .filter(|p| !p.name.starts_with("dqn-"))
@@ -224,15 +233,16 @@ impl Summary {
                 if self.rows_of(a, replay).next().is_none() {
                     continue;
                 }
-                if a == "dqn" && replay && metric == Metric::Paper && continuous {
-                    paper_row(&mut text, "paper: DQN with replay", "380");
+                let with = if replay { "with" } else { "without" };
+                let paper = paper_steps(&config.variant, a, replay);
+                if let (Metric::Paper, Some(steps)) = (metric, paper) {
+                    let agent = format!("paper: {}, {with} replay", a.to_uppercase());
+                    paper_row(&mut text, &agent, steps);
+                    if continuous && a == "ferl" && replay {
+                        authors_code_row(&mut text, &columns);
+                    }
                 }
-                let _ = write!(
-                    text,
-                    "| ours: {}, {} replay |",
-                    label(config, a),
-                    if replay { "with" } else { "without" }
-                );
+                let _ = write!(text, "| ours: {}, {with} replay |", label(config, a));
                 for c in &columns {
                     match self.rows_of(a, replay).find(|r| r.steps == *c) {
                         Some(r) => {
@@ -246,7 +256,7 @@ impl Summary {
                 let reliable = self.reliable_steps(a, replay, metric).map_or_else(
                     || {
                         let longest = self.rows_of(a, replay).map(|r| r.steps).max();
-                        format!("> {}", longest.unwrap_or(max_steps))
+                        format!("> {}", longest.unwrap_or(0))
                     },
                     |s| s.to_string(),
                 );
