@@ -208,12 +208,25 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<String, FerlSetup>> {
             config.training_steps
         );
     }
-    for name in config.plans.keys() {
+    for (name, plan) in &config.plans {
         if !config.algorithms.contains(name) {
             bail!(
                 "[plans.{name}] names no algorithm of the study ({:?})",
                 config.algorithms
             );
+        }
+        if plan.replay.as_ref().is_some_and(Vec::is_empty) {
+            bail!("[plans.{name}] replay is empty: a plan needs at least one");
+        }
+        for (field, lengths) in [
+            ("training_steps", &plan.training_steps),
+            ("replay_training_steps", &plan.replay_training_steps),
+        ] {
+            if let Some(lengths) = lengths
+                && (lengths.is_empty() || lengths.contains(&0))
+            {
+                bail!("[plans.{name}] {field} = {lengths:?}: needs lengths of at least 1");
+            }
         }
     }
     for (name, variant) in &config.variants {
@@ -911,6 +924,19 @@ mod tests {
         assert!(bad(&|c| c.dqn_max_steps = 0).contains("dqn_max_steps = 0"));
         let err = bad(&|c| c.ferl.clip = f64::NAN);
         assert!(err.contains("clip"), "{err}");
+        let err = bad(&|c| {
+            let plan = c.plans.get_mut("ferl").unwrap();
+            plan.replay_training_steps = Some(vec![3, 0]);
+        });
+        assert!(
+            err.contains("[plans.ferl] replay_training_steps = [3, 0]"),
+            "{err}"
+        );
+        let err = bad(&|c| c.plans.get_mut("ferl-honest").unwrap().training_steps = Some(vec![]));
+        assert!(
+            err.contains("[plans.ferl-honest] training_steps = []"),
+            "{err}"
+        );
         let err = bad(&|c| c.dqn.lr = f64::NAN);
         assert!(err.contains("[dqn]") && err.contains("lr"), "{err}");
     }
