@@ -23,6 +23,21 @@ pub trait Sampler: Send + Sync {
     /// Samples `problem`. Samplers that can be seeded (simulated annealers) are deterministic in
     /// `seed`: the same problem and seed give the same [`SampleSet`]; hardware ignores it.
     fn sample(&self, problem: &Ising, seed: u64) -> std::result::Result<SampleSet, SamplerError>;
+
+    /// Samples every `(problem, seed)` of `problems`, answers in the same order: what
+    /// [`sample`](Sampler::sample) gives for each, whatever the batching. The default samples
+    /// them one by one; samplers with a cheaper way (one remote submission for all, threads)
+    /// override it. Each problem keeps its own seed, so a batch gives the numbers of the same
+    /// calls made one at a time.
+    fn sample_batch(
+        &self,
+        problems: &[(&Ising, u64)],
+    ) -> std::result::Result<Vec<SampleSet>, SamplerError> {
+        problems
+            .iter()
+            .map(|&(problem, seed)| self.sample(problem, seed))
+            .collect()
+    }
 }
 
 /// A sampler's failure, whatever the sampler: its name and its own error as the source.

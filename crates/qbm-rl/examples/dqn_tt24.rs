@@ -2,7 +2,7 @@
 //! `cargo run --release -p qbm-rl --example dqn_tt24 -- STEPS`.
 
 use beamline_envs::{Tt24, Tt24Config, Tt24Optics};
-use qbm_rl::{DqnAgent, DqnConfig, agent_rng};
+use qbm_rl::{DqnAgent, DqnConfig, Trainer, agent_rng};
 
 fn main() -> anyhow::Result<()> {
     let steps: usize = std::env::args().nth(1).map_or(Ok(400), |s| s.parse())?;
@@ -14,7 +14,7 @@ fn main() -> anyhow::Result<()> {
         };
         let mut env = Tt24::new(Tt24Optics::paper()?, config)?;
         let mut agent = DqnAgent::new(DqnConfig::default(), 1, 2, &mut rng)?;
-        agent.train(&mut env, steps, &mut rng)?;
+        Trainer::new(&mut env, steps).train(&mut agent, &mut rng, &mut ())?;
         let optimality = env.optimality(200, |s| agent.greedy_action(s));
         println!(
             "run {run}: optimality {optimality:.3} ({} parameters)",

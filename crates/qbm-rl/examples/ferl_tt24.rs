@@ -4,7 +4,7 @@
 //! `ONLINE` (read action choices and current Q from the online QBM) vary the settings.
 
 use beamline_envs::Tt24;
-use qbm_rl::{FerlAgent, FerlConfig, agent_rng};
+use qbm_rl::{FerlAgent, FerlConfig, Trainer, agent_rng};
 use sqa::{AnnealParameters, Annealer};
 
 fn main() -> anyhow::Result<()> {
@@ -33,10 +33,10 @@ fn main() -> anyhow::Result<()> {
         let mut rng = agent_rng(2022, run);
         let mut env = Tt24::paper()?;
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
-        let log = agent.train(&mut env, &sampler, steps, &mut rng)?;
-        let optimality = env.optimality(200, |s| {
-            agent.greedy_action(s, &sampler, &mut rng).unwrap_or(0)
-        });
+        let mut trainer = Trainer::new(&mut env, steps).with_sampler(&sampler);
+        let log = trainer.train(&mut agent, &mut rng, &mut ())?;
+        let mut policy = trainer.policy(&mut agent, &mut rng);
+        let optimality = Tt24::paper()?.optimality(200, |s| policy.discrete(s).unwrap_or(0));
         println!(
             "run {run}: {} steps, {} episodes, {} anneals, optimality {:.3}",
             log.steps, log.episodes, log.anneals, optimality

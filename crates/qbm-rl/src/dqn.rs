@@ -2,14 +2,15 @@
 //! target network updated by Polyak averaging every `target_update_interval` steps, a linear
 //! epsilon schedule, `learning_starts` and `train_freq`, gradient norm clipping.
 
-use beamline_envs::Env;
+use beamline_envs::Action;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
+use crate::agent::{Agent, Context, Progress, discrete};
 use crate::error::{Result, check_counts, check_finite, check_fractions, invalid};
-use crate::ferl::{TrainingLog, argmax};
+use crate::ferl::argmax;
 use crate::mlp::{Activation, Adam, Mlp};
-use crate::replay::{Interaction, ReplayBuffer, epsilon_greedy, linear_schedule};
+use crate::replay::{ReplayBuffer, Transition, epsilon_greedy, linear_schedule};
 
 /// Settings of a DQN agent (TOML, unknown keys rejected). Defaults: the paper authors' code.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -89,7 +90,8 @@ impl DqnConfig {
     }
 }
 
-/// A DQN agent for discrete actions.
+/// A DQN agent for discrete actions; it implements [`Agent`] (train it with a
+/// [`Trainer`](crate::Trainer)).
 #[derive(Debug, Clone)]
 pub struct DqnAgent {
     config: DqnConfig,
@@ -97,7 +99,10 @@ pub struct DqnAgent {
     target: Mlp,
     adam: Adam,
     num_actions: usize,
+    buffer: ReplayBuffer,
 }
+
+const NAME: &str = "DQN";
 
 impl DqnAgent {
     /// A fresh agent.
@@ -108,6 +113,9 @@ impl DqnAgent {
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
         config.check()?;
+        if num_actions < 2 {
+            return Err(invalid("num_actions", "must be at least 2", num_actions));
+        }
         let mut sizes = vec![state_dim];
         sizes.extend(&config.layers);
         sizes.push(num_actions);
@@ -119,6 +127,7 @@ impl DqnAgent {
             target: q.clone(),
             q,
             adam,
+            buffer: ReplayBuffer::new(config.buffer_size),
             config,
             num_actions,
         })
@@ -134,44 +143,9 @@ impl DqnAgent {
         argmax(self.q.forward(state, 1))
     }
 
-    /// Trains for `steps` environment steps.
-    pub fn train(
-        &mut self,
-        env: &mut dyn Env,
-        steps: usize,
-        rng: &mut Xoshiro256PlusPlus,
-    ) -> Result<TrainingLog> {
-        let mut log = TrainingLog::default();
-        let mut buffer = ReplayBuffer::new(self.config.buffer_size);
-        let mut interaction = Interaction::default();
-        for t in 0..steps {
-            let c = &self.config;
-            let epsilon = linear_schedule(
-                c.epsilon_start,
-                c.epsilon_end,
-                c.exploration_fraction,
-                t,
-                steps,
-            );
-            let n = self.num_actions;
-            interaction.step(env, &mut buffer, rng, |s, rng| {
-                epsilon_greedy(epsilon, n, rng, |_| Ok(self.greedy_action(s)))
-            })?;
-            if t + 1 > self.config.learning_starts && (t + 1) % self.config.train_freq == 0 {
-                self.learn(&buffer, rng);
-            }
-            if (t + 1) % self.config.target_update_interval == 0 {
-                self.target.polyak_towards(&self.q, self.config.tau);
-            }
-            log.steps += 1;
-        }
-        log.episodes = interaction.episodes;
-        Ok(log)
-    }
-
     /// One gradient step on the Huber loss of a batch.
-    fn learn(&mut self, buffer: &ReplayBuffer, rng: &mut Xoshiro256PlusPlus) {
-        let batch = buffer.sample(self.config.batch_size, rng);
+    fn learn(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<()> {
+        let batch = self.buffer.sample(self.config.batch_size, rng);
         let (n, dim) = (batch.len(), self.q.input_size());
         let next: Vec<f64> = batch
             .iter()
@@ -196,7 +170,7 @@ impl DqnAgent {
         // Huber loss (delta 1), mean over the batch: dL/dq = clip(q - target, -1, 1) / n.
         let mut output_gradient = vec![0.0; q.len()];
         for (k, (t, target)) in batch.iter().zip(&targets).enumerate() {
-            let i = k * self.num_actions + t.action;
+            let i = k * self.num_actions + discrete(&t.action, NAME, self.num_actions)?;
             output_gradient[i] = (q[i] - target).clamp(-1.0, 1.0) / n as f64;
         }
         let mut gradient = vec![0.0; self.q.num_params()];
@@ -207,6 +181,49 @@ impl DqnAgent {
             gradient.iter_mut().for_each(|g| *g *= scale);
         }
         self.adam.step(self.q.params_mut(), &gradient);
+        Ok(())
+    }
+}
+
+impl Agent for DqnAgent {
+    fn name(&self) -> &str {
+        NAME
+    }
+
+    fn act(&mut self, state: &[f64], progress: Progress, cx: &mut Context<'_>) -> Result<Action> {
+        let c = &self.config;
+        let epsilon = linear_schedule(
+            c.epsilon_start,
+            c.epsilon_end,
+            c.exploration_fraction,
+            progress.step,
+            progress.total,
+        );
+        let n = self.num_actions;
+        let action = epsilon_greedy(epsilon, n, cx.rng, |_| Ok(self.greedy_action(state)))?;
+        Ok(Action::Discrete(action))
+    }
+
+    fn observe(
+        &mut self,
+        transition: Transition,
+        progress: Progress,
+        cx: &mut Context<'_>,
+    ) -> Result<()> {
+        discrete(&transition.action, NAME, self.num_actions)?;
+        self.buffer.push(transition);
+        let t = progress.step + 1;
+        if t > self.config.learning_starts && t.is_multiple_of(self.config.train_freq) {
+            self.learn(cx.rng)?;
+        }
+        if t.is_multiple_of(self.config.target_update_interval) {
+            self.target.polyak_towards(&self.q, self.config.tau);
+        }
+        Ok(())
+    }
+
+    fn greedy(&mut self, state: &[f64], _cx: &mut Context<'_>) -> Result<Action> {
+        Ok(Action::Discrete(self.greedy_action(state)))
     }
 }
 

@@ -1,17 +1,17 @@
 //! FERL Q-learning: the Q-function is the negative free energy of a clamped QBM.
 
-use beamline_envs::Env;
+use beamline_envs::Action;
 use ising_model::Sampler;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
+use crate::agent::{Agent, Context, Progress, discrete};
 use crate::error::{Result, check_counts, check_finite, check_fractions, invalid};
 use crate::free_energy::LogBase;
 use crate::qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 use crate::replay::{
-    Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at,
-    paper_code_epsilon,
+    ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at, paper_code_epsilon,
 };
 
 /// How the target QBM starts.
@@ -180,7 +180,8 @@ impl FerlConfig {
     }
 }
 
-/// A FERL Q-learning agent for discrete actions.
+/// A FERL Q-learning agent for discrete actions; it implements [`Agent`] (train it with a
+/// [`Trainer`](crate::Trainer)).
 #[derive(Debug, Clone)]
 pub struct FerlAgent {
     config: FerlConfig,
@@ -189,18 +190,12 @@ pub struct FerlAgent {
     offset: f64,
     target_offset: f64,
     num_actions: usize,
+    buffer: ReplayBuffer,
+    /// The next step's action, when chosen before the update.
+    chosen: Option<usize>,
 }
 
-/// What training reports.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct TrainingLog {
-    /// Environment steps taken.
-    pub steps: usize,
-    /// Episodes finished.
-    pub episodes: usize,
-    /// Sampler calls (anneals) made.
-    pub anneals: usize,
-}
+const NAME: &str = "FERL";
 
 impl FerlAgent {
     /// A fresh agent for `state_dim` observations and `num_actions` discrete actions (encoded as
@@ -230,10 +225,12 @@ impl FerlAgent {
         Ok(FerlAgent {
             target,
             online,
+            buffer: ReplayBuffer::new(config.buffer_size),
             config,
             num_actions,
             offset: 0.0,
             target_offset: 0.0,
+            chosen: None,
         })
     }
 
@@ -262,28 +259,23 @@ impl FerlAgent {
         }
     }
 
-    fn point(&self) -> (f64, f64) {
-        (self.config.free_energy_beta, self.config.free_energy_gamma)
-    }
-
+    /// Q-values of `inputs` (visible units and anneal seeds) from `qbm`, in one sampler batch.
     fn evaluate(
         &self,
         qbm: &ClampedQbm,
-        state: &[f64],
-        action: usize,
+        inputs: &[(Vec<f64>, u64)],
         sampler: &dyn Sampler,
-        seed: u64,
-    ) -> Result<QValue> {
-        let visible = self.visible(state, action);
+    ) -> Result<Vec<QValue>> {
         let c = &self.config;
-        qbm.q_value(
-            &visible,
-            sampler,
-            seed,
-            self.point(),
-            c.q_model,
-            c.entropy_log,
-        )
+        let point = (c.free_energy_beta, c.free_energy_gamma);
+        qbm.q_values(inputs, sampler, point, c.q_model, c.entropy_log)
+    }
+
+    /// Every action's visible units in `state`, each with a seed from `rng`.
+    fn action_inputs(&self, state: &[f64], rng: &mut Xoshiro256PlusPlus) -> Vec<(Vec<f64>, u64)> {
+        (0..self.num_actions)
+            .map(|a| (self.visible(state, a), rng.random()))
+            .collect()
     }
 
     /// Q-values of every action in `state`, from the QBM the configuration reads them from.
@@ -294,9 +286,9 @@ impl FerlAgent {
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Vec<f64>> {
         let (qbm, offset) = self.reader();
-        (0..self.num_actions)
-            .map(|a| Ok(self.evaluate(qbm, state, a, sampler, rng.random())?.q + offset))
-            .collect()
+        let inputs = self.action_inputs(state, rng);
+        let values = self.evaluate(qbm, &inputs, sampler)?;
+        Ok(values.iter().map(|v| v.q + offset).collect())
     }
 
     /// The greedy action (ties to the lowest index).
@@ -337,100 +329,164 @@ impl FerlAgent {
         }
     }
 
-    /// An epsilon-greedy action in `state`; counts its anneals into `log`.
-    fn explore(
-        &self,
-        state: &[f64],
-        epsilon: f64,
-        sampler: &dyn Sampler,
-        rng: &mut Xoshiro256PlusPlus,
-        log: &mut TrainingLog,
-    ) -> Result<usize> {
-        epsilon_greedy(epsilon, self.num_actions, rng, |rng| {
-            log.anneals += self.num_actions;
+    /// An epsilon-greedy action in `state`.
+    fn explore(&self, state: &[f64], epsilon: f64, cx: &mut Context<'_>) -> Result<usize> {
+        let sampler = cx.sampler(NAME)?;
+        epsilon_greedy(epsilon, self.num_actions, cx.rng, |rng| {
             self.greedy_action(state, sampler, rng)
         })
     }
 
-    /// Trains for `steps` environment steps.
-    pub fn train(
-        &mut self,
-        env: &mut dyn Env,
-        sampler: &dyn Sampler,
-        steps: usize,
-        rng: &mut Xoshiro256PlusPlus,
-    ) -> Result<TrainingLog> {
-        let mut log = TrainingLog::default();
-        let mut buffer = ReplayBuffer::new(self.config.buffer_size);
-        let mut interaction = Interaction::default();
-        let mut chosen: Option<usize> = None;
-        for t in 0..steps {
-            let (epsilon, lr) = self.schedules(t, steps);
-            interaction.step(env, &mut buffer, rng, |s, rng| match chosen.take() {
-                Some(action) => Ok(action),
-                None => self.explore(s, epsilon, sampler, rng, &mut log),
-            })?;
-            if self.config.next_action == NextAction::BeforeUpdate
-                && let Some(next) = interaction.current()
-            {
-                chosen = Some(self.explore(next, epsilon, sampler, rng, &mut log)?);
-            }
-            log.anneals += self.learn(&buffer, sampler, lr, rng)?;
-            if (t + 1) % self.config.target_update_every == 0 {
-                self.target.polyak_towards(&self.online, self.config.tau);
-                self.target_offset =
-                    (1.0 - self.config.tau) * self.target_offset + self.config.tau * self.offset;
-            }
-            log.steps += 1;
-        }
-        log.episodes = interaction.episodes;
-        Ok(log)
-    }
-
-    /// One TD update over a batch (or the latest transition); returns the anneals made.
-    fn learn(
-        &mut self,
-        buffer: &ReplayBuffer,
-        sampler: &dyn Sampler,
-        lr: f64,
-        rng: &mut Xoshiro256PlusPlus,
-    ) -> Result<usize> {
+    /// One TD update over a batch of replay (or the latest transition).
+    fn learn(&mut self, lr: f64, cx: &mut Context<'_>) -> Result<()> {
         let batch: Vec<Transition> = if self.config.replay {
-            buffer
-                .sample_distinct(self.config.batch_size, rng)
+            self.buffer
+                .sample_distinct(self.config.batch_size, cx.rng)
                 .into_iter()
                 .cloned()
                 .collect()
         } else {
-            buffer.last().cloned().into_iter().collect()
+            self.buffer.last().cloned().into_iter().collect()
         };
-        let mut anneals = 0;
-        for t in &batch {
-            let (current_qbm, current_offset) = self.reader();
-            let current = self.evaluate(current_qbm, &t.state, t.action, sampler, rng.random())?;
-            anneals += 1;
-            let future = if t.terminal && !self.config.bootstrap_terminal {
-                0.0
-            } else {
-                let mut best = f64::NEG_INFINITY;
-                for a in 0..self.num_actions {
-                    let q = self
-                        .evaluate(&self.target, &t.next_state, a, sampler, rng.random())?
-                        .q;
-                    best = best.max(q + self.target_offset);
-                    anneals += 1;
+        let sampler = cx.sampler(NAME)?;
+        if self.config.q_from_target {
+            // Every Q-value of the update comes from the target QBM, which the update does not
+            // change: the whole batch goes to the sampler at once, the seeds drawn in the order
+            // of the one-by-one update (per transition: current, then each next action).
+            let mut inputs = Vec::new();
+            let mut bootstraps = Vec::with_capacity(batch.len());
+            for t in &batch {
+                inputs.push((
+                    self.visible(&t.state, self.index(&t.action)?),
+                    cx.rng.random(),
+                ));
+                let bootstrap = self.bootstraps(t);
+                if bootstrap {
+                    inputs.extend(self.action_inputs(&t.next_state, cx.rng));
                 }
-                best
-            };
-            let td_error = t.reward + self.config.discount * future - (current.q + current_offset);
-            let visible = self.visible(&t.state, t.action);
-            self.online
-                .td_update(&visible, &current.estimate, td_error, lr, self.config.clip);
-            if self.config.learn_offset {
-                self.offset += (lr * td_error).clamp(-self.config.clip, self.config.clip);
+                bootstraps.push(bootstrap);
+            }
+            let values = self.evaluate(&self.target, &inputs, sampler)?;
+            let mut values = values.into_iter();
+            for (t, bootstrap) in batch.iter().zip(bootstraps) {
+                let current = values.next().ok_or_else(short_batch)?;
+                let next: Vec<QValue> = if bootstrap {
+                    values.by_ref().take(self.num_actions).collect()
+                } else {
+                    Vec::new()
+                };
+                self.td_step(t, &current, &next, lr)?;
+            }
+        } else {
+            for t in &batch {
+                let (qbm, _) = self.reader();
+                let current_input = [(
+                    self.visible(&t.state, self.index(&t.action)?),
+                    cx.rng.random(),
+                )];
+                let current = self.evaluate(qbm, &current_input, sampler)?.remove(0);
+                let next = if self.bootstraps(t) {
+                    let inputs = self.action_inputs(&t.next_state, cx.rng);
+                    self.evaluate(&self.target, &inputs, sampler)?
+                } else {
+                    Vec::new()
+                };
+                self.td_step(t, &current, &next, lr)?;
             }
         }
-        Ok(anneals)
+        Ok(())
+    }
+
+    fn index(&self, action: &Action) -> Result<usize> {
+        discrete(action, NAME, self.num_actions)
+    }
+
+    /// Whether the TD target of `t` bootstraps from its next state.
+    fn bootstraps(&self, t: &Transition) -> bool {
+        !t.terminal || self.config.bootstrap_terminal
+    }
+
+    /// The TD update of one transition from its current Q-value and the target's Q-values of
+    /// the next state's actions (none: not bootstrapped).
+    fn td_step(
+        &mut self,
+        t: &Transition,
+        current: &QValue,
+        next: &[QValue],
+        lr: f64,
+    ) -> Result<()> {
+        let (_, current_offset) = self.reader();
+        let future = if next.is_empty() {
+            0.0
+        } else {
+            next.iter()
+                .map(|q| q.q + self.target_offset)
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let td_error = t.reward + self.config.discount * future - (current.q + current_offset);
+        let visible = self.visible(&t.state, self.index(&t.action)?);
+        self.online
+            .td_update(&visible, &current.estimate, td_error, lr, self.config.clip);
+        if self.config.learn_offset {
+            self.offset += (lr * td_error).clamp(-self.config.clip, self.config.clip);
+        }
+        Ok(())
+    }
+}
+
+fn short_batch() -> crate::RlError {
+    invalid(
+        "sample batch",
+        "must hold a sample set per problem",
+        "fewer",
+    )
+}
+
+impl Agent for FerlAgent {
+    fn name(&self) -> &str {
+        NAME
+    }
+
+    fn act(&mut self, state: &[f64], progress: Progress, cx: &mut Context<'_>) -> Result<Action> {
+        let action = match self.chosen.take() {
+            Some(a) => a,
+            None => {
+                let (epsilon, _) = self.schedules(progress.step, progress.total);
+                self.explore(state, epsilon, cx)?
+            }
+        };
+        Ok(Action::Discrete(action))
+    }
+
+    fn observe(
+        &mut self,
+        transition: Transition,
+        progress: Progress,
+        cx: &mut Context<'_>,
+    ) -> Result<()> {
+        self.index(&transition.action)?;
+        let (epsilon, lr) = self.schedules(progress.step, progress.total);
+        let goes_on = !(transition.terminal || transition.truncated);
+        let next = (self.config.next_action == NextAction::BeforeUpdate && goes_on)
+            .then(|| transition.next_state.clone());
+        self.buffer.push(transition);
+        if let Some(next) = next {
+            self.chosen = Some(self.explore(&next, epsilon, cx)?);
+        }
+        self.learn(lr, cx)?;
+        if (progress.step + 1).is_multiple_of(self.config.target_update_every) {
+            self.target.polyak_towards(&self.online, self.config.tau);
+            self.target_offset =
+                (1.0 - self.config.tau) * self.target_offset + self.config.tau * self.offset;
+        }
+        Ok(())
+    }
+
+    fn greedy(&mut self, state: &[f64], cx: &mut Context<'_>) -> Result<Action> {
+        let sampler = cx.sampler(NAME)?;
+        Ok(Action::Discrete(
+            self.greedy_action(state, sampler, cx.rng)?,
+        ))
     }
 }
 
@@ -459,7 +515,7 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::*;
-    use beamline_envs::Tt24;
+    use beamline_envs::{Env, Tt24};
     use ising_model::{Ising, SampleSet, SamplerError};
     use sqa::{AnnealParameters, Annealer};
     use std::sync::Mutex;
@@ -581,10 +637,11 @@ mod tests {
     fn terminal_transitions_bootstrap_only_when_asked() {
         let terminal = Transition {
             state: vec![0.5],
-            action: 1,
+            action: Action::Discrete(1),
             reward: -20.0,
             next_state: vec![0.4],
             terminal: true,
+            truncated: false,
         };
         for (bootstrap, anneals) in [(false, 1), (true, 3)] {
             let config = FerlConfig {
@@ -592,15 +649,15 @@ mod tests {
                 ..FerlConfig::default()
             };
             let (mut agent, mut rng) = agent(config, 5);
-            let mut buffer = ReplayBuffer::new(4);
-            buffer.push(terminal.clone());
-            let sampler = Recording::new();
-            assert_eq!(
-                agent.learn(&buffer, &sampler, 0.01, &mut rng).unwrap(),
-                anneals
-            );
+            agent.buffer.push(terminal.clone());
+            let recording = Recording::new();
+            let sampler = crate::CountingSampler::new(&recording);
+            agent
+                .learn(0.01, &mut Context::new(Some(&sampler), &mut rng))
+                .unwrap();
+            assert_eq!(sampler.calls(), anneals);
             // The future Q-values are read at the next state (visible 0.4) from the target.
-            let problems = sampler.problems();
+            let problems = recording.problems();
             if bootstrap {
                 let expected = agent
                     .target
@@ -628,7 +685,10 @@ mod tests {
             let (mut agent, mut rng) = agent(config, 7);
             let mut env = FixedStart(Tt24::paper().unwrap());
             let sampler = Recording::new();
-            agent.train(&mut env, &sampler, 2, &mut rng).unwrap();
+            crate::Trainer::new(&mut env, 2)
+                .with_sampler(&sampler)
+                .train(&mut agent, &mut rng, &mut ())
+                .unwrap();
             let p = sampler.problems();
             assert!(p.len() >= 2 + 3 + 2, "{}", p.len());
             match next_action {

@@ -25,6 +25,7 @@
 //! # Ok::<(), qbm_rl::RlError>(())
 //! ```
 
+mod agent;
 mod dqn;
 mod error;
 mod ferl;
@@ -32,16 +33,16 @@ mod free_energy;
 mod mlp;
 mod qbm;
 mod replay;
+mod trainer;
 
+pub use agent::{Agent, Context, EpisodeRecord, Observer, Progress, StepRecord};
 pub use dqn::{DqnAgent, DqnConfig};
 pub use error::{Result, RlError};
-pub use ferl::{
-    FerlAgent, FerlConfig, NextAction, Schedules, TargetInit, TrainingLog, agent_rng, argmax,
-};
+pub use ferl::{FerlAgent, FerlConfig, NextAction, Schedules, TargetInit, agent_rng, argmax};
 pub use free_energy::{FreeEnergy, LogBase};
 pub use mlp::{Activation, Adam, Mlp};
 pub use qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 pub use replay::{
-    Interaction, ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at,
-    paper_code_epsilon,
+    ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at, paper_code_epsilon,
 };
+pub use trainer::{CountingSampler, Policy, Trainer, TrainingLog};

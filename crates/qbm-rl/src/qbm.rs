@@ -262,30 +262,66 @@ impl ClampedQbm {
         visible: &[f64],
         sampler: &dyn ising_model::Sampler,
         seed: u64,
-        (beta, gamma): (f64, f64),
+        point: (f64, f64),
         model: QModel,
         log: crate::LogBase,
     ) -> Result<QValue> {
-        let clamped = self.clamp(visible)?;
-        let negated = negated_for(&clamped, model)?;
-        let sampled = negated.as_ref().unwrap_or(&clamped);
-        let samples = sampler.sample(sampled, seed)?;
+        let mut values = self.q_values(&[(visible.to_vec(), seed)], sampler, point, model, log)?;
+        Ok(values.remove(0))
+    }
+
+    /// [`q_value`](Self::q_value) of every `(visible, seed)` of `inputs`, the problems handed to
+    /// the sampler as one batch ([`Sampler::sample_batch`](ising_model::Sampler::sample_batch)).
+    pub fn q_values(
+        &self,
+        inputs: &[(Vec<f64>, u64)],
+        sampler: &dyn ising_model::Sampler,
+        (beta, gamma): (f64, f64),
+        model: QModel,
+        log: crate::LogBase,
+    ) -> Result<Vec<QValue>> {
+        let mut problems = Vec::with_capacity(inputs.len());
+        for (visible, _) in inputs {
+            let clamped = self.clamp(visible)?;
+            let negated = negated_for(&clamped, model)?;
+            problems.push((clamped, negated));
+        }
+        let batch: Vec<(&Ising, u64)> = problems
+            .iter()
+            .zip(inputs)
+            .map(|((clamped, negated), (_, seed))| (negated.as_ref().unwrap_or(clamped), *seed))
+            .collect();
+        let sets = sampler.sample_batch(&batch)?;
+        if sets.len() != problems.len() {
+            return Err(invalid(
+                "sample batch",
+                &format!("must hold {} sample sets", problems.len()),
+                sets.len(),
+            ));
+        }
         let pairs = &self.layout.hidden_pairs;
-        let (evaluated, sign) = match model {
-            QModel::MinusFreeEnergy | QModel::NegatedSampling => (&clamped, -1.0),
-            QModel::FreeEnergyOfNegated => (sampled, 1.0),
-        };
-        let estimate =
-            crate::FreeEnergy::estimate_in(evaluated, &samples, beta, gamma, pairs, log)?;
-        // The authors' code had no Trotter normalisation in its free energy.
-        let value = match model {
-            QModel::NegatedSampling => estimate.value - estimate.trotter_constant,
-            QModel::MinusFreeEnergy | QModel::FreeEnergyOfNegated => estimate.value,
-        };
-        Ok(QValue {
-            q: sign * value,
-            estimate,
-        })
+        problems
+            .iter()
+            .zip(&sets)
+            .map(|((clamped, negated), samples)| {
+                let sampled = negated.as_ref().unwrap_or(clamped);
+                let (evaluated, sign) = match model {
+                    QModel::MinusFreeEnergy | QModel::NegatedSampling => (clamped, -1.0),
+                    QModel::FreeEnergyOfNegated => (sampled, 1.0),
+                };
+                let estimate =
+                    crate::FreeEnergy::estimate_in(evaluated, samples, beta, gamma, pairs, log)?;
+                // The authors' code had no Trotter normalisation in its free energy.
+                let value = match model {
+                    QModel::NegatedSampling => estimate.value - estimate.trotter_constant,
+                    QModel::MinusFreeEnergy | QModel::FreeEnergyOfNegated => estimate.value,
+                };
+                Ok(QValue {
+                    q: sign * value,
+                    estimate,
+                })
+            })
+            .collect()
     }
 
     /// `dQ/dw` at `visible` from a free-energy estimate: `v_i <h_j>` for a visible-hidden

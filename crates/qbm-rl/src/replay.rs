@@ -1,5 +1,6 @@
 //! Experience replay and training schedules.
 
+use beamline_envs::Action;
 use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -8,14 +9,17 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 pub struct Transition {
     /// Observation before the action.
     pub state: Vec<f64>,
-    /// The discrete action taken.
-    pub action: usize,
+    /// The action taken.
+    pub action: Action,
     /// The reward received.
     pub reward: f64,
     /// Observation after the action.
     pub next_state: Vec<f64>,
     /// Whether the next state is terminal (truncation is not: it is bootstrapped).
     pub terminal: bool,
+    /// Whether the episode was cut short after this step (a step limit): the episode ended,
+    /// but the next state is not terminal.
+    pub truncated: bool,
 }
 
 /// A bounded buffer; once full, the oldest transition is overwritten.
@@ -90,52 +94,6 @@ impl ReplayBuffer {
     }
 }
 
-/// The interaction loop FERL and DQN share: one environment step at a time, a reset whenever
-/// an episode has ended, every transition stored.
-#[derive(Debug, Clone, Default)]
-pub struct Interaction {
-    state: Option<Vec<f64>>,
-    /// Episodes finished so far.
-    pub episodes: usize,
-}
-
-impl Interaction {
-    /// The observation the next step acts on, or `None` when the next step starts a new
-    /// episode.
-    pub fn current(&self) -> Option<&[f64]> {
-        self.state.as_deref()
-    }
-
-    /// Takes one step with the action `choose` picks for the current observation.
-    pub fn step(
-        &mut self,
-        env: &mut dyn beamline_envs::Env,
-        buffer: &mut ReplayBuffer,
-        rng: &mut Xoshiro256PlusPlus,
-        choose: impl FnOnce(&[f64], &mut Xoshiro256PlusPlus) -> crate::Result<usize>,
-    ) -> crate::Result<()> {
-        let state = match self.state.take() {
-            Some(s) => s,
-            None => env.reset(rng)?,
-        };
-        let action = choose(&state, rng)?;
-        let step = env.step(&beamline_envs::Action::Discrete(action))?;
-        if step.terminated || step.truncated {
-            self.episodes += 1;
-        } else {
-            self.state = Some(step.observation.clone());
-        }
-        buffer.push(Transition {
-            state,
-            action,
-            reward: step.reward,
-            next_state: step.observation,
-            terminal: step.terminated,
-        });
-        Ok(())
-    }
-}
-
 /// With probability `epsilon` a uniformly random action of `n`, else `greedy()`'s.
 pub fn epsilon_greedy(
     epsilon: f64,
@@ -191,10 +149,11 @@ mod tests {
     fn t(action: usize) -> Transition {
         Transition {
             state: vec![0.0],
-            action,
+            action: Action::Discrete(action),
             reward: 0.0,
             next_state: vec![0.0],
             terminal: false,
+            truncated: false,
         }
     }
 
@@ -205,16 +164,16 @@ mod tests {
             b.push(t(a));
         }
         assert_eq!(b.len(), 3);
-        assert_eq!(b.last().unwrap().action, 4);
+        assert_eq!(b.last().unwrap().action, Action::Discrete(4));
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-        let drawn: Vec<usize> = b.sample(100, &mut rng).iter().map(|t| t.action).collect();
+        let index = |t: &&Transition| match t.action {
+            Action::Discrete(a) => a,
+            Action::Continuous(_) => unreachable!(),
+        };
+        let drawn: Vec<usize> = b.sample(100, &mut rng).iter().map(index).collect();
         assert!(drawn.iter().all(|a| (2..5).contains(a)));
         assert!((2..5).all(|a| drawn.contains(&a)));
-        let mut distinct: Vec<usize> = b
-            .sample_distinct(10, &mut rng)
-            .iter()
-            .map(|t| t.action)
-            .collect();
+        let mut distinct: Vec<usize> = b.sample_distinct(10, &mut rng).iter().map(index).collect();
         distinct.sort_unstable();
         assert_eq!(distinct, vec![2, 3, 4]);
         assert_eq!(b.sample_distinct(2, &mut rng).len(), 2);

@@ -15,7 +15,7 @@
 #![allow(clippy::unwrap_used)]
 
 use beamline_envs::{Action, Env, EnvError, Space, Step, StepInfo};
-use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
+use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, Trainer, agent_rng};
 use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sqa::{AnnealParameters, Annealer};
@@ -86,13 +86,19 @@ fn ferl_learns_the_chains_optimal_policy() {
     for seed in 0..3 {
         let mut rng = agent_rng(11, seed);
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng).unwrap();
-        agent
-            .train(&mut Chain::default(), &sampler, 60, &mut rng)
-            .unwrap();
+        let mut env = Chain::default();
+        let mut trainer = Trainer::new(&mut env, 60).with_sampler(&sampler);
+        let log = trainer.train(&mut agent, &mut rng, &mut ()).unwrap();
+        // Every anneal goes through the trainer's counting sampler: at least the replay
+        // update's current Q-value per step.
+        assert!(log.anneals >= 60, "{log:?}");
+        let mut policy = trainer.policy(&mut agent, &mut rng);
         for (obs, best) in OPTIMAL {
-            let chosen = agent.greedy_action(&[obs], &sampler, &mut rng).unwrap();
+            let chosen = policy.discrete(&[obs]).unwrap();
             assert_eq!(chosen, best, "seed {seed}, observation {obs}");
         }
+        // Two actions per greedy choice, none counted as training.
+        assert_eq!(trainer.evaluation_anneals(), 2 * OPTIMAL.len());
     }
 }
 
@@ -106,7 +112,11 @@ fn dqn_learns_the_chains_optimal_policy() {
     for seed in 0..3 {
         let mut rng = agent_rng(12, seed);
         let mut agent = DqnAgent::new(config.clone(), 1, 2, &mut rng).unwrap();
-        agent.train(&mut Chain::default(), 1000, &mut rng).unwrap();
+        let mut env = Chain::default();
+        let log = Trainer::new(&mut env, 1000)
+            .train(&mut agent, &mut rng, &mut ())
+            .unwrap();
+        assert_eq!((log.steps, log.anneals), (1000, 0));
         for (obs, best) in OPTIMAL {
             assert_eq!(
                 agent.greedy_action(&[obs]),

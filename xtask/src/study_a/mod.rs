@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use beamline_envs::{Env, Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
-use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, agent_rng};
+use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, Trainer, agent_rng};
 use serde::{Deserialize, Serialize};
 
 mod summary;
@@ -413,14 +413,16 @@ fn train_one(
                 2,
                 &mut rng,
             )?;
-            let log = agent.train(env.as_mut(), sampler, steps, &mut rng)?;
+            let mut trainer = Trainer::new(env.as_mut(), steps).with_sampler(sampler);
+            let log = trainer.train(&mut agent, &mut rng, &mut ())?;
             let terminals = if setup.ferl.bootstrap_terminal {
                 Terminals::Bootstrapped
             } else {
                 Terminals::Honoured
             };
+            let mut policy = trainer.policy(&mut agent, &mut rng);
             let metrics = optimality(config, &setup.tt24, (setup.ferl.discount, terminals), |s| {
-                Ok(agent.greedy_action(s, sampler, &mut rng)?)
+                Ok(policy.discrete(s)?)
             })?;
             (metrics, log)
         }
@@ -441,7 +443,7 @@ fn train_one(
             };
             let mut env = environment(config, &config.tt24, config.dqn_max_steps)?;
             let mut agent = DqnAgent::new(dqn, state_dim, 2, &mut rng)?;
-            let log = agent.train(env.as_mut(), steps, &mut rng)?;
+            let log = Trainer::new(env.as_mut(), steps).train(&mut agent, &mut rng, &mut ())?;
             let point = (config.dqn.discount, Terminals::Honoured);
             let metrics = optimality(config, &config.tt24, point, |s| Ok(agent.greedy_action(s)))?;
             (metrics, log)
