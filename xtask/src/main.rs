@@ -6,6 +6,7 @@
 
 mod bench_peers;
 mod experiment;
+mod runner;
 mod sapi_serve;
 mod source;
 mod study_a;

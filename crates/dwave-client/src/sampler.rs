@@ -281,6 +281,7 @@ impl DWaveSampler {
             timing_us: answer.timing.clone(),
             problem_id: None,
             chain_break_fraction: logical.chain_break_fraction,
+            final_point: None,
         };
         let mut set = SampleSet::new(replicas, n, spins, energies)?
             .with_replica_energies(replica_energies)?;

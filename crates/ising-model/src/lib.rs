@@ -44,5 +44,5 @@ mod trotter;
 pub use error::{IsingError, Result};
 pub use ising::{Coupling, Ising, IsingData};
 pub use qubo::Qubo;
-pub use sampler::{SampleInfo, SampleSet, Sampler, SamplerError};
+pub use sampler::{FinalPoint, SampleInfo, SampleSet, Sampler, SamplerError};
 pub use trotter::{TrotterHamiltonian, replica_coupling};

@@ -79,6 +79,20 @@ pub struct SampleInfo {
     /// For samples unembedded from hardware chains: per physical read, the fraction of chains
     /// that were broken (not all equal). Empty for samplers without chains.
     pub chain_break_fraction: Vec<f64>,
+    /// The anneal's final point, whose (replica) Boltzmann distribution the samples
+    /// approximate; `None` where the sampler cannot say (hardware, whose effective beta is a
+    /// model choice).
+    pub final_point: Option<FinalPoint>,
+}
+
+/// An anneal's last inverse temperature and transverse field (`gamma = 0` for SA; `beta`
+/// infinite for a schedule that ends at `kT = 0`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FinalPoint {
+    /// Inverse temperature.
+    pub beta: f64,
+    /// Transverse field.
+    pub gamma: f64,
 }
 
 /// Samples of one problem: `reads x replicas x spins` spins in {-1, +1}, read-major, with an

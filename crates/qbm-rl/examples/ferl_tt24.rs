@@ -27,7 +27,8 @@ fn main() -> anyhow::Result<()> {
         weight_scale: scale,
         q_from_target,
         ..FerlConfig::default()
-    };
+    }
+    .with_paper_beta();
     let start = std::time::Instant::now();
     for run in 0..3 {
         let mut rng = agent_rng(2022, run);

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, Context, Progress, discrete};
 use crate::error::{Result, check_counts, check_finite, check_fractions, invalid};
-use crate::free_energy::LogBase;
+use crate::free_energy::{FreeEnergyPoint, LogBase, PointSource};
 use crate::qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 use crate::replay::{
     ReplayBuffer, Transition, epsilon_greedy, linear_schedule, linspace_at, paper_code_epsilon,
@@ -56,7 +56,9 @@ pub enum NextAction {
 /// hyperparameters, weights in `[-10, 10]`, terminals bootstrapped as in the paper's runs;
 /// `configs/study-a-paper-code.toml`
 /// switches on every mechanism of the authors' code (`q_model`, `bootstrap_terminal`,
-/// `weight_scale`, `target_init`, `schedules`, `entropy_log`, `next_action`).
+/// `weight_scale`, `target_init`, `schedules`, `entropy_log`, `next_action`). The free energy's
+/// point is the sampler's final one unless `free_energy_beta`/`_gamma` override it: with the
+/// paper code's SA (to `kT = 0`) set [`with_paper_beta`](Self::with_paper_beta).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FerlConfig {
@@ -98,10 +100,18 @@ pub struct FerlConfig {
     pub bootstrap_terminal: bool,
     /// Per-weight update clip.
     pub clip: f64,
-    /// The inverse temperature of the free energy.
-    pub free_energy_beta: f64,
-    /// The transverse field of the free energy's replica Hamiltonian (0 for SA).
-    pub free_energy_gamma: f64,
+    /// Where the free energy is evaluated: `sampler` (the anneal's final point, default) or
+    /// `override` (`free_energy_beta` and `free_energy_gamma`; needed on hardware, and the paper
+    /// code's beta = 0.746 after an SA schedule that ends colder).
+    pub free_energy_point: PointSource,
+    /// The free energy's inverse temperature: the override, or (with `sampler`) a statement
+    /// that is checked against the sampler's final beta.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub free_energy_beta: Option<f64>,
+    /// The transverse field of the free energy's replica Hamiltonian (SA: 0), as
+    /// `free_energy_beta`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub free_energy_gamma: Option<f64>,
     /// Learn a constant added to every Q-value (`Q = Q_model + b`, `b += lr * td_error`). The
     /// `minus-free-energy` model needs it for negative returns such as TT24's: its `Q = -F(H)`
     /// is never below `S / beta >= 0` (an Ising energy without offset has a minimum <= 0). The
@@ -141,8 +151,9 @@ impl Default for FerlConfig {
             q_from_target: true,
             bootstrap_terminal: true,
             clip: 10.0,
-            free_energy_beta: 0.746,
-            free_energy_gamma: 0.0,
+            free_energy_point: PointSource::Sampler,
+            free_energy_beta: None,
+            free_energy_gamma: None,
             learn_offset: false,
             q_model: QModel::FreeEnergyOfNegated,
             entropy_log: LogBase::Natural,
@@ -154,6 +165,17 @@ impl Default for FerlConfig {
 }
 
 impl FerlConfig {
+    /// These settings with the free energy at the paper code's `beta = 0.746`, `Gamma = 0`: the
+    /// override its SA schedule (to `kT = 0`) needs.
+    pub fn with_paper_beta(self) -> Self {
+        FerlConfig {
+            free_energy_point: PointSource::Override,
+            free_energy_beta: Some(0.746),
+            free_energy_gamma: Some(0.0),
+            ..self
+        }
+    }
+
     fn check(&self) -> Result<()> {
         check_fractions(&[
             ("discount", self.discount),
@@ -167,11 +189,15 @@ impl FerlConfig {
                 ("lr_start", self.lr_start),
                 ("lr_end", self.lr_end),
                 ("clip", self.clip),
-                ("free_energy_gamma", self.free_energy_gamma),
             ],
             false,
         )?;
-        check_finite(&[("free_energy_beta", self.free_energy_beta)], true)?;
+        if let Some(gamma) = self.free_energy_gamma {
+            check_finite(&[("free_energy_gamma", gamma)], false)?;
+        }
+        if let Some(beta) = self.free_energy_beta {
+            check_finite(&[("free_energy_beta", beta)], true)?;
+        }
         check_counts(&[
             ("batch_size", self.batch_size),
             ("target_update_every", self.target_update_every),
@@ -259,6 +285,15 @@ impl FerlAgent {
         }
     }
 
+    /// Where its free energies are evaluated.
+    pub fn free_energy_point(&self) -> FreeEnergyPoint {
+        FreeEnergyPoint {
+            source: self.config.free_energy_point,
+            beta: self.config.free_energy_beta,
+            gamma: self.config.free_energy_gamma,
+        }
+    }
+
     /// Q-values of `inputs` (visible units and anneal seeds) from `qbm`, in one sampler batch.
     fn evaluate(
         &self,
@@ -267,7 +302,7 @@ impl FerlAgent {
         sampler: &dyn Sampler,
     ) -> Result<Vec<QValue>> {
         let c = &self.config;
-        let point = (c.free_energy_beta, c.free_energy_gamma);
+        let point = self.free_energy_point();
         qbm.q_values(inputs, sampler, point, c.q_model, c.entropy_log)
     }
 
@@ -580,6 +615,7 @@ mod tests {
 
     fn agent(config: FerlConfig, seed: u64) -> (FerlAgent, Xoshiro256PlusPlus) {
         let mut rng = agent_rng(seed, 0);
+        let config = config.with_paper_beta();
         (FerlAgent::new(config, 1, 2, &mut rng).unwrap(), rng)
     }
 

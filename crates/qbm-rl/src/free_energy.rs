@@ -27,10 +27,139 @@
 
 use std::collections::HashMap;
 
-use ising_model::{Ising, SampleSet, TrotterHamiltonian};
+use ising_model::{FinalPoint, Ising, SampleInfo, SampleSet, TrotterHamiltonian};
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
+use crate::error::{Result, invalid};
+
+/// Where the point a free energy is evaluated at comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PointSource {
+    /// The sampler's final point, whose distribution its samples approximate; a
+    /// `free_energy_beta`/`_gamma` given beside it must agree with it.
+    #[default]
+    Sampler,
+    /// `free_energy_beta` and `free_energy_gamma`, whatever the sampler reports: needed on
+    /// hardware (the effective beta is a model choice) and where the free energy is meant at
+    /// another point than the anneal's end (the paper's code: beta = 0.746 after an SA schedule
+    /// that ends far colder).
+    Override,
+}
+
+/// Where a free energy is evaluated: the sampler's final point or an explicit override (see
+/// [`PointSource`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FreeEnergyPoint {
+    /// Where the point comes from.
+    pub source: PointSource,
+    /// `free_energy_beta`: the inverse temperature stated in the config, if any.
+    pub beta: Option<f64>,
+    /// `free_energy_gamma`: the transverse field stated in the config, if any.
+    pub gamma: Option<f64>,
+}
+
+impl From<(f64, f64)> for FreeEnergyPoint {
+    /// An override of both coordinates.
+    fn from((beta, gamma): (f64, f64)) -> Self {
+        FreeEnergyPoint {
+            source: PointSource::Override,
+            beta: Some(beta),
+            gamma: Some(gamma),
+        }
+    }
+}
+
+impl FreeEnergyPoint {
+    /// The sampler's final point.
+    pub fn of_sampler() -> Self {
+        FreeEnergyPoint::default()
+    }
+
+    /// The `(beta, gamma)` to evaluate samples at, given `sampler`'s report of its final point
+    /// (`None`: it reports none), or an error naming the key to set or to change.
+    pub fn resolve(&self, sampler: &str, reported: Option<FinalPoint>) -> Result<(f64, f64)> {
+        let beta = self.coordinate(
+            "free_energy_beta",
+            self.beta,
+            reported.map(|p| p.beta),
+            sampler,
+        )?;
+        let gamma = self.coordinate(
+            "free_energy_gamma",
+            self.gamma,
+            reported.map(|p| p.gamma),
+            sampler,
+        )?;
+        if !(beta.is_finite() && beta > 0.0) {
+            return Err(invalid(
+                "free_energy_beta",
+                "must be positive and finite",
+                beta,
+            ));
+        }
+        if !(gamma.is_finite() && gamma >= 0.0) {
+            return Err(invalid(
+                "free_energy_gamma",
+                "must be non-negative and finite",
+                gamma,
+            ));
+        }
+        Ok((beta, gamma))
+    }
+
+    /// [`resolve`](Self::resolve) for the samples of one sampler call.
+    pub fn resolve_for(&self, info: &SampleInfo) -> Result<(f64, f64)> {
+        self.resolve(&info.sampler, info.final_point)
+    }
+
+    /// One coordinate: the override, or the reported value (checked against a stated one).
+    fn coordinate(
+        &self,
+        key: &str,
+        stated: Option<f64>,
+        reported: Option<f64>,
+        sampler: &str,
+    ) -> Result<f64> {
+        let override_it = "set free_energy_point = \"override\" and free_energy_beta and \
+                           free_energy_gamma to evaluate the free energy at a point of your choice";
+        match (self.source, stated, reported) {
+            (PointSource::Override, Some(value), _) => Ok(value),
+            (PointSource::Override, None, _) => Err(invalid(
+                key,
+                "must be set with free_energy_point = \"override\"",
+                "unset",
+            )),
+            (PointSource::Sampler, stated, Some(r)) if r.is_finite() => match stated {
+                Some(value) if (value - r).abs() > 1e-12 * r.abs().max(1.0) => Err(invalid(
+                    key,
+                    &format!(
+                        "disagrees with the final point of sampler {sampler:?} ({r}), whose \
+                         samples approximate the distribution there: remove it, or {override_it}"
+                    ),
+                    value,
+                )),
+                _ => Ok(r),
+            },
+            (PointSource::Sampler, _, Some(r)) => Err(invalid(
+                key,
+                &format!(
+                    "cannot come from sampler {sampler:?}, whose anneal ends at {r} (a schedule \
+                     to kT = 0): {override_it}"
+                ),
+                "the sampler's",
+            )),
+            (PointSource::Sampler, _, None) => Err(invalid(
+                key,
+                &format!(
+                    "cannot come from sampler {sampler:?}, which reports no final point \
+                     (hardware: the effective beta is a model choice): {override_it}"
+                ),
+                "the sampler's",
+            )),
+        }
+    }
+}
 
 /// The logarithm of the entropy estimate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -141,5 +270,49 @@ impl FreeEnergy {
             mean_hidden,
             mean_hidden_pairs,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(beta: f64, gamma: f64) -> Option<FinalPoint> {
+        Some(FinalPoint { beta, gamma })
+    }
+
+    #[test]
+    fn the_point_is_the_samplers_unless_overridden_and_statements_are_checked() {
+        let sampler = FreeEnergyPoint::of_sampler();
+        assert_eq!(sampler.resolve("sqa", at(0.5, 0.5)).unwrap(), (0.5, 0.5));
+        // A statement beside the sampler's point must agree with it.
+        let stated = FreeEnergyPoint {
+            beta: Some(0.5),
+            gamma: Some(0.5),
+            ..sampler
+        };
+        assert_eq!(stated.resolve("sqa", at(0.5, 0.5)).unwrap(), (0.5, 0.5));
+        let err = stated.resolve("sqa", at(0.7, 0.5)).unwrap_err().to_string();
+        assert!(
+            err.contains("free_energy_beta") && err.contains("0.7"),
+            "{err}"
+        );
+        // No point to take: hardware, or SA to kT = 0.
+        for reported in [None, at(f64::INFINITY, 0.0)] {
+            let err = sampler.resolve("dwave", reported).unwrap_err().to_string();
+            assert!(err.contains("free_energy_point = \"override\""), "{err}");
+        }
+        // An override wins, and needs both values.
+        let paper = FreeEnergyPoint::from((0.746, 0.0));
+        assert_eq!(paper.resolve("sa", at(5.5, 0.0)).unwrap(), (0.746, 0.0));
+        assert_eq!(paper.resolve("dwave", None).unwrap(), (0.746, 0.0));
+        let half = FreeEnergyPoint {
+            gamma: None,
+            ..paper
+        };
+        let err = half.resolve("sa", at(5.5, 0.0)).unwrap_err().to_string();
+        assert!(err.contains("free_energy_gamma must be set"), "{err}");
+        let bad = FreeEnergyPoint::from((0.0, 0.0));
+        assert!(bad.resolve("sa", None).is_err());
     }
 }

@@ -39,7 +39,7 @@ pub use agent::{Agent, Context, EpisodeRecord, Observer, Progress, StepRecord};
 pub use dqn::{DqnAgent, DqnConfig};
 pub use error::{Result, RlError};
 pub use ferl::{FerlAgent, FerlConfig, NextAction, Schedules, TargetInit, agent_rng, argmax};
-pub use free_energy::{FreeEnergy, LogBase};
+pub use free_energy::{FreeEnergy, FreeEnergyPoint, LogBase, PointSource};
 pub use mlp::{Activation, Adam, Mlp};
 pub use qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 pub use replay::{

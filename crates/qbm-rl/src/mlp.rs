@@ -164,8 +164,35 @@ impl Mlp {
     /// Backward pass of the last forward: given `dL/dy` (`sizes[L] x batch`), writes `dL/dparams`
     /// into `gradient` (overwritten, one entry per parameter).
     pub fn backward(&mut self, output_gradient: &[f64], gradient: &mut [f64]) {
+        self.backpropagate(output_gradient, Some(gradient), None);
+    }
+
+    /// The input gradient of the last forward: given `dL/dy` (`sizes[L] x batch`), writes
+    /// `dL/dx` (`sizes[0] x batch`, the layout of the input) into `input_gradient`. DDPG's actor
+    /// update takes `dQ/da` through the critic this way.
+    pub fn input_gradient(&mut self, output_gradient: &[f64], input_gradient: &mut [f64]) {
+        self.backpropagate(output_gradient, None, Some(input_gradient));
+    }
+
+    /// Both gradients of the last forward in one pass.
+    pub fn backward_with_input(
+        &mut self,
+        output_gradient: &[f64],
+        gradient: &mut [f64],
+        input_gradient: &mut [f64],
+    ) {
+        self.backpropagate(output_gradient, Some(gradient), Some(input_gradient));
+    }
+
+    fn backpropagate(
+        &mut self,
+        output_gradient: &[f64],
+        mut gradient: Option<&mut [f64]>,
+        input_gradient: Option<&mut [f64]>,
+    ) {
         let batch = self.batch;
         let mut delta = output_gradient.to_vec();
+        let mut input_gradient = input_gradient;
         for l in (0..self.sizes.len() - 1).rev() {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
             let (w_at, b_at) = self.offsets(l);
@@ -173,30 +200,33 @@ impl Mlp {
             for (d, y) in delta.iter_mut().zip(&self.outputs[l]) {
                 *d *= act.derivative(*y);
             }
-            let previous: &[f64] = if l == 0 {
-                &self.input
-            } else {
-                &self.outputs[l - 1]
-            };
             let dz = MatRef::from_column_major_slice(&delta, n_out, batch);
-            let x = MatRef::from_column_major_slice(previous, n_in, batch);
-            let (weights_grad, rest) = gradient[w_at..].split_at_mut(b_at - w_at);
-            faer::linalg::matmul::matmul(
-                MatMut::from_column_major_slice_mut(weights_grad, n_out, n_in),
-                Accum::Replace,
-                dz,
-                x.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            let bias_grad = &mut rest[..n_out];
-            bias_grad.fill(0.0);
-            for column in delta.chunks_exact(n_out) {
-                for (g, d) in bias_grad.iter_mut().zip(column) {
-                    *g += d;
+            if let Some(gradient) = gradient.as_deref_mut() {
+                let previous: &[f64] = if l == 0 {
+                    &self.input
+                } else {
+                    &self.outputs[l - 1]
+                };
+                let x = MatRef::from_column_major_slice(previous, n_in, batch);
+                let (weights_grad, rest) = gradient[w_at..].split_at_mut(b_at - w_at);
+                faer::linalg::matmul::matmul(
+                    MatMut::from_column_major_slice_mut(weights_grad, n_out, n_in),
+                    Accum::Replace,
+                    dz,
+                    x.transpose(),
+                    1.0,
+                    Par::Seq,
+                );
+                let bias_grad = &mut rest[..n_out];
+                bias_grad.fill(0.0);
+                for column in delta.chunks_exact(n_out) {
+                    for (g, d) in bias_grad.iter_mut().zip(column) {
+                        *g += d;
+                    }
                 }
             }
-            if l > 0 {
+            let wanted = l > 0 || input_gradient.is_some();
+            if wanted {
                 let w = MatRef::from_column_major_slice(&self.params[w_at..b_at], n_out, n_in);
                 let mut next = vec![0.0; n_in * batch];
                 faer::linalg::matmul::matmul(
@@ -207,7 +237,13 @@ impl Mlp {
                     1.0,
                     Par::Seq,
                 );
-                delta = next;
+                if l == 0 {
+                    if let Some(out) = input_gradient.take() {
+                        out.copy_from_slice(&next);
+                    }
+                } else {
+                    delta = next;
+                }
             }
         }
     }
@@ -300,6 +336,41 @@ mod tests {
                 // Central differences: error O(h^2) ~ 1e-12 plus rounding ~ 1e-10 / h; ReLU kinks
                 // within h of a unit are vanishingly rare with random inputs.
                 prop_assert!((numeric - analytic).abs() < 1e-6 * (1.0 + numeric.abs()), "param {k}: {numeric} vs {analytic}");
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn input_gradient_matches_finite_differences(seed in any::<u64>(), batch in 1usize..4, hidden in 1usize..6) {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            // The shape of DDPG's critic on a state-action input: tanh hidden layers, one output.
+            let mut net = Mlp::new(&[4, hidden, hidden, 1], &[Activation::Tanh, Activation::Relu, Activation::Identity], &mut rng).unwrap();
+            let mut input: Vec<f64> = (0..4 * batch).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let weights: Vec<f64> = (0..batch).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let loss = |net: &mut Mlp, input: &[f64]| net.forward(input, batch).iter().zip(&weights).map(|(y, w)| y * w).sum::<f64>();
+            loss(&mut net, &input);
+            let mut dx = vec![0.0; input.len()];
+            let mut dp = vec![0.0; net.num_params()];
+            let mut dx_both = vec![0.0; input.len()];
+            net.input_gradient(&weights, &mut dx);
+            net.backward_with_input(&weights, &mut dp, &mut dx_both);
+            prop_assert_eq!(&dx, &dx_both);
+            let mut dp_alone = vec![0.0; net.num_params()];
+            net.backward(&weights, &mut dp_alone);
+            prop_assert_eq!(&dp, &dp_alone);
+            let h = 1e-6;
+            for k in 0..input.len() {
+                let original = input[k];
+                input[k] = original + h;
+                let up = loss(&mut net, &input);
+                input[k] = original - h;
+                let down = loss(&mut net, &input);
+                input[k] = original;
+                let numeric = (up - down) / (2.0 * h);
+                // As for the parameter gradient: O(h^2) truncation plus ~1e-10 rounding.
+                prop_assert!((numeric - dx[k]).abs() < 1e-6 * (1.0 + numeric.abs()), "input {k}: {numeric} vs {}", dx[k]);
             }
         }
     }

@@ -235,16 +235,17 @@ pub struct QValue {
 
 impl ClampedQbm {
     /// Anneals the clamped problem of `visible` with `sampler` and estimates its free energy at
-    /// the anneal's final point `(beta, gamma)` (natural logarithms).
+    /// `point` (the anneal's final point unless overridden; natural logarithms).
     pub fn free_energy(
         &self,
         visible: &[f64],
         sampler: &dyn ising_model::Sampler,
         seed: u64,
-        (beta, gamma): (f64, f64),
+        point: impl Into<crate::FreeEnergyPoint>,
     ) -> Result<crate::FreeEnergy> {
         let problem = self.clamp(visible)?;
         let samples = sampler.sample(&problem, seed)?;
+        let (beta, gamma) = point.into().resolve_for(samples.info())?;
         crate::FreeEnergy::estimate(&problem, &samples, beta, gamma, &self.layout.hidden_pairs)
     }
 
@@ -256,13 +257,14 @@ impl ClampedQbm {
     }
 
     /// The Q-value of `visible` under `model`: anneals [`sampled_problem`](Self::sampled_problem)
-    /// and estimates the free energy the model names at `(beta, gamma)`, the entropy in `log`.
+    /// and estimates the free energy the model names at `point` (the anneal's final point
+    /// unless overridden), the entropy in `log`.
     pub fn q_value(
         &self,
         visible: &[f64],
         sampler: &dyn ising_model::Sampler,
         seed: u64,
-        point: (f64, f64),
+        point: impl Into<crate::FreeEnergyPoint>,
         model: QModel,
         log: crate::LogBase,
     ) -> Result<QValue> {
@@ -276,10 +278,11 @@ impl ClampedQbm {
         &self,
         inputs: &[(Vec<f64>, u64)],
         sampler: &dyn ising_model::Sampler,
-        (beta, gamma): (f64, f64),
+        point: impl Into<crate::FreeEnergyPoint>,
         model: QModel,
         log: crate::LogBase,
     ) -> Result<Vec<QValue>> {
+        let point = point.into();
         let mut problems = Vec::with_capacity(inputs.len());
         for (visible, _) in inputs {
             let clamped = self.clamp(visible)?;
@@ -309,6 +312,7 @@ impl ClampedQbm {
                     QModel::MinusFreeEnergy | QModel::NegatedSampling => (clamped, -1.0),
                     QModel::FreeEnergyOfNegated => (sampled, 1.0),
                 };
+                let (beta, gamma) = point.resolve_for(samples.info())?;
                 let estimate =
                     crate::FreeEnergy::estimate_in(evaluated, samples, beta, gamma, pairs, log)?;
                 // The authors' code had no Trotter normalisation in its free energy.
@@ -336,6 +340,26 @@ impl ClampedQbm {
         );
         gradient.extend_from_slice(&estimate.mean_hidden_pairs);
         gradient
+    }
+
+    /// `dQ/dv` from a free-energy estimate, one entry per visible unit (state then action):
+    /// `dQ/dv_i = sum_j w_ij <h_j>`, the envelope gradient. `Q` depends on `v` only through the
+    /// clamped biases, so its derivative is the sample mean of the energy's derivative, as for
+    /// the weights (exact for Boltzmann samples under every [`QModel`] but `NegatedSampling`,
+    /// whose samples are not of the energy it evaluates).
+    pub fn q_input_gradient(&self, estimate: &crate::FreeEnergy) -> Vec<f64> {
+        let mut gradient = vec![0.0; self.layout.num_visible()];
+        for (&(v, j), w) in self.layout.visible_pairs.iter().zip(&self.weights) {
+            gradient[v] += w * estimate.mean_hidden[j];
+        }
+        gradient
+    }
+
+    /// `dQ/da`: the action inputs' part of [`q_input_gradient`](Self::q_input_gradient), what
+    /// the hybrid actor-critic's actor follows.
+    pub fn q_action_gradient(&self, estimate: &crate::FreeEnergy) -> Vec<f64> {
+        self.q_input_gradient(estimate)
+            .split_off(self.layout.state_dim)
     }
 
     /// The TD update of the paper (eq. 9): `w += lr * td_error * dQ/dw`, each weight's step

@@ -344,3 +344,83 @@ fn with_replicas_the_estimate_is_the_quantum_free_energy() {
     );
     assert!(with < without / 10.0, "{with} vs {without}");
 }
+
+#[test]
+fn the_action_gradient_is_the_envelope_gradient_of_the_free_energy() {
+    // A hybrid-critic-shaped QBM: one Chimera cell, two state and two action inputs, on the
+    // self-consistent model. Central differences of the exact F(E') in each visible unit against
+    // `q_input_gradient`: (a) with the exact <h_j> (no sampling noise: central-difference error
+    // O(eps^2) ~ 1e-10 plus rounding 1e-16 / eps, so 1e-6), (b) with R = 200000 exact Boltzmann
+    // samples: each entry is sum_j w_ij <h_j> over 4 hidden units with |w| <= 0.6, so its
+    // standard error is at most (sum_j |w_ij|) / sqrt(R) = 2.4 / sqrt(R); allow 5 of them (0.027).
+    let layout = QbmLayout::chimera(1, 1, 2, 2, CouplingPattern::Shores).unwrap();
+    let qbm = ClampedQbm::random(layout, 0.6, &mut rng(8)).unwrap();
+    let visible = [0.35, -0.2, 0.5, -0.8];
+    let beta = 1.0;
+    let model = QModel::FreeEnergyOfNegated;
+    let exact_at = |v: &[f64]| free_energy(&qbm.sampled_problem(v, model).unwrap(), beta).unwrap();
+    let eps = 1e-5;
+    let numeric: Vec<f64> = (0..4)
+        .map(|i| {
+            let (mut up, mut down) = (visible, visible);
+            up[i] += eps;
+            down[i] -= eps;
+            (exact_at(&up) - exact_at(&down)) / (2.0 * eps)
+        })
+        .collect();
+    // (a) exact means.
+    let dist =
+        BoltzmannDistribution::of_ising(&qbm.sampled_problem(&visible, model).unwrap(), beta)
+            .unwrap();
+    let mut spins = [0i8; 8];
+    let mut mean_hidden = vec![0.0; 8];
+    for (b, p) in dist.probabilities().iter().enumerate() {
+        ising_model::exact::spins_of_index(b, &mut spins);
+        for (m, s) in mean_hidden.iter_mut().zip(spins) {
+            *m += p * f64::from(s);
+        }
+    }
+    let exact_estimate = FreeEnergy {
+        value: exact_at(&visible),
+        mean_energy: 0.0,
+        entropy: 0.0,
+        trotter_constant: 0.0,
+        mean_hidden,
+        mean_hidden_pairs: vec![0.0; qbm.layout().hidden_pairs().len()],
+    };
+    let analytic = qbm.q_input_gradient(&exact_estimate);
+    for i in 0..4 {
+        assert!(
+            (analytic[i] - numeric[i]).abs() < 1e-6,
+            "visible {i}: {} vs {}",
+            analytic[i],
+            numeric[i]
+        );
+    }
+    assert_eq!(
+        qbm.q_action_gradient(&exact_estimate),
+        analytic[2..].to_vec()
+    );
+    // (b) sampled means.
+    let reads = 200_000;
+    let sampled = qbm
+        .q_value(
+            &visible,
+            &equilibrium_sampler(beta, reads),
+            21,
+            (beta, 0.0),
+            model,
+            LogBase::Natural,
+        )
+        .unwrap();
+    let gradient = qbm.q_action_gradient(&sampled.estimate);
+    for (k, g) in gradient.iter().enumerate() {
+        assert!(
+            (g - numeric[2 + k]).abs() < 5.0 * 2.4 / (reads as f64).sqrt(),
+            "action {k}: sampled {g} vs exact {}",
+            numeric[2 + k]
+        );
+    }
+    // Not a vanishing gradient that any formula would match.
+    assert!(numeric.iter().any(|g| g.abs() > 0.1), "{numeric:?}");
+}

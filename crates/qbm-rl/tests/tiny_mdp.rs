@@ -82,7 +82,8 @@ fn ferl_learns_the_chains_optimal_policy() {
         bootstrap_terminal: false,
         batch_size: 16,
         ..FerlConfig::default()
-    };
+    }
+    .with_paper_beta();
     for seed in 0..3 {
         let mut rng = agent_rng(11, seed);
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng).unwrap();

@@ -282,8 +282,10 @@ impl Annealer {
         energies: Vec<f64>,
         replica_energies: Vec<f64>,
     ) -> Result<SampleSet> {
+        let (beta, gamma) = self.final_point();
         let info = SampleInfo {
             sampler: self.name().to_owned(),
+            final_point: Some(ising_model::FinalPoint { beta, gamma }),
             ..SampleInfo::default()
         };
         Ok(

@@ -1,26 +1,24 @@
 //! Study A: FERL Q-learning against DQN on TT24-T4 target steering (the paper's Fig. 6).
 //!
 //! For each number of training steps, `runs` agents per algorithm and replay setting are trained
-//! from scratch and their optimality measured. Every finished run is appended to
-//! `runs.jsonl` at once, so a killed study resumes where it stopped; each run draws from its
-//! own stream (the study seed mixed with the run's key), so the numbers do not depend on the
-//! number of threads or on the order of the runs.
+//! from scratch and their optimality measured: [`StudyA`] says what the jobs are, how one runs
+//! and how they are reported; the [runner](crate::runner) does the rest (resume, threads,
+//! per-job seeds, `runs.jsonl`, progress).
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
-use std::io::Write as _;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use beamline_envs::{Env, Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
-use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, Trainer, agent_rng};
+use qbm_rl::{DqnAgent, DqnConfig, FerlAgent, FerlConfig, Trainer, TrainingLog, agent_rng};
 use serde::{Deserialize, Serialize};
 
+mod algorithm;
 mod summary;
 mod variants;
 pub use crate::source::{SampleSource, SamplerChoice};
+pub use algorithm::{Algorithm, Observation};
 use sqa::AnnealParameters;
 use summary::summarise;
 pub use variants::{FerlSetup, Variant, ferl_setup};
@@ -40,8 +38,9 @@ pub struct StudyConfig {
     /// Worker threads (0: all cores).
     #[serde(default)]
     pub threads: usize,
-    /// Algorithms: `ferl`, `dqn`, and `ferl-NAME` for each FERL variant of `[variants]`.
-    pub algorithms: Vec<String>,
+    /// Algorithms: `ferl`, `dqn`, `ferl-NAME` for each FERL variant of `[variants]`, and
+    /// `dqn-LxW` for a DQN of L hidden layers of W units.
+    pub algorithms: Vec<Algorithm>,
     /// What the summary calls the `[ferl]` agent (default "FERL").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ferl_label: Option<String>,
@@ -54,8 +53,8 @@ pub struct StudyConfig {
     /// Replay settings to run.
     pub replay: Vec<bool>,
     /// `continuous` (the BPM reading) or `binary` (the appendix's 8 bits).
-    #[serde(default = "continuous")]
-    pub variant: String,
+    #[serde(default)]
+    pub variant: Observation,
     /// Episode length of the DQN runs (the authors' code: 13; FERL's is `tt24.max_steps`).
     pub dqn_max_steps: usize,
     /// The environment.
@@ -109,8 +108,8 @@ pub struct PlanOverride {
 /// What one algorithm of the study runs: its replay settings and training lengths.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Plan {
-    /// The algorithm's name in `runs.jsonl`.
-    pub name: String,
+    /// The algorithm.
+    pub name: Algorithm,
     /// Replay settings.
     pub replay: Vec<bool>,
     /// Training lengths without replay.
@@ -136,7 +135,7 @@ fn algorithms(config: &StudyConfig) -> Vec<Plan> {
         .algorithms
         .iter()
         .map(|a| {
-            let plan = config.plans.get(a);
+            let plan = config.plans.get(&a.to_string());
             let steps = plan
                 .and_then(|p| p.training_steps.clone())
                 .unwrap_or_else(|| config.training_steps.clone());
@@ -156,7 +155,10 @@ fn algorithms(config: &StudyConfig) -> Vec<Plan> {
         for &l in &scan.layers {
             for &w in &scan.widths {
                 list.push(Plan {
-                    name: format!("dqn-{l}x{w}"),
+                    name: Algorithm::DqnNetwork {
+                        layers: l,
+                        width: w,
+                    },
                     replay: vec![true],
                     steps: config.training_steps.clone(),
                     replay_steps: config.training_steps.clone(),
@@ -168,22 +170,21 @@ fn algorithms(config: &StudyConfig) -> Vec<Plan> {
 }
 
 /// What the summary calls an algorithm.
-fn label(config: &StudyConfig, algorithm: &str) -> String {
-    if algorithm == "ferl" {
-        return config.ferl_label.clone().unwrap_or_else(|| "FERL".into());
+fn label(config: &StudyConfig, algorithm: &Algorithm) -> String {
+    match algorithm {
+        Algorithm::Ferl => config.ferl_label.clone().unwrap_or_else(|| "FERL".into()),
+        Algorithm::FerlVariant(name) => config
+            .variants
+            .get(name)
+            .map_or_else(|| algorithm.to_string(), |v| format!("FERL, {}", v.label)),
+        Algorithm::Dqn => "DQN".into(),
+        Algorithm::DqnNetwork { layers, width } => format!("DQN {layers} x {width}"),
     }
-    if let Some(v) = variants::variant_name(algorithm).and_then(|n| config.variants.get(n)) {
-        return format!("FERL, {}", v.label);
-    }
-    if algorithm == "dqn" {
-        return "DQN".into();
-    }
-    algorithm.to_owned()
 }
 
 /// Checks every algorithm name and resolves every FERL setup, before anything is written; returns
 /// the FERL setups by algorithm name.
-fn check(config: &StudyConfig) -> anyhow::Result<HashMap<String, FerlSetup>> {
+fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> {
     for (field, empty) in [
         ("algorithms", config.algorithms.is_empty()),
         ("replay", config.replay.is_empty()),
@@ -209,7 +210,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<String, FerlSetup>> {
         );
     }
     for (name, plan) in &config.plans {
-        if !config.algorithms.contains(name) {
+        if !config.algorithms.iter().any(|a| a.to_string() == *name) {
             bail!(
                 "[plans.{name}] names no algorithm of the study ({:?})",
                 config.algorithms
@@ -234,24 +235,26 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<String, FerlSetup>> {
             bail!("[variants.{name}] label must not be empty");
         }
     }
-    if config.algorithms.iter().any(|a| a == "dqn") || config.capacity.is_some() {
+    if config.algorithms.iter().any(|a| !a.is_ferl()) || config.capacity.is_some() {
         DqnAgent::new(config.dqn.clone(), 1, 2, &mut agent_rng(0, 0))
             .context("the [dqn] settings")?;
     }
     let mut setups = HashMap::new();
-    for a in &config.algorithms {
-        match a.as_str() {
-            "dqn" => {}
-            name if name == "ferl" || variants::variant_name(name).is_some() => {
-                let setup = ferl_setup(config, name)?;
-                sqa::Annealer::new(setup.annealer.clone())
-                    .with_context(|| format!("the annealer of {name}"))?;
-                qbm_rl::FerlAgent::new(setup.ferl.clone(), 1, 2, &mut agent_rng(0, 0))
-                    .with_context(|| format!("the settings of {name}"))?;
-                setups.insert(name.to_owned(), setup);
-            }
-            other => bail!("unknown algorithm {other:?} (ferl, ferl-NAME or dqn)"),
-        }
+    for a in config.algorithms.iter().filter(|a| a.is_ferl()) {
+        let setup = ferl_setup(config, a)?;
+        let annealer = sqa::Annealer::new(setup.annealer.clone())
+            .with_context(|| format!("the annealer of {a}"))?;
+        let agent = qbm_rl::FerlAgent::new(setup.ferl.clone(), 1, 2, &mut agent_rng(0, 0))
+            .with_context(|| format!("the settings of {a}"))?;
+        // The free energy's point against what the sampler will report (hardware: nothing).
+        let (beta, gamma) = annealer.final_point();
+        let reported = (config.sampler == SamplerChoice::Sqa)
+            .then_some(ising_model::FinalPoint { beta, gamma });
+        agent
+            .free_energy_point()
+            .resolve(&format!("{:?}", config.sampler), reported)
+            .with_context(|| format!("the [ferl] settings of {a}"))?;
+        setups.insert(a.clone(), setup);
     }
     Ok(setups)
 }
@@ -265,8 +268,8 @@ struct FerlRun {
 /// Starts the sample source of every FERL setup (the config's `sampler`, each its annealer).
 fn start_ferl(
     config: &StudyConfig,
-    setups: HashMap<String, FerlSetup>,
-) -> anyhow::Result<HashMap<String, FerlRun>> {
+    setups: HashMap<Algorithm, FerlSetup>,
+) -> anyhow::Result<HashMap<Algorithm, FerlRun>> {
     setups
         .into_iter()
         .map(|(name, setup)| {
@@ -278,12 +281,6 @@ fn start_ferl(
         .collect()
 }
 
-/// The hidden layers of a `dqn-LxW` name.
-fn capacity_layers(name: &str) -> Option<Vec<usize>> {
-    let (l, w) = name.strip_prefix("dqn-")?.split_once('x')?;
-    Some(vec![w.parse().ok()?; l.parse().ok()?])
-}
-
 /// Weights and biases of a DQN with these hidden layers on TT24 (1 input, 2 outputs).
 fn dqn_weights(state_dim: usize, layers: &[usize]) -> usize {
     let mut sizes = vec![state_dim];
@@ -292,21 +289,36 @@ fn dqn_weights(state_dim: usize, layers: &[usize]) -> usize {
     sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
 }
 
-fn continuous() -> String {
-    "continuous".into()
-}
-
-/// One training run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunResult {
-    /// `ferl` or `dqn`.
-    pub algorithm: String,
+/// What identifies a run: its algorithm, replay setting, training length and index.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct RunKey {
+    /// The algorithm.
+    pub algorithm: Algorithm,
     /// Replay on or off.
     pub replay: bool,
     /// Training steps.
     pub steps: usize,
     /// Run index.
     pub run: usize,
+}
+
+/// The key's text, which seeds the run's stream: `ferl|true|20|3`.
+impl std::fmt::Display for RunKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}|{}|{}|{}",
+            self.algorithm, self.replay, self.steps, self.run
+        )
+    }
+}
+
+/// One training run, a line of `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Which run.
+    #[serde(flatten)]
+    pub key: RunKey,
     /// Optimality of the trained agent: the share of states where it takes the fewest steps to
     /// the objective (the paper's metric).
     pub optimality: f64,
@@ -317,23 +329,11 @@ pub struct RunResult {
     pub episodes: usize,
     /// Sampler calls during training (FERL).
     pub anneals: usize,
+    /// Wall time in the sampler during training, s.
+    #[serde(default)]
+    pub sampler_seconds: f64,
     /// Wall time of training and evaluation, s.
     pub seconds: f64,
-}
-
-impl RunResult {
-    fn key(&self) -> (String, bool, usize, usize) {
-        (self.algorithm.clone(), self.replay, self.steps, self.run)
-    }
-}
-
-/// A run's own seed: the study seed mixed with its key (FNV-1a), so that adding or reordering
-/// runs does not change the others.
-fn run_seed(seed: u64, key: &(String, bool, usize, usize)) -> u64 {
-    let text = format!("{}|{}|{}|{}", key.0, key.1, key.2, key.3);
-    text.bytes().fold(seed ^ 0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
 }
 
 fn environment(
@@ -348,10 +348,9 @@ fn environment(
             ..tt24.clone()
         },
     )?;
-    Ok(match config.variant.as_str() {
-        "continuous" => Box::new(env),
-        "binary" => Box::new(Tt24Binary::new(env, 8)?),
-        other => bail!("variant must be continuous or binary, got {other:?}"),
+    Ok(match config.variant {
+        Observation::Continuous => Box::new(env),
+        Observation::Binary => Box::new(Tt24Binary::new(env, 8)?),
     })
 }
 
@@ -365,7 +364,7 @@ fn optimality(
 ) -> anyhow::Result<(f64, f64)> {
     let env = Tt24::new(Tt24Optics::paper()?, tt24.clone())?;
     let binary = Tt24Binary::new(env.clone(), 8)?;
-    let is_binary = config.variant == "binary";
+    let is_binary = config.variant == Observation::Binary;
     let mut chosen: HashMap<u64, usize> = HashMap::new();
     let mut failure = None;
     let mut act = |s: &[f64]| {
@@ -389,261 +388,175 @@ fn optimality(
     }
 }
 
-fn train_one(
-    config: &StudyConfig,
-    ferl: &HashMap<String, FerlRun>,
-    key: &(String, bool, usize, usize),
-) -> anyhow::Result<RunResult> {
-    let start = Instant::now();
-    let (algorithm, replay, steps, run) = key.clone();
-    let mut rng = agent_rng(run_seed(config.seed, key), 0);
-    let state_dim = if config.variant == "binary" { 8 } else { 1 };
-    let ((optimality, return_optimality), log) = match algorithm.as_str() {
-        name if ferl.contains_key(name) => {
-            let FerlRun { setup, source } = &ferl[name];
-            let sampler = source.sampler()?;
-            let sampler = sampler.as_ref();
-            let mut env = environment(config, &setup.tt24, setup.tt24.max_steps)?;
-            let mut agent = FerlAgent::new(
-                FerlConfig {
-                    replay,
-                    ..setup.ferl.clone()
-                },
-                state_dim,
-                2,
-                &mut rng,
-            )?;
-            let mut trainer = Trainer::new(env.as_mut(), steps).with_sampler(sampler);
-            let log = trainer.train(&mut agent, &mut rng, &mut ())?;
-            let terminals = if setup.ferl.bootstrap_terminal {
-                Terminals::Bootstrapped
-            } else {
-                Terminals::Honoured
-            };
-            let mut policy = trainer.policy(&mut agent, &mut rng);
-            let metrics = optimality(config, &setup.tt24, (setup.ferl.discount, terminals), |s| {
-                Ok(policy.discrete(s)?)
-            })?;
-            (metrics, log)
-        }
-        name if name.starts_with("dqn") => {
-            let mut dqn = config.dqn.clone();
-            if name != "dqn" {
-                dqn.layers = capacity_layers(name)
-                    .with_context(|| format!("algorithm {name:?} is not dqn-LxW"))?;
-            }
-            let dqn = if replay {
-                dqn
-            } else {
-                DqnConfig {
-                    buffer_size: 1,
-                    batch_size: 1,
-                    ..dqn
-                }
-            };
-            let mut env = environment(config, &config.tt24, config.dqn_max_steps)?;
-            let mut agent = DqnAgent::new(dqn, state_dim, 2, &mut rng)?;
-            let log = Trainer::new(env.as_mut(), steps).train(&mut agent, &mut rng, &mut ())?;
-            let point = (config.dqn.discount, Terminals::Honoured);
-            let metrics = optimality(config, &config.tt24, point, |s| Ok(agent.greedy_action(s)))?;
-            (metrics, log)
-        }
-        other => bail!("unknown algorithm {other:?} (ferl, ferl-NAME or dqn)"),
-    };
-    Ok(RunResult {
-        algorithm,
-        replay,
-        steps,
-        run,
-        optimality,
-        return_optimality,
-        episodes: log.episodes,
-        anneals: log.anneals,
-        seconds: start.elapsed().as_secs_f64(),
-    })
+/// Study A as the runner runs it: the config, and the started sample source of every FERL
+/// algorithm.
+pub struct StudyA<'c> {
+    config: &'c StudyConfig,
+    ferl: HashMap<Algorithm, FerlRun>,
 }
 
-/// Reads the runs already in `runs.jsonl` (a torn last line from a kill is ignored).
-fn finished_runs(path: &Path) -> anyhow::Result<Vec<RunResult>> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(Vec::new());
-    };
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
-}
-
-/// FNV-1a of a resolved config's text: its fingerprint in `config.hash`.
-fn fingerprint(text: &str) -> String {
-    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    });
-    format!("{hash:016x}")
-}
-
-/// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml` and
-/// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
-/// hashes and their first differing line, so that a resume never mixes two configs' runs.
-fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let stored_path = out.join("config.toml");
-    match std::fs::read_to_string(&stored_path) {
-        Ok(stored) if stored != resolved => {
-            let differs = stored
-                .lines()
-                .zip(resolved.lines())
-                .find(|(a, b)| a != b)
-                .map_or_else(
-                    || "one is longer".to_owned(),
-                    |(a, b)| format!("`{a}` there, `{b}` here"),
-                );
-            bail!(
-                "{} holds the runs of another config (hash {}, this one {}; first difference: \
-                 {differs}); resume it with its own config or choose another --out",
-                out.display(),
-                fingerprint(&stored),
-                fingerprint(resolved)
-            );
-        }
-        Ok(_) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if std::fs::metadata(out.join("runs.jsonl")).is_ok_and(|m| m.len() > 0) {
-                bail!(
-                    "{} holds runs.jsonl but no config.toml: its runs cannot be told apart from \
-                     another config's; choose another --out",
-                    out.display()
-                );
-            }
-        }
-        Err(e) => return Err(e).with_context(|| format!("reading {}", stored_path.display())),
+impl<'c> StudyA<'c> {
+    /// Checks the whole config (nothing is written before) and starts the FERL samplers.
+    pub fn new(config: &'c StudyConfig) -> anyhow::Result<Self> {
+        let setups = check(config)?;
+        Ok(StudyA {
+            ferl: start_ferl(config, setups)?,
+            config,
+        })
     }
-    std::fs::write(&stored_path, resolved)
-        .with_context(|| format!("writing {}", stored_path.display()))?;
-    let hash_path = out.join("config.hash");
-    std::fs::write(&hash_path, fingerprint(resolved) + "\n")
-        .with_context(|| format!("writing {}", hash_path.display()))
+
+    /// Trains and scores one FERL agent.
+    fn ferl_run(
+        &self,
+        key: &RunKey,
+        run: &FerlRun,
+        rng: &mut rand_xoshiro::Xoshiro256PlusPlus,
+    ) -> anyhow::Result<((f64, f64), TrainingLog)> {
+        let FerlRun { setup, source } = run;
+        let sampler = source.sampler()?;
+        let sampler = sampler.as_ref();
+        let mut env = environment(self.config, &setup.tt24, setup.tt24.max_steps)?;
+        let ferl = FerlConfig {
+            replay: key.replay,
+            ..setup.ferl.clone()
+        };
+        let mut agent = FerlAgent::new(ferl, self.config.variant.state_dim(), 2, rng)?;
+        let mut trainer = Trainer::new(env.as_mut(), key.steps).with_sampler(sampler);
+        let log = trainer.train(&mut agent, rng, &mut ())?;
+        let terminals = if setup.ferl.bootstrap_terminal {
+            Terminals::Bootstrapped
+        } else {
+            Terminals::Honoured
+        };
+        let mut policy = trainer.policy(&mut agent, rng);
+        let point = (setup.ferl.discount, terminals);
+        let metrics = optimality(self.config, &setup.tt24, point, |s| Ok(policy.discrete(s)?))?;
+        Ok((metrics, log))
+    }
+
+    /// Trains and scores one DQN agent.
+    fn dqn_run(
+        &self,
+        key: &RunKey,
+        rng: &mut rand_xoshiro::Xoshiro256PlusPlus,
+    ) -> anyhow::Result<((f64, f64), TrainingLog)> {
+        let config = self.config;
+        let mut dqn = config.dqn.clone();
+        if let Algorithm::DqnNetwork { layers, width } = key.algorithm {
+            dqn.layers = vec![width; layers];
+        }
+        if !key.replay {
+            dqn.buffer_size = 1;
+            dqn.batch_size = 1;
+        }
+        let mut env = environment(config, &config.tt24, config.dqn_max_steps)?;
+        let mut agent = DqnAgent::new(dqn, config.variant.state_dim(), 2, rng)?;
+        let log = Trainer::new(env.as_mut(), key.steps).train(&mut agent, rng, &mut ())?;
+        let point = (config.dqn.discount, Terminals::Honoured);
+        let metrics = optimality(config, &config.tt24, point, |s| Ok(agent.greedy_action(s)))?;
+        Ok((metrics, log))
+    }
 }
 
-/// Appends one finished run to `runs.jsonl` and flushes it.
-fn append(file: &Mutex<std::fs::File>, result: &RunResult, path: &Path) -> anyhow::Result<()> {
-    let line = serde_json::to_string(result)?;
-    let mut f = file
-        .lock()
-        .map_err(|_| anyhow::anyhow!("{}: a writer panicked", path.display()))?;
-    writeln!(f, "{line}")
-        .and_then(|()| f.flush())
-        .with_context(|| format!("writing {}", path.display()))
+impl crate::runner::Study for StudyA<'_> {
+    type Key = RunKey;
+    type Outcome = RunResult;
+
+    fn name(&self) -> &str {
+        "study-a"
+    }
+
+    fn seed(&self) -> u64 {
+        self.config.seed
+    }
+
+    fn threads(&self) -> usize {
+        self.config.threads
+    }
+
+    fn resolved_config(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self.config)?)
+    }
+
+    fn jobs(&self) -> Vec<RunKey> {
+        let mut jobs = Vec::new();
+        for plan in algorithms(self.config) {
+            for &replay in &plan.replay {
+                for &steps in plan.steps(replay) {
+                    for run in 0..self.config.runs {
+                        jobs.push(RunKey {
+                            algorithm: plan.name.clone(),
+                            replay,
+                            steps,
+                            run,
+                        });
+                    }
+                }
+            }
+        }
+        // Longest runs first (FERL with replay the longest per step), so that the threads
+        // finish together.
+        jobs.sort_by_key(|k| std::cmp::Reverse((k.algorithm.is_ferl() && k.replay, k.steps)));
+        jobs
+    }
+
+    fn key(outcome: &RunResult) -> RunKey {
+        outcome.key.clone()
+    }
+
+    fn run(&self, key: &RunKey, seed: u64) -> anyhow::Result<RunResult> {
+        let start = Instant::now();
+        let mut rng = agent_rng(seed, 0);
+        let ((optimality, return_optimality), log) = match self.ferl.get(&key.algorithm) {
+            Some(ferl) => self.ferl_run(key, ferl, &mut rng)?,
+            None => self.dqn_run(key, &mut rng)?,
+        };
+        Ok(RunResult {
+            key: key.clone(),
+            optimality,
+            return_optimality,
+            episodes: log.episodes,
+            anneals: log.anneals,
+            sampler_seconds: log.sampler_seconds,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn describe(r: &RunResult) -> String {
+        let k = &r.key;
+        format!(
+            "{} replay={} steps={} run={} optimality={:.3} return-optimality={:.3}",
+            k.algorithm, k.replay, k.steps, k.run, r.optimality, r.return_optimality
+        )
+    }
+
+    fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
+        let config = self.config;
+        let summary = summarise(config, results);
+        write(&out.join("summary.md"), &summary.markdown(config))?;
+        write(
+            &out.join("summary.json"),
+            &serde_json::to_string_pretty(&summary)?,
+        )?;
+        let svg =
+            crate::svg::loglog_panels(&summary.panels(config), "training steps", "optimality");
+        write(&out.join("optimality.svg"), &svg)?;
+        if let Some(panel) = summary.capacity_panel(config) {
+            let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
+            write(&out.join("capacity.svg"), &svg)?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes a report file, naming it in errors.
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Runs (or resumes) the study into `out`.
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    let setups = check(config)?;
-    claim(out, &toml::to_string(config)?)?;
-    let runs_path = out.join("runs.jsonl");
-    let mut results = finished_runs(&runs_path)?;
-    let done: BTreeSet<_> = results.iter().map(RunResult::key).collect();
-    let mut jobs = Vec::new();
-    for plan in algorithms(config) {
-        for &replay in &plan.replay {
-            for &steps in plan.steps(replay) {
-                for run in 0..config.runs {
-                    let key = (plan.name.clone(), replay, steps, run);
-                    if !done.contains(&key) {
-                        jobs.push(key);
-                    }
-                }
-            }
-        }
-    }
-    // Longest runs first, so that the threads finish together.
-    jobs.sort_by_key(|k| std::cmp::Reverse((k.0.starts_with("ferl") && k.1, k.2)));
-    let total = jobs.len();
-    eprintln!("study-a: {} runs done before, {total} to go", done.len());
-    let file = Mutex::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&runs_path)?,
-    );
-    let ferl = start_ferl(config, setups)?;
-    let next = AtomicUsize::new(0);
-    let fresh = Mutex::new(Vec::new());
-    let failure = Mutex::new(None);
-    let threads = match config.threads {
-        0 => std::thread::available_parallelism().map_or(1, usize::from),
-        t => t,
-    };
-    // The bar draws on a terminal only; each finished run is also printed above it, so a log
-    // file (or CI) keeps a line per run.
-    let bar = indicatif::ProgressBar::new(total as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} left",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let start = Instant::now();
-    std::thread::scope(|scope| {
-        for _ in 0..threads.min(total.max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= total || failure.lock().is_ok_and(|f| f.is_some()) {
-                        break;
-                    }
-                    let outcome = train_one(config, &ferl, &jobs[i]).and_then(|result| {
-                        append(&file, &result, &runs_path)?;
-                        Ok(result)
-                    });
-                    match outcome {
-                        Ok(result) => {
-                            bar.inc(1);
-                            bar.suspend(|| eprintln!(
-                                "[{:>4}/{total}] {:>5.0} s  {} replay={} steps={} run={} optimality={:.3} return-optimality={:.3}",
-                                i + 1,
-                                start.elapsed().as_secs_f64(),
-                                result.algorithm,
-                                result.replay,
-                                result.steps,
-                                result.run,
-                                result.optimality,
-                                result.return_optimality
-                            ));
-                            if let Ok(mut v) = fresh.lock() {
-                                v.push(result);
-                            }
-                        }
-                        Err(e) => {
-                            if let Ok(mut f) = failure.lock() {
-                                *f = Some(e);
-                            }
-                        }
-                    }
-                }
-            });
-        }
-    });
-    bar.finish_and_clear();
-    if let Some(e) = failure.into_inner().ok().flatten() {
-        return Err(e.context("a study run failed; finished runs are kept in runs.jsonl"));
-    }
-    results.extend(fresh.into_inner().unwrap_or_default());
-    results.sort_by_key(RunResult::key);
-    let summary = summarise(config, &results);
-    std::fs::write(out.join("summary.md"), summary.markdown(config))?;
-    std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?,
-    )?;
-    std::fs::write(
-        out.join("optimality.svg"),
-        crate::svg::loglog_panels(&summary.panels(config), "training steps", "optimality"),
-    )?;
-    if let Some(panel) = summary.capacity_panel(config) {
-        let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
-        std::fs::write(out.join("capacity.svg"), svg)?;
-    }
-    Ok(results)
+    crate::runner::run(&StudyA::new(config)?, out)
 }
 
 /// Loads a config file, naming it in errors.
@@ -762,8 +675,8 @@ mod tests {
         assert_eq!(second.len(), first.len());
         for (a, b) in first.iter().zip(&second) {
             assert_eq!(
-                (a.key(), a.optimality, a.episodes),
-                (b.key(), b.optimality, b.episodes)
+                (&a.key, a.optimality, a.episodes),
+                (&b.key, b.optimality, b.episodes)
             );
         }
         // One thread gives the same numbers.
@@ -777,7 +690,7 @@ mod tests {
         )
         .unwrap();
         for (a, b) in first.iter().zip(&single) {
-            assert_eq!((a.key(), a.optimality), (b.key(), b.optimality));
+            assert_eq!((&a.key, a.optimality), (&b.key, b.optimality));
         }
         let _ = std::fs::remove_dir_all(&out);
     }
@@ -787,7 +700,7 @@ mod tests {
         let out = std::env::temp_dir().join(format!("qbm-rl-study-a-claim-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         let mut config = tiny();
-        config.algorithms = vec!["dqn".into()];
+        config.algorithms = vec![Algorithm::Dqn];
         config.plans.clear();
         config.replay = vec![true];
         config.training_steps = vec![3];
@@ -817,7 +730,13 @@ mod tests {
             .append(true)
             .open("/dev/full")
             .unwrap();
-        let err = append(&Mutex::new(disk), &result, &out.join("runs.jsonl")).unwrap_err();
+        let mut writer = crate::runner::JsonLines {
+            file: disk,
+            path: out.join("runs.jsonl"),
+        };
+        let json = serde_json::to_string(&result).unwrap();
+        let err =
+            crate::runner::RunObserver::finished(&mut writer, &result, &json, "").unwrap_err();
         let err = format!("{err:#}");
         assert!(err.contains("runs.jsonl") && err.contains("space"), "{err}");
         let _ = std::fs::remove_dir_all(&out);
@@ -836,21 +755,27 @@ mod tests {
         // The same FERL runs with samples from the annealer directly and through SAPI (the
         // local server, DWaveSampler, qp encoding, polling, unembedding): identical results.
         let mut config = tiny();
-        config.algorithms = vec!["ferl".into()];
+        config.algorithms = vec![Algorithm::Ferl];
         config.plans.clear();
         config.replay = vec![true];
         config.training_steps = vec![4];
         config.runs = 1;
-        let key = ("ferl".to_string(), true, 4, 0);
-        let start = |sampler| {
+        let key = RunKey {
+            algorithm: Algorithm::Ferl,
+            replay: true,
+            steps: 4,
+            run: 0,
+        };
+        let run_with = |sampler| {
             let config = StudyConfig {
                 sampler,
                 ..config.clone()
             };
-            start_ferl(&config, check(&config).unwrap()).unwrap()
+            let study = StudyA::new(&config).unwrap();
+            crate::runner::Study::run(&study, &key, 17).unwrap()
         };
-        let a = train_one(&config, &start(SamplerChoice::Sqa), &key).unwrap();
-        let b = train_one(&config, &start(SamplerChoice::LocalSapi), &key).unwrap();
+        let a = run_with(SamplerChoice::Sqa);
+        let b = run_with(SamplerChoice::LocalSapi);
         assert_eq!(
             (a.optimality, a.episodes, a.anneals),
             (b.optimality, b.episodes, b.anneals)
@@ -916,7 +841,7 @@ mod tests {
             v.ferl.insert("tau".into(), toml::Value::Float(1.5));
         });
         assert!(err.contains("ferl-honest") && err.contains("tau"), "{err}");
-        let err = bad(&|c| c.algorithms.push("ferl-missing".into()));
+        let err = bad(&|c| c.algorithms.push(Algorithm::FerlVariant("missing".into())));
         assert!(err.contains("\"missing\""), "{err}");
         // An empty study, or one that would score nothing, is an error, not a summary.
         assert!(bad(&|c| c.runs = 0).contains("runs = 0"));
@@ -937,6 +862,23 @@ mod tests {
         let err = bad(&|c| c.plans.get_mut("ferl-honest").unwrap().training_steps = Some(vec![]));
         assert!(
             err.contains("[plans.ferl-honest] training_steps = []"),
+            "{err}"
+        );
+        // The free energy's point: a stated beta that the annealer's final point contradicts
+        // is refused unless named an override.
+        let err = bad(&|c| c.ferl.free_energy_point = qbm_rl::PointSource::Sampler);
+        assert!(
+            err.contains("free_energy_beta") && err.contains("disagrees"),
+            "{err}"
+        );
+        // An unknown algorithm name is a TOML error with its position.
+        let err = toml::from_str::<StudyConfig>(
+            &text.replace("algorithms = [\"ferl\"", "algorithms = [\"ddpg\""),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("unknown algorithm \"ddpg\"") && err.contains("line"),
             "{err}"
         );
         let err = bad(&|c| c.dqn.lr = f64::NAN);

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::{RunResult, StudyConfig, algorithms, dqn_weights, label};
+use super::{Algorithm, Observation, RunResult, StudyConfig, algorithms, dqn_weights, label};
 
 /// A mean over runs and its standard error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -32,8 +32,8 @@ impl Stat {
 /// One setting of the study: an algorithm, a replay setting and a training length.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
-    /// The algorithm's name in `runs.jsonl`.
-    pub algorithm: String,
+    /// The algorithm.
+    pub algorithm: Algorithm,
     /// Replay on or off.
     pub replay: bool,
     /// Training steps.
@@ -78,7 +78,10 @@ pub(super) fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary 
             for &steps in plan.steps(replay) {
                 let runs: Vec<&RunResult> = results
                     .iter()
-                    .filter(|r| r.algorithm == plan.name && r.replay == replay && r.steps == steps)
+                    .filter(|r| {
+                        let k = &r.key;
+                        k.algorithm == plan.name && k.replay == replay && k.steps == steps
+                    })
                     .collect();
                 if runs.is_empty() {
                     continue;
@@ -99,27 +102,40 @@ pub(super) fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary 
     Summary { rows }
 }
 
+/// One training length of the paper authors' code as re-run: the mean optimality over its runs
+/// and their standard deviation.
+struct AuthorsCodePoint {
+    steps: usize,
+    mean: f64,
+    sd: f64,
+}
+
+const fn point(steps: usize, mean: f64, sd: f64) -> AuthorsCodePoint {
+    AuthorsCodePoint { steps, mean, sd }
+}
+
 /// The paper authors' code re-run on this kind of machine (FERL with replay, continuous
 /// variant, `run_ferl.py` settings, 10 runs, their optimality helper fed the flattened states,
-/// 100 random states): training steps, mean and standard deviation of the optimality.
-const AUTHORS_CODE: &[(usize, f64, f64)] = &[
-    (3, 0.53, 0.15),
-    (5, 0.65, 0.15),
-    (10, 0.89, 0.10),
-    (20, 1.0, 0.0),
-    (50, 1.0, 0.0),
+/// 100 random states).
+const AUTHORS_CODE: &[AuthorsCodePoint] = &[
+    point(3, 0.53, 0.15),
+    point(5, 0.65, 0.15),
+    point(10, 0.89, 0.10),
+    point(20, 1.0, 0.0),
+    point(50, 1.0, 0.0),
 ];
 
 /// The paper's steps to reliably reach 100 % (Fig. 6; the appendix for the binary variant), for
 /// its two agents, as the summary quotes them.
-fn paper_steps(variant: &str, algorithm: &str, replay: bool) -> Option<&'static str> {
+fn paper_steps(variant: Observation, algorithm: &Algorithm, replay: bool) -> Option<&'static str> {
+    use Observation::{Binary, Continuous};
     Some(match (variant, algorithm, replay) {
-        ("continuous", "ferl", true) => "10",
-        ("continuous", "dqn", true) => "380",
-        ("continuous", "ferl", false) => "~100 (10x replay gain)",
-        ("continuous", "dqn", false) => "~150000 (400x replay gain)",
-        ("binary", "ferl", _) => "~100",
-        ("binary", "dqn", _) => "~220",
+        (Continuous, Algorithm::Ferl, true) => "10",
+        (Continuous, Algorithm::Dqn, true) => "380",
+        (Continuous, Algorithm::Ferl, false) => "~100 (10x replay gain)",
+        (Continuous, Algorithm::Dqn, false) => "~150000 (400x replay gain)",
+        (Binary, Algorithm::Ferl, _) => "~100",
+        (Binary, Algorithm::Dqn, _) => "~220",
         _ => return None,
     })
 }
@@ -130,9 +146,9 @@ fn authors_code_row(text: &mut String, columns: &[usize]) {
         "| the authors' code, re-run: FERL, with replay (10 runs; mean +- standard deviation) |",
     );
     for c in columns {
-        match AUTHORS_CODE.iter().find(|p| p.0 == *c) {
-            Some((_, m, sd)) => {
-                let _ = write!(text, " {:.0} +- {:.0} % |", 100.0 * m, 100.0 * sd);
+        match AUTHORS_CODE.iter().find(|p| p.steps == *c) {
+            Some(p) => {
+                let _ = write!(text, " {:.0} +- {:.0} % |", 100.0 * p.mean, 100.0 * p.sd);
             }
             None => text.push_str(" - |"),
         }
@@ -144,15 +160,24 @@ fn authors_code_row(text: &mut String, columns: &[usize]) {
 const COLUMNS: &[usize] = &[3, 5, 10, 20, 40];
 
 impl Summary {
-    fn rows_of<'a>(&'a self, algorithm: &'a str, replay: bool) -> impl Iterator<Item = &'a Row> {
+    fn rows_of<'a>(
+        &'a self,
+        algorithm: &'a Algorithm,
+        replay: bool,
+    ) -> impl Iterator<Item = &'a Row> {
         self.rows
             .iter()
-            .filter(move |r| r.algorithm == algorithm && r.replay == replay)
+            .filter(move |r| r.algorithm == *algorithm && r.replay == replay)
     }
 
     /// The shortest training length from which every run (and every longer length's) reached
     /// 100 % under `metric`: "reliably reaches 100 %".
-    pub fn reliable_steps(&self, algorithm: &str, replay: bool, metric: Metric) -> Option<usize> {
+    pub fn reliable_steps(
+        &self,
+        algorithm: &Algorithm,
+        replay: bool,
+        metric: Metric,
+    ) -> Option<usize> {
         let rows: Vec<&Row> = self.rows_of(algorithm, replay).collect();
         let mut answer = None;
         for row in rows.iter().rev() {
@@ -216,7 +241,7 @@ impl Summary {
         text.push_str(" steps to reliably reach 100 % |\n|---|");
         text.push_str(&"---:|".repeat(columns.len() + 1));
         text.push('\n');
-        let continuous = config.variant == "continuous";
+        let continuous = config.variant == Observation::Continuous;
         let paper_row = |text: &mut String, agent: &str, reliable: &str| {
             let _ = writeln!(
                 text,
@@ -226,7 +251,7 @@ impl Summary {
         };
         for plan in algorithms(config)
             .iter()
-            .filter(|p| !p.name.starts_with("dqn-"))
+            .filter(|p| !matches!(p.name, Algorithm::DqnNetwork { .. }))
         {
             let a = &plan.name;
             for &replay in &plan.replay {
@@ -234,11 +259,11 @@ impl Summary {
                     continue;
                 }
                 let with = if replay { "with" } else { "without" };
-                let paper = paper_steps(&config.variant, a, replay);
+                let paper = paper_steps(config.variant, a, replay);
                 if let (Metric::Paper, Some(steps)) = (metric, paper) {
-                    let agent = format!("paper: {}, {with} replay", a.to_uppercase());
+                    let agent = format!("paper: {}, {with} replay", a.to_string().to_uppercase());
                     paper_row(&mut text, &agent, steps);
-                    if continuous && a == "ferl" && replay {
+                    if continuous && *a == Algorithm::Ferl && replay {
                         authors_code_row(&mut text, &columns);
                     }
                 }
@@ -278,27 +303,31 @@ impl Summary {
         text.push_str(&self.metric_table(config, Metric::Return));
         if let Some(scan) = &config.capacity {
             text.push_str("\n## Descriptive power (the paper's Fig. 7)\n\nSteps to reliably reach 100 % optimality with replay, against the number of weights.\n\n| network | weights | steps |\n|---|---:|---:|\n");
-            let steps = |name: &str| {
+            let steps = |name: &Algorithm| {
                 self.reliable_steps(name, true, Metric::Paper)
                     .map_or_else(|| "> max".to_owned(), |s| s.to_string())
             };
             let ferl_weights = ferl_weights(config);
-            if config.algorithms.iter().any(|a| a == "ferl") {
+            if config.algorithms.contains(&Algorithm::Ferl) {
                 let _ = writeln!(
                     text,
                     "| FERL QBM {}x{} cells | {} | {} |",
                     config.ferl.cell_rows,
                     config.ferl.cell_cols,
                     ferl_weights,
-                    steps("ferl")
+                    steps(&Algorithm::Ferl)
                 );
             }
             for &l in &scan.layers {
                 for &w in &scan.widths {
-                    let name = format!("dqn-{l}x{w}");
+                    let name = Algorithm::DqnNetwork {
+                        layers: l,
+                        width: w,
+                    };
                     let _ = writeln!(
                         text,
-                        "| DQN {l} x {w} | {} | {} |",
+                        "| {} | {} | {} |",
+                        label(config, &name),
                         dqn_weights(state_dim(config), &vec![w; l]),
                         steps(&name)
                     );
@@ -335,7 +364,10 @@ impl Summary {
                     .widths
                     .iter()
                     .filter_map(|&w| {
-                        let name = format!("dqn-{l}x{w}");
+                        let name = Algorithm::DqnNetwork {
+                            layers: l,
+                            width: w,
+                        };
                         let steps = self.reliable_steps(&name, true, Metric::Paper)?;
                         Some((
                             dqn_weights(state_dim(config), &vec![w; l]) as f64,
@@ -346,7 +378,7 @@ impl Summary {
                     .collect(),
             })
             .collect();
-        if let Some(steps) = self.reliable_steps("ferl", true, Metric::Paper) {
+        if let Some(steps) = self.reliable_steps(&Algorithm::Ferl, true, Metric::Paper) {
             series.push(crate::svg::Series {
                 label: format!("FERL ({} weights)", ferl_weights(config)),
                 points: vec![(ferl_weights(config) as f64, steps as f64, 0.0)],
@@ -367,5 +399,5 @@ fn ferl_weights(config: &StudyConfig) -> usize {
 }
 
 fn state_dim(config: &StudyConfig) -> usize {
-    if config.variant == "binary" { 8 } else { 1 }
+    config.variant.state_dim()
 }

@@ -13,6 +13,8 @@
 //! variant, before the study writes anything.
 
 use anyhow::{Context, bail};
+
+use super::Algorithm;
 use beamline_envs::Tt24Config;
 use qbm_rl::FerlConfig;
 use serde::de::DeserializeOwned;
@@ -49,26 +51,22 @@ pub struct FerlSetup {
     pub tt24: Tt24Config,
 }
 
-/// The variant an algorithm name `ferl-NAME` names, or `None` for another algorithm.
-pub fn variant_name(algorithm: &str) -> Option<&str> {
-    algorithm.strip_prefix("ferl-")
-}
-
 /// The settings of the FERL algorithm `algorithm` (`ferl` or `ferl-NAME`).
-pub fn ferl_setup(config: &StudyConfig, algorithm: &str) -> anyhow::Result<FerlSetup> {
+pub fn ferl_setup(config: &StudyConfig, algorithm: &Algorithm) -> anyhow::Result<FerlSetup> {
     let base = FerlSetup {
         ferl: config.ferl.clone(),
         annealer: config.annealer.clone(),
         tt24: config.tt24.clone(),
     };
-    if algorithm == "ferl" {
-        return Ok(base);
-    }
-    let name = variant_name(algorithm).with_context(|| format!("{algorithm:?} is not FERL"))?;
+    let name = match algorithm {
+        Algorithm::Ferl => return Ok(base),
+        Algorithm::FerlVariant(name) => name,
+        other => bail!("{other} is not a FERL algorithm"),
+    };
     let Some(variant) = config.variants.get(name) else {
         bail!(
-            "algorithm {algorithm:?} names the variant {name:?}, which [variants] does not define \
-             (defined: {:?})",
+            "algorithm \"{algorithm}\" names the variant {name:?}, which [variants] does not \
+             define (defined: {:?})",
             config.variants.keys().collect::<Vec<_>>()
         );
     };

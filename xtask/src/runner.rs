@@ -1,0 +1,409 @@
+//! The study runner, once for every study: claim the output folder for one resolved config,
+//! skip the jobs `runs.jsonl` already holds, run the rest on a thread pool with per-job seeds,
+//! tell the [`RunObserver`]s (the `runs.jsonl` writer, the progress bar) of each finished job,
+//! stop at the first error keeping what was written, and have the study write its report.
+//!
+//! A study says what its jobs are, how one runs and how the whole is reported ([`Study`]);
+//! `study_a` is one. Each job draws from its own stream (the study seed mixed with the job's
+//! key), so the numbers depend neither on the thread count nor on the order of the jobs.
+
+use std::collections::BTreeSet;
+use std::io::Write as _;
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// A study: its jobs, how to run one, and how to report them all.
+pub trait Study: Sync {
+    /// What identifies a job in `runs.jsonl`; its `Display` text seeds the job's stream.
+    type Key: Clone + Ord + Send + Sync + std::fmt::Display;
+    /// A finished job, one line of `runs.jsonl`.
+    type Outcome: Serialize + DeserializeOwned + Send;
+
+    /// The study's name in messages (`study-a`).
+    fn name(&self) -> &str;
+    /// The study seed.
+    fn seed(&self) -> u64;
+    /// Worker threads (0: all cores).
+    fn threads(&self) -> usize;
+    /// The resolved config, as `config.toml` stores it.
+    fn resolved_config(&self) -> anyhow::Result<String>;
+    /// Every job of the study, in the order to start them (longest first, so that the threads
+    /// finish together).
+    fn jobs(&self) -> Vec<Self::Key>;
+    /// The key of a finished job.
+    fn key(outcome: &Self::Outcome) -> Self::Key;
+    /// Runs one job with its own `seed`.
+    fn run(&self, key: &Self::Key, seed: u64) -> anyhow::Result<Self::Outcome>;
+    /// A finished job in one line, for the log.
+    fn describe(outcome: &Self::Outcome) -> String;
+    /// Writes the study's report (summary, figures) from every finished job, sorted by key.
+    fn report(&self, out: &Path, outcomes: &[Self::Outcome]) -> anyhow::Result<()>;
+}
+
+/// Watches a running study. Called from the worker threads, one call at a time.
+pub trait RunObserver<O>: Send {
+    /// Before the first job: how many were done before and how many are to go.
+    fn started(&mut self, done_before: usize, to_go: usize) {
+        let _ = (done_before, to_go);
+    }
+    /// A job finished (`json`: its line in `runs.jsonl`, `description`: the study's one-line
+    /// account of it); an error stops the study.
+    fn finished(&mut self, outcome: &O, json: &str, description: &str) -> anyhow::Result<()>;
+    /// After the last job, or on the first error.
+    fn stopped(&mut self) {}
+}
+
+/// A job's own seed: the study seed mixed with its key's text (FNV-1a), so that adding or
+/// reordering jobs does not change the others.
+pub fn job_seed(seed: u64, key: &str) -> u64 {
+    key.bytes().fold(seed ^ 0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Runs (or resumes) `study` into `out`; returns every finished job, sorted by key.
+pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
+    claim(out, &study.resolved_config()?)?;
+    let runs_path = out.join("runs.jsonl");
+    let mut outcomes = finished::<S::Outcome>(&runs_path)?;
+    let done: BTreeSet<S::Key> = outcomes.iter().map(S::key).collect();
+    let jobs: Vec<S::Key> = study
+        .jobs()
+        .into_iter()
+        .filter(|k| !done.contains(k))
+        .collect();
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&runs_path)
+        .with_context(|| format!("opening {}", runs_path.display()))?;
+    let mut observers: Vec<Box<dyn RunObserver<S::Outcome>>> = vec![
+        Box::new(JsonLines {
+            file,
+            path: runs_path,
+        }),
+        Box::new(Progress::new(study.name())),
+    ];
+    for o in &mut observers {
+        o.started(done.len(), jobs.len());
+    }
+    let fresh = run_jobs(study, &jobs, &mut observers);
+    for o in &mut observers {
+        o.stopped();
+    }
+    outcomes.extend(fresh.context("a study run failed; finished runs are kept in runs.jsonl")?);
+    outcomes.sort_by_key(S::key);
+    study.report(out, &outcomes)?;
+    Ok(outcomes)
+}
+
+/// Runs `jobs` on the study's threads; every finished one goes to the observers.
+fn run_jobs<S: Study>(
+    study: &S,
+    jobs: &[S::Key],
+    observers: &mut [Box<dyn RunObserver<S::Outcome>>],
+) -> anyhow::Result<Vec<S::Outcome>> {
+    let threads = match study.threads() {
+        0 => std::thread::available_parallelism().map_or(1, usize::from),
+        t => t,
+    };
+    let next = AtomicUsize::new(0);
+    let observers = Mutex::new(observers);
+    let fresh = Mutex::new(Vec::new());
+    let failure = Mutex::new(None);
+    let stop = || failure.lock().map_or(true, |f| f.is_some());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(jobs.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= jobs.len() || stop() {
+                        break;
+                    }
+                    let key = &jobs[i];
+                    let outcome = study
+                        .run(key, job_seed(study.seed(), &key.to_string()))
+                        .with_context(|| format!("{} job {key}", study.name()))
+                        .and_then(|outcome| {
+                            let json = serde_json::to_string(&outcome)?;
+                            let description = S::describe(&outcome);
+                            let mut observers = observers
+                                .lock()
+                                .map_err(|_| anyhow::anyhow!("an observer panicked"))?;
+                            for o in observers.iter_mut() {
+                                o.finished(&outcome, &json, &description)?;
+                            }
+                            Ok(outcome)
+                        });
+                    match outcome {
+                        Ok(outcome) => {
+                            if let Ok(mut v) = fresh.lock() {
+                                v.push(outcome);
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut f) = failure.lock() {
+                                f.get_or_insert(e);
+                            }
+                        }
+                    }
+                }
+            });
+        }
+    });
+    match failure.into_inner().ok().flatten() {
+        Some(e) => Err(e),
+        None => Ok(fresh.into_inner().unwrap_or_default()),
+    }
+}
+
+/// Appends every finished job to `runs.jsonl` and flushes it: a killed study resumes from it.
+pub struct JsonLines {
+    /// The open file.
+    pub file: std::fs::File,
+    /// Its path, for errors.
+    pub path: std::path::PathBuf,
+}
+
+impl<O> RunObserver<O> for JsonLines {
+    fn finished(&mut self, _: &O, json: &str, _: &str) -> anyhow::Result<()> {
+        writeln!(self.file, "{json}")
+            .and_then(|()| self.file.flush())
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// The progress bar (drawn on a terminal only) and a line per finished job above it, so that
+/// a log file (or CI) keeps every job.
+struct Progress {
+    name: String,
+    bar: indicatif::ProgressBar,
+    start: Instant,
+    done: usize,
+    total: usize,
+}
+
+impl Progress {
+    fn new(name: &str) -> Self {
+        let bar = indicatif::ProgressBar::hidden().with_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Progress {
+            name: name.to_owned(),
+            bar,
+            start: Instant::now(),
+            done: 0,
+            total: 0,
+        }
+    }
+}
+
+impl<O> RunObserver<O> for Progress {
+    fn started(&mut self, done_before: usize, to_go: usize) {
+        eprintln!(
+            "{}: {done_before} runs done before, {to_go} to go",
+            self.name
+        );
+        self.total = to_go;
+        self.bar
+            .set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        self.bar.set_length(to_go as u64);
+        self.start = Instant::now();
+    }
+
+    fn finished(&mut self, _: &O, _: &str, description: &str) -> anyhow::Result<()> {
+        self.done += 1;
+        self.bar.inc(1);
+        let (done, total, seconds) = (self.done, self.total, self.start.elapsed().as_secs_f64());
+        self.bar
+            .suspend(|| eprintln!("[{done:>4}/{total}] {seconds:>5.0} s  {description}"));
+        Ok(())
+    }
+
+    fn stopped(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Reads the jobs already in `runs.jsonl` (a torn last line from a kill is ignored).
+fn finished<O: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<O>> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok(text
+            .lines()
+            .filter_map(|l| serde_json::from_str(l).ok())
+            .collect()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+    }
+}
+
+/// FNV-1a of a resolved config's text: its fingerprint in `config.hash`.
+fn fingerprint(text: &str) -> String {
+    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{hash:016x}")
+}
+
+/// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml` and
+/// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
+/// hashes and their first differing line, so that a resume never mixes two configs' runs.
+pub fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stored_path = out.join("config.toml");
+    match std::fs::read_to_string(&stored_path) {
+        Ok(stored) if stored != resolved => {
+            let differs = stored
+                .lines()
+                .zip(resolved.lines())
+                .find(|(a, b)| a != b)
+                .map_or_else(
+                    || "one is longer".to_owned(),
+                    |(a, b)| format!("`{a}` there, `{b}` here"),
+                );
+            bail!(
+                "{} holds the runs of another config (hash {}, this one {}; first difference: \
+                 {differs}); resume it with its own config or choose another --out",
+                out.display(),
+                fingerprint(&stored),
+                fingerprint(resolved)
+            );
+        }
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if std::fs::metadata(out.join("runs.jsonl")).is_ok_and(|m| m.len() > 0) {
+                bail!(
+                    "{} holds runs.jsonl but no config.toml: its runs cannot be told apart from \
+                     another config's; choose another --out",
+                    out.display()
+                );
+            }
+        }
+        Err(e) => return Err(e).with_context(|| format!("reading {}", stored_path.display())),
+    }
+    std::fs::write(&stored_path, resolved)
+        .with_context(|| format!("writing {}", stored_path.display()))?;
+    let hash_path = out.join("config.hash");
+    std::fs::write(&hash_path, fingerprint(resolved) + "\n")
+        .with_context(|| format!("writing {}", hash_path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Squares 0..n; job 3 fails when asked to.
+    struct Squares {
+        n: u64,
+        fail_at: Option<u64>,
+    }
+
+    #[derive(Debug, Clone, PartialEq, serde::Deserialize, Serialize)]
+    struct Square {
+        x: u64,
+        square: u64,
+        seed: u64,
+    }
+
+    impl Study for Squares {
+        type Key = u64;
+        type Outcome = Square;
+        fn name(&self) -> &str {
+            "squares"
+        }
+        fn seed(&self) -> u64 {
+            5
+        }
+        fn threads(&self) -> usize {
+            3
+        }
+        fn resolved_config(&self) -> anyhow::Result<String> {
+            Ok(format!("n = {}\n", self.n))
+        }
+        fn jobs(&self) -> Vec<u64> {
+            (0..self.n).rev().collect()
+        }
+        fn key(o: &Square) -> u64 {
+            o.x
+        }
+        fn run(&self, &x: &u64, seed: u64) -> anyhow::Result<Square> {
+            if self.fail_at == Some(x) {
+                bail!("asked to fail");
+            }
+            Ok(Square {
+                x,
+                square: x * x,
+                seed,
+            })
+        }
+        fn describe(o: &Square) -> String {
+            format!("{} -> {}", o.x, o.square)
+        }
+        fn report(&self, out: &Path, outcomes: &[Square]) -> anyhow::Result<()> {
+            let text: Vec<String> = outcomes.iter().map(Self::describe).collect();
+            Ok(std::fs::write(out.join("report.txt"), text.join("\n"))?)
+        }
+    }
+
+    #[test]
+    fn jobs_run_once_with_their_own_seeds_and_a_failure_keeps_what_was_written() {
+        let out = std::env::temp_dir().join(format!("xtask-runner-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let failing = Squares {
+            n: 8,
+            fail_at: Some(3),
+        };
+        let err = format!("{:#}", run(&failing, &out).unwrap_err());
+        assert!(
+            err.contains("squares job 3") && err.contains("asked to fail"),
+            "{err}"
+        );
+        let kept = finished::<Square>(&out.join("runs.jsonl")).unwrap();
+        assert!(kept.iter().all(|s| s.x != 3));
+        // The resume runs only what is missing; every job's seed is its key's.
+        let all = run(
+            &Squares {
+                n: 8,
+                fail_at: None,
+            },
+            &out,
+        )
+        .unwrap();
+        assert_eq!(
+            all.iter().map(|s| s.x).collect::<Vec<_>>(),
+            (0..8).collect::<Vec<_>>()
+        );
+        for s in &all {
+            assert_eq!(s.seed, job_seed(5, &s.x.to_string()));
+        }
+        let lines = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+        assert_eq!(lines.lines().count(), 8);
+        assert!(
+            std::fs::read_to_string(out.join("report.txt"))
+                .unwrap()
+                .contains("7 -> 49")
+        );
+        let err = format!(
+            "{:#}",
+            run(
+                &Squares {
+                    n: 9,
+                    fail_at: None
+                },
+                &out
+            )
+            .unwrap_err()
+        );
+        assert!(err.contains("`n = 8` there, `n = 9` here"), "{err}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
