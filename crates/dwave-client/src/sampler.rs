@@ -161,6 +161,49 @@ impl DWaveSampler {
 
     /// Samples from an async context.
     pub async fn sample_async(&self, problem: &Ising, seed: u64) -> Result<SampleSet> {
+        let mut sets = self.sample_batch_async(&[(problem, seed)]).await?;
+        Ok(sets.remove(0))
+    }
+
+    /// Samples every `(problem, seed)` from an async context in one SAPI submission (one POST
+    /// of all the problems, one polling loop), answers in the same order.
+    pub async fn sample_batch_async(&self, problems: &[(&Ising, u64)]) -> Result<Vec<SampleSet>> {
+        let mut embedded = Vec::with_capacity(problems.len());
+        let mut jobs = Vec::with_capacity(problems.len());
+        for &(problem, seed) in problems {
+            let (e, job) = self.job(problem, seed)?;
+            embedded.push(e);
+            jobs.push(job);
+        }
+        if jobs.is_empty() {
+            return Ok(Vec::new());
+        }
+        let deadline = self.config.deadline_s.map(Duration::from_secs_f64);
+        let statuses = self
+            .client
+            .submit(&self.solver, &jobs)
+            .await?
+            .into_iter()
+            .collect::<Result<Vec<_>>>()?;
+        let ids: Vec<String> = statuses.iter().map(|s| s.id.clone()).collect();
+        let values = self.client.wait(statuses, deadline).await;
+        let mut sets = Vec::with_capacity(problems.len());
+        for (((problem, _), embedded), (value, id)) in problems
+            .iter()
+            .zip(&embedded)
+            .zip(values.into_iter().zip(ids))
+        {
+            let answer = decode_answer(&value?, ProblemType::Ising)?;
+            let set = self.sample_set(problem, embedded, &answer)?;
+            let mut info = set.info().clone();
+            info.problem_id = Some(id);
+            sets.push(set.with_info(info));
+        }
+        Ok(sets)
+    }
+
+    /// The embedded problem of `problem` and the SAPI job that samples it.
+    fn job(&self, problem: &Ising, seed: u64) -> Result<(EmbeddedProblem, Job)> {
         let embedded = EmbeddedProblem::new(
             problem,
             self.embedding_for(problem)?,
@@ -199,20 +242,7 @@ impl DWaveSampler {
         if self.solver.properties.parameters.contains_key("x_seed") {
             job = job.param("x_seed", seed);
         }
-        let deadline = self.config.deadline_s.map(Duration::from_secs_f64);
-        let status = self
-            .client
-            .submit(&self.solver, std::slice::from_ref(&job))
-            .await?
-            .remove(0)?;
-        let id = status.id.clone();
-        let value = self.client.wait(vec![status], deadline).await.remove(0)?;
-        let answer = decode_answer(&value, ProblemType::Ising)?;
-        let mut set = self.sample_set(problem, &embedded, &answer)?;
-        let mut info = set.info().clone();
-        info.problem_id = Some(id);
-        set = set.with_info(info);
-        Ok(set)
+        Ok((embedded, job))
     }
 
     fn embedding_for(&self, problem: &Ising) -> Result<Embedding> {
@@ -312,6 +342,24 @@ impl Sampler for DWaveSampler {
         }
         self.runtime
             .block_on(self.sample_async(problem, seed))
+            .map_err(|e| SamplerError::new(self.solver.name(), e))
+    }
+
+    /// The whole batch in one SAPI submission (a FERL update's Q-values: one round trip instead
+    /// of one per Q-value).
+    fn sample_batch(
+        &self,
+        problems: &[(&Ising, u64)],
+    ) -> std::result::Result<Vec<SampleSet>, SamplerError> {
+        if tokio::runtime::Handle::try_current().is_ok() {
+            return Err(SamplerError::new(
+                self.solver.name(),
+                "the blocking Sampler adapter was called inside an async runtime; use \
+                 sample_batch_async",
+            ));
+        }
+        self.runtime
+            .block_on(self.sample_batch_async(problems))
             .map_err(|e| SamplerError::new(self.solver.name(), e))
     }
 }

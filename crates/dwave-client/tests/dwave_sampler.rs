@@ -154,3 +154,29 @@ fn the_blocking_adapter_refuses_to_run_inside_a_runtime() {
         .unwrap_err();
     assert!(err.to_string().contains("sample_async"), "{err}");
 }
+
+#[test]
+fn a_batch_is_one_submission_with_the_numbers_of_single_calls() {
+    // Three problems with their own seeds: one POST for all, each answer what a call of its
+    // own gives (the server's annealer is seeded by the problem's x_seed).
+    let server = serve(AnnealParameters::paper_ferl_simulated_annealing());
+    let dwave = sampler(&server, 1, AnswerMode::Raw);
+    let problem = clamped_qbm();
+    let flipped = Ising::new(
+        problem.h().iter().map(|h| -h).collect(),
+        problem.couplings().iter().map(|c| (c.i, c.j, c.value)),
+    )
+    .unwrap();
+    let batch = [(&problem, 5), (&flipped, 6), (&problem, 7)];
+    let before = server.submissions();
+    let sets = dwave.sample_batch(&batch).unwrap();
+    assert_eq!(server.submissions(), before + 1);
+    assert_eq!(sets.len(), 3);
+    for (set, (p, seed)) in sets.iter().zip(batch) {
+        let single = dwave.sample(p, seed).unwrap();
+        assert_eq!(set.spins(), single.spins());
+        assert_eq!(set.energies(), single.energies());
+    }
+    assert_eq!(server.submissions(), before + 4);
+    assert!(dwave.sample_batch(&[]).unwrap().is_empty());
+}

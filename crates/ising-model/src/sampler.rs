@@ -318,6 +318,12 @@ mod tests {
         let set = sampler.sample(&ising, 7).unwrap();
         assert_eq!(set.energies(), &[2.0]);
         check_matches(&set, &ising).unwrap();
+        // The default batch is the calls one by one, in order.
+        let other = Ising::new(vec![-1.0, 0.5], []).unwrap();
+        let batch = sampler.sample_batch(&[(&ising, 1), (&other, 2)]).unwrap();
+        assert_eq!(batch.len(), 2);
+        assert_eq!(batch[1], sampler.sample(&other, 2).unwrap());
+        assert_eq!(batch[1].energies(), &[-0.5]);
         let err = SamplerError::new("sqa", IsingError::NoConvergence("x"));
         assert_eq!(err.sampler(), "sqa");
         assert!(std::error::Error::source(&err).is_some());

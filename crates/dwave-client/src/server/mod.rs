@@ -246,6 +246,8 @@ pub(crate) struct Shared {
     pub next_id: AtomicU64,
     pub next_seed: AtomicU64,
     pub received: Mutex<HashMap<String, u32>>,
+    /// Problem-submission POSTs whose body parsed (each may carry several problems).
+    pub submissions: AtomicU64,
 }
 
 impl Shared {
@@ -293,6 +295,7 @@ impl LocalSapi {
             next_id: AtomicU64::new(1),
             next_seed: AtomicU64::new(config.seed),
             received: Mutex::new(HashMap::new()),
+            submissions: AtomicU64::new(0),
         });
         let jobs = Arc::new(tokio::sync::Mutex::new(jobs));
         for _ in 0..workers {
@@ -344,6 +347,11 @@ impl LocalSapi {
     /// The total number of problems accepted.
     pub fn problems_received(&self) -> u32 {
         self.shared.problems_received()
+    }
+
+    /// The problem-submission POSTs received (a batch of problems is one).
+    pub fn submissions(&self) -> u64 {
+        self.shared.submissions.load(Ordering::Relaxed)
     }
 
     /// A problem's state.
@@ -434,6 +442,11 @@ impl BackgroundSapi {
     /// The total number of problems accepted.
     pub fn problems_received(&self) -> u32 {
         self.shared.problems_received()
+    }
+
+    /// The problem-submission POSTs received (a batch of problems is one).
+    pub fn submissions(&self) -> u64 {
+        self.shared.submissions.load(Ordering::Relaxed)
     }
 
     /// Serves until the process is stopped.

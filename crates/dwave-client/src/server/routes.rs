@@ -179,6 +179,9 @@ async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> R
         Ok(jobs) => jobs,
         Err(message) => return error(StatusCode::BAD_REQUEST, &message),
     };
+    shared
+        .submissions
+        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let items: Vec<Value> = jobs
         .iter()
         .map(|job| match accept(&shared, job, &fault) {
