@@ -8,6 +8,11 @@
 //!   default); [`ClampedQbm::q_value`] computes it;
 //! * [`FreeEnergy`]: the estimate `F = <H_eff> - S / beta` from samples (natural or base-10
 //!   logs, [`LogBase`]) and the sample means of the TD update;
+//! * [`FreeEnergyPoint`]: where a free energy is evaluated (the sampler's final point, or a
+//!   named override);
+//! * [`Agent`]: the interface every agent implements; [`Trainer`] runs it (episodes, budgets,
+//!   milestones, anneals counted by a [`CountingSampler`]), [`Observer`]s watch it, a [`Policy`]
+//!   evaluates it;
 //! * [`FerlAgent`]: FERL Q-learning (epsilon-greedy, target QBM with Polyak updates, replay),
 //!   with [`ReplayBuffer`] and [`linear_schedule`];
 //! * [`DqnAgent`]: the classical twin (Stable-Baselines3's DQN) on our own [`Mlp`] and [`Adam`].
