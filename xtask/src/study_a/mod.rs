@@ -743,6 +743,25 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_studys_resolved_config_and_summary_are_as_reviewed() {
+        // FERL only (the annealer's reads are bit-identical on every CPU path, see sqa's
+        // invariants), one length, two runs: the whole of config.toml and summary.md as
+        // reviewed. A change to either shows as a snapshot diff (cargo insta review).
+        let out = std::env::temp_dir().join(format!("qbm-rl-snapshot-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut config = tiny();
+        config.algorithms = vec![Algorithm::Ferl];
+        config.plans.clear();
+        config.replay = vec![true];
+        config.training_steps = vec![3];
+        run(&config, &out).unwrap();
+        let read = |name: &str| std::fs::read_to_string(out.join(name)).unwrap();
+        insta::assert_snapshot!("tiny_config_toml", read("config.toml"));
+        insta::assert_snapshot!("tiny_summary_md", read("summary.md"));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
     fn the_default_folder_is_named_after_the_config_file() {
         assert_eq!(
             default_out(Path::new("configs/study-a-sqa.toml")),
