@@ -20,6 +20,10 @@ pub struct TfsTable {
     pub columns: Vec<String>,
     /// Rows, one value per column.
     pub rows: Vec<Vec<TfsValue>>,
+    /// The file the table came from, for errors.
+    pub file: String,
+    /// The 1-based line of each row in that file, for errors.
+    pub row_lines: Vec<usize>,
 }
 
 /// Splits a line into fields, keeping quoted strings (which may hold spaces) whole.
@@ -65,6 +69,8 @@ impl TfsTable {
         };
         let (mut header, mut columns, mut types, mut rows) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut row_lines = Vec::new();
+        let (mut columns_at, mut types_at) = (None, None);
         for (index, raw) in text.lines().enumerate() {
             let line = index + 1;
             let parts = fields(raw).map_err(|e| error(line, e))?;
@@ -76,8 +82,24 @@ impl TfsTable {
                     }
                     header.push((parts[1].clone(), parts[3..].join(" ")));
                 }
-                Some("*") => columns = parts[1..].to_vec(),
-                Some("$") => types = parts[1..].to_vec(),
+                Some(marker @ ("*" | "$")) => {
+                    let (seen, names) = if marker == "*" {
+                        (&mut columns_at, &mut columns)
+                    } else {
+                        (&mut types_at, &mut types)
+                    };
+                    if let Some(first) = *seen {
+                        return Err(error(
+                            line,
+                            format!(
+                                "a second {marker} line (the first is line {first}): one table \
+                                 per file"
+                            ),
+                        ));
+                    }
+                    *seen = Some(line);
+                    *names = parts[1..].to_vec();
+                }
                 Some(_) => {
                     if columns.is_empty() || types.len() != columns.len() {
                         return Err(error(line, "a data row before the * and $ lines".into()));
@@ -100,6 +122,7 @@ impl TfsTable {
                         }
                     }
                     rows.push(row);
+                    row_lines.push(line);
                 }
             }
         }
@@ -113,7 +136,20 @@ impl TfsTable {
             header,
             columns,
             rows,
+            file: file.to_owned(),
+            row_lines,
         })
+    }
+
+    /// An error at `row` (its line in the file; 0 for none).
+    fn error_at(&self, row: Option<usize>, message: String) -> EnvError {
+        EnvError::Parse {
+            file: self.file.clone(),
+            line: row
+                .and_then(|r| self.row_lines.get(r).copied())
+                .unwrap_or(0),
+            message,
+        }
     }
 
     /// The index of a column, or an error naming it.
@@ -121,33 +157,59 @@ impl TfsTable {
         self.columns
             .iter()
             .position(|c| c == name)
-            .ok_or_else(|| EnvError::Parse {
-                file: "tfs".into(),
-                line: 0,
-                message: format!("no column {name}"),
-            })
+            .ok_or_else(|| self.error_at(None, format!("no column {name}")))
     }
 
-    /// A numeric cell.
+    /// A numeric cell (an error naming the file, line and column for text or a cell out of
+    /// range).
     pub fn number(&self, row: usize, column: usize) -> Result<f64> {
-        match &self.rows[row][column] {
-            TfsValue::Number(v) => Ok(*v),
-            TfsValue::Text(t) => Err(EnvError::Parse {
-                file: "tfs".into(),
-                line: 0,
-                message: format!(
-                    "column {}: {t:?} is text, not a number",
+        let name = self.columns.get(column).map_or("?", String::as_str);
+        match self.rows.get(row).and_then(|r| r.get(column)) {
+            Some(TfsValue::Number(v)) => Ok(*v),
+            Some(TfsValue::Text(t)) => Err(self.error_at(
+                Some(row),
+                format!("column {name}: {t:?} is text, not a number"),
+            )),
+            None => Err(self.error_at(Some(row), format!("no cell at row {row}, column {column}"))),
+        }
+    }
+
+    /// A numeric cell that must be finite (`nan`, `inf` and overflowing values such as `1e400`
+    /// are errors naming the file, line and column).
+    pub fn finite(&self, row: usize, column: usize) -> Result<f64> {
+        let v = self.number(row, column)?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.error_at(
+                Some(row),
+                format!(
+                    "column {}: {v} is not a finite number",
                     self.columns[column]
                 ),
-            }),
+            ))
+        }
+    }
+
+    /// A finite cell that must be positive (a beta function), with the same errors.
+    pub fn positive(&self, row: usize, column: usize) -> Result<f64> {
+        let v = self.finite(row, column)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.error_at(
+                Some(row),
+                format!("column {}: {v} must be positive", self.columns[column]),
+            ))
         }
     }
 
     /// A text cell (numbers are written back as text).
     pub fn text(&self, row: usize, column: usize) -> String {
-        match &self.rows[row][column] {
-            TfsValue::Text(t) => t.clone(),
-            TfsValue::Number(v) => v.to_string(),
+        match self.rows.get(row).and_then(|r| r.get(column)) {
+            Some(TfsValue::Text(t)) => t.clone(),
+            Some(TfsValue::Number(v)) => v.to_string(),
+            None => String::new(),
         }
     }
 }
@@ -177,6 +239,29 @@ mod tests {
             "{err}"
         );
         assert!(TfsTable::parse("\"A\" 1\n", "x").is_err());
+        // A second table in the file: refused where it starts, not an index out of bounds.
+        let twice = format!("{text}* NAME S\n$ %s %le\n \"D\" 2.0\n");
+        let err = TfsTable::parse(&twice, "t.tfs").unwrap_err().to_string();
+        assert!(
+            err.starts_with("t.tfs:6: a second * line (the first is line 2)"),
+            "{err}"
+        );
+        // Non-finite and unphysical values load, but are refused where they are used, by file,
+        // line and column.
+        for (value, what) in [
+            ("nan", "NaN is not a finite number"),
+            ("inf", "inf is not a finite number"),
+            ("1e400", "inf is not a finite number"),
+            ("-6.0", "-6 must be positive"),
+        ] {
+            let table = TfsTable::parse(&text.replace("6.0", value), "t.tfs").unwrap();
+            let err = table.positive(1, 2).unwrap_err().to_string();
+            assert!(
+                err == format!("t.tfs:5: column BETX: {what}"),
+                "{value}: {err}"
+            );
+        }
+        assert!(table.number(7, 0).is_err() && table.number(0, 9).is_err());
         assert!(
             TfsTable::parse("* A\n$ %s\n \"unterminated\n", "x")
                 .unwrap_err()

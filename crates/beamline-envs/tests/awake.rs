@@ -3,6 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
+use beamline_envs::tfs::TfsTable;
 use beamline_envs::{
     Action, Awake, AwakeConfig, AwakeLine, Env, EnvError, MachineErrors, Plane, ResponseMatrix,
     StepInfo, SvdCorrector, TimeLimit,
@@ -257,4 +258,40 @@ fn default_step_limit_and_seeding() {
             .observation
     };
     assert_eq!(noisy(3), noisy(3));
+}
+
+#[test]
+fn unphysical_or_broken_optics_are_refused_by_file_line_and_column() {
+    // The shipped table with one BPM's BETX (line 61, the 7th field) replaced, and with a second
+    // table appended: each an error naming the place, never a response matrix of NaN or a panic.
+    let text = include_str!("../data/awake_electron_tt43_twiss.tfs");
+    let line = 61;
+    let with_betx = |value: &str| -> String {
+        let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+        let fields: Vec<&str> = lines[line - 1].split_whitespace().collect();
+        assert_eq!(fields[0], "\"BPM.430039\"");
+        lines[line - 1] = lines[line - 1].replacen(fields[6], value, 1);
+        lines.join("\n")
+    };
+    for (value, what) in [
+        ("nan", "NaN is not a finite number"),
+        ("1e400", "inf is not a finite number"),
+        ("-5.58", "-5.58 must be positive"),
+    ] {
+        let table = TfsTable::parse(&with_betx(value), "tt43.tfs").unwrap();
+        let err = AwakeLine::from_tfs(&table, Plane::Horizontal)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            format!("tt43.tfs:{line}: column BETX: {what}"),
+            "{value}"
+        );
+    }
+    let twice = format!("{text}\n* NAME KEYWORD\n$ %s %s\n \"X\" \"MARKER\"\n");
+    let err = TfsTable::parse(&twice, "tt43.tfs").unwrap_err().to_string();
+    assert!(
+        err.contains("a second * line (the first is line 46)"),
+        "{err}"
+    );
 }

@@ -103,12 +103,12 @@ impl AwakeLine {
             elements.push(Element {
                 name: table.text(row, cols[0]),
                 keyword: table.text(row, cols[1]),
-                s: table.number(row, cols[2])?,
-                k1l: table.number(row, cols[3])?,
+                s: table.finite(row, cols[2])?,
+                k1l: table.finite(row, cols[3])?,
                 twiss: Twiss {
-                    beta: table.number(row, cols[4])?,
-                    alpha: table.number(row, cols[5])?,
-                    mu: table.number(row, cols[6])?,
+                    beta: table.positive(row, cols[4])?,
+                    alpha: table.finite(row, cols[5])?,
+                    mu: table.finite(row, cols[6])?,
                 },
             });
         }
@@ -123,7 +123,7 @@ impl AwakeLine {
         let (mut bpms, mut correctors) = (select("BP"), select("MCA"));
         if bpms.len() < 2 || correctors.len() < 2 {
             return Err(EnvError::Parse {
-                file: "tfs".into(),
+                file: table.file.clone(),
                 line: 0,
                 message: "fewer than two BPMs or correctors".into(),
             });
