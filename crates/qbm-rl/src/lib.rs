@@ -15,7 +15,10 @@
 //!   evaluates it;
 //! * [`FerlAgent`]: FERL Q-learning (epsilon-greedy, target QBM with Polyak updates, replay),
 //!   with [`ReplayBuffer`] and [`linear_schedule`];
-//! * [`DqnAgent`]: the classical twin (Stable-Baselines3's DQN) on our own [`Mlp`] and [`Adam`].
+//! * [`DqnAgent`]: the classical twin (Stable-Baselines3's DQN) on our own [`Mlp`] and [`Adam`];
+//! * [`HybridActorCritic`]: the paper's hybrid actor-critic (a classical [`Actor`], a
+//!   [`QbmCritic`]) and [`Ddpg`], its classical twin, both one [`ActorCritic`] loop over a
+//!   [`Critic`].
 //!
 //! ```
 //! use qbm_rl::{ClampedQbm, CouplingPattern, QbmLayout};
@@ -30,21 +33,31 @@
 //! # Ok::<(), qbm_rl::RlError>(())
 //! ```
 
+mod actor_critic;
 mod agent;
 mod dqn;
 mod error;
 mod ferl;
 mod free_energy;
+mod hybrid;
 mod mlp;
 mod qbm;
 mod replay;
 mod trainer;
 
+pub use actor_critic::{
+    Actor, ActorCritic, ActorCriticConfig, Batch, Critic, LrClock, MlpCritic, UpdateSchedule,
+    polynomial_decay,
+};
 pub use agent::{Agent, Context, EpisodeRecord, Observer, Progress, StepRecord};
 pub use dqn::{DqnAgent, DqnConfig};
 pub use error::{Result, RlError};
 pub use ferl::{FerlAgent, FerlConfig, NextAction, Schedules, TargetInit, agent_rng, argmax};
 pub use free_energy::{FreeEnergy, FreeEnergyPoint, LogBase, PointSource};
+pub use hybrid::{
+    ActionGradient, Ddpg, DdpgConfig, HybridActorCritic, HybridConfig, MlpCriticConfig, QbmCritic,
+    QbmCriticConfig,
+};
 pub use mlp::{Activation, Adam, Mlp};
 pub use qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 pub use replay::{

@@ -424,3 +424,51 @@ fn the_action_gradient_is_the_envelope_gradient_of_the_free_energy() {
     // Not a vanishing gradient that any formula would match.
     assert!(numeric.iter().any(|g| g.abs() > 0.1), "{numeric:?}");
 }
+
+#[test]
+fn the_critics_analytic_and_finite_difference_action_gradients_agree() {
+    // The hybrid critic on one Chimera cell (8 hidden units, two state and two action inputs),
+    // exact Boltzmann samples at beta = 1 from the equilibrium sampler, R = 200000 reads per
+    // anneal. Analytic: sum_j w_ij <h_j>, standard error <= (sum_j |w_ij|) / sqrt(R) = 2.4 /
+    // sqrt(R) = 0.0054. Finite differences with eps = 0.2: each Q = F estimate carries the
+    // energy mean's error, sd(H_eff) / sqrt(R) <= (sum |h| + sum |J|) / sqrt(R) ~ 10 / 447 =
+    // 0.022 at most, so (Q+ - Q-) / (2 eps) has an error of at most 0.022 sqrt(2) / 0.4 = 0.08;
+    // the plug-in entropy bias (K - 1) / (2 R beta) is the same at both points. Central
+    // differences add eps^2 F''' / 6 <= 0.04 * 1.0 / 6 < 0.01 (F''' is a third cumulant of
+    // sum_j w_ij h_j, at most (sum |w|)^3 / 4 ~ 3.5 here, so at most 0.023). Allow 0.12, against
+    // gradients of order 1.
+    use qbm_rl::{ActionGradient, Context, Critic, PointSource, QbmCritic, QbmCriticConfig};
+    let sampler = equilibrium_sampler(1.0, 200_000);
+    let config = |action_gradient| QbmCriticConfig {
+        cell_rows: 1,
+        cell_cols: 1,
+        weight_scale: 0.6,
+        free_energy_point: PointSource::Override,
+        free_energy_beta: Some(1.0),
+        free_energy_gamma: Some(0.0),
+        action_gradient,
+        fd_epsilon: 0.2,
+        ..QbmCriticConfig::default()
+    };
+    let states = vec![vec![0.3, -0.5], vec![-0.8, 0.1]];
+    let actions = vec![vec![0.5, -0.2], vec![-0.4, 0.7]];
+    let mut gradients = Vec::new();
+    for gradient in [ActionGradient::Analytic, ActionGradient::FiniteDifference] {
+        let mut critic = QbmCritic::new(config(gradient), 2, 2, &mut rng(13)).unwrap();
+        let counting = qbm_rl::CountingSampler::new(&sampler);
+        let mut stream = rng(14);
+        let mut cx = Context::new(Some(&counting), &mut stream);
+        gradients.push(critic.action_gradients(&states, &actions, &mut cx).unwrap());
+        // One anneal per sample, or 2 dim(A) per sample.
+        let per_sample = if gradient == ActionGradient::Analytic { 1 } else { 4 };
+        assert_eq!(counting.calls(), per_sample * states.len());
+    }
+    let mut largest: f64 = 0.0;
+    for (analytic, numeric) in gradients[0].iter().zip(&gradients[1]) {
+        for (a, n) in analytic.iter().zip(numeric) {
+            assert!((a - n).abs() < 0.12, "analytic {a} vs finite difference {n}");
+            largest = largest.max(a.abs());
+        }
+    }
+    assert!(largest > 0.3, "{gradients:?}");
+}
