@@ -17,10 +17,30 @@ const EXPERIMENTS: &[(&str, &str, Option<RunStudy>)] = &[
     ),
     (
         "study-b",
-        "hybrid actor-critic vs DDPG on the AWAKE electron line (being built)",
-        None,
+        "hybrid actor-critic vs DDPG on the AWAKE electron line (paper Figs. 9-10)",
+        Some(study_b),
     ),
 ];
+
+/// Study B from `config_path` into `out`.
+fn study_b(config_path: &Path, out: &Path) -> anyhow::Result<()> {
+    let config = crate::study_b::load(config_path)?;
+    let start = std::time::Instant::now();
+    crate::study_b::run(&config, out).with_context(|| {
+        format!(
+            "study-b with --config {} --out {}",
+            config_path.display(),
+            out.display()
+        )
+    })?;
+    let summary = std::fs::read_to_string(out.join("summary.md"))?;
+    println!(
+        "{summary}\nwritten to {} in {:.0} s",
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
 
 /// Study A from `config_path` into `out`.
 fn study_a(config_path: &Path, out: &Path) -> anyhow::Result<()> {

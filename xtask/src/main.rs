@@ -10,6 +10,7 @@ mod runner;
 mod sapi_serve;
 mod source;
 mod study_a;
+mod study_b;
 mod svg;
 
 use clap::{Parser, Subcommand};

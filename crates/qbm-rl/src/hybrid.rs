@@ -290,6 +290,11 @@ impl QbmCritic {
     pub fn state_dim(&self) -> usize {
         self.state_dim
     }
+
+    /// Where its free energies are evaluated.
+    pub fn free_energy_point(&self) -> FreeEnergyPoint {
+        self.config.point()
+    }
 }
 
 /// Settings of the hybrid actor-critic: `[hybrid.agent]` (the actor-critic loop) and

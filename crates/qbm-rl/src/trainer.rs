@@ -228,6 +228,26 @@ impl<'a> Trainer<'a> {
         Ok(())
     }
 
+    /// Ends a training whose budget ran out inside an episode: the agent is told the episode
+    /// is over (agents that update at episode ends learn from its steps), no step is taken and
+    /// no episode is counted as finished. A no-op between episodes.
+    pub fn end_training(
+        &mut self,
+        agent: &mut dyn Agent,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<()> {
+        if self.state.take().is_none() || self.log.steps == 0 {
+            return Ok(());
+        }
+        let progress = Progress {
+            step: self.log.steps - 1,
+            total: self.horizon,
+        };
+        let sampler = self.training.as_ref().map(|s| s as &dyn Sampler);
+        self.episode = (0, 0.0);
+        agent.end_episode(progress, &mut Context::new(sampler, rng))
+    }
+
     /// The agent's greedy policy for an evaluation, its anneals counted apart from training's.
     pub fn policy<'p>(
         &'p self,

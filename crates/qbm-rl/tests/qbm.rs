@@ -460,13 +460,20 @@ fn the_critics_analytic_and_finite_difference_action_gradients_agree() {
         let mut cx = Context::new(Some(&counting), &mut stream);
         gradients.push(critic.action_gradients(&states, &actions, &mut cx).unwrap());
         // One anneal per sample, or 2 dim(A) per sample.
-        let per_sample = if gradient == ActionGradient::Analytic { 1 } else { 4 };
+        let per_sample = if gradient == ActionGradient::Analytic {
+            1
+        } else {
+            4
+        };
         assert_eq!(counting.calls(), per_sample * states.len());
     }
     let mut largest: f64 = 0.0;
     for (analytic, numeric) in gradients[0].iter().zip(&gradients[1]) {
         for (a, n) in analytic.iter().zip(numeric) {
-            assert!((a - n).abs() < 0.12, "analytic {a} vs finite difference {n}");
+            assert!(
+                (a - n).abs() < 0.12,
+                "analytic {a} vs finite difference {n}"
+            );
             largest = largest.max(a.abs());
         }
     }

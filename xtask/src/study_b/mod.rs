@@ -1,0 +1,645 @@
+//! Study B: the hybrid actor-critic (a classical actor, a clamped-QBM critic) against DDPG on
+//! the 10-D AWAKE electron trajectory (the paper's Figs. 9-10).
+//!
+//! For each algorithm and each interaction budget, `runs` instances are trained from scratch
+//! (random exploration included in the budget) and evaluated noise-free on the same
+//! `evaluation_episodes` initial states; the metric is the mean number of steps to the
+//! objective, an episode that fails within the episode's steps counting as that many and as a
+//! failure. [`StudyB`] is the study; the [runner](crate::runner) runs it.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use beamline_envs::{Awake, AwakeConfig, Env, StepInfo, SvdCorrector};
+use qbm_rl::{Ddpg, DdpgConfig, HybridActorCritic, HybridConfig, Trainer, agent_rng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use sqa::AnnealParameters;
+
+use crate::source::{SampleSource, SamplerChoice};
+
+mod summary;
+
+/// An algorithm of Study B.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// The hybrid actor-critic (`[hybrid]`).
+    Hybrid,
+    /// DDPG (`[ddpg]`).
+    Ddpg,
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algorithm::Hybrid => "hybrid",
+            Algorithm::Ddpg => "ddpg",
+        })
+    }
+}
+
+/// The study's configuration (`configs/study-b.toml`; unknown keys rejected).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Study seed.
+    pub seed: u64,
+    /// Instances per algorithm and budget (the paper: 15).
+    pub runs: usize,
+    /// Interaction budgets (agent-environment steps, random exploration included).
+    pub interactions: Vec<usize>,
+    /// The share of each budget taken by uniformly random actions first (rounded up).
+    pub random_fraction: f64,
+    /// Evaluation episodes per instance (the paper: 500), the same initial states for all.
+    pub evaluation_episodes: usize,
+    /// Worker threads (0: all cores).
+    #[serde(default)]
+    pub threads: usize,
+    /// Algorithms: `hybrid`, `ddpg`.
+    pub algorithms: Vec<Algorithm>,
+    /// The environment (training and evaluation).
+    pub awake: AwakeConfig,
+    /// The annealer of the hybrid agent's critic.
+    pub annealer: AnnealParameters,
+    /// Where the critic's samples come from: `sqa`, `local-sapi` or `dwave`.
+    #[serde(default)]
+    pub sampler: SamplerChoice,
+    /// `DWaveSampler` settings for `local-sapi` and `dwave`.
+    #[serde(default)]
+    pub dwave: Option<dwave_client::DWaveSamplerConfig>,
+    /// The hybrid actor-critic.
+    pub hybrid: HybridConfig,
+    /// DDPG.
+    pub ddpg: DdpgConfig,
+}
+
+/// What identifies an instance: algorithm, budget, index.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct RunKey {
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// Agent-environment steps of training.
+    pub interactions: usize,
+    /// Instance index.
+    pub run: usize,
+}
+
+/// The key's text, which seeds the instance's stream: `hybrid|50|3`.
+impl std::fmt::Display for RunKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}|{}|{}", self.algorithm, self.interactions, self.run)
+    }
+}
+
+/// One evaluation: per episode the steps to the objective (failures count as the episode's
+/// length), whether it failed, the initial and the final rms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Mean steps to the objective.
+    pub mean_steps: f64,
+    /// Standard deviation of the steps over the episodes.
+    pub sd_steps: f64,
+    /// Share of episodes that did not reach the objective.
+    pub failure_rate: f64,
+    /// Mean initial rms, mm.
+    pub initial_rms_mm: f64,
+    /// Mean final rms, mm.
+    pub final_rms_mm: f64,
+    /// Episodes that took 0, 1, ... steps (the last entry: failures).
+    pub steps_counts: Vec<usize>,
+    /// Final rms histogram: counts in 0.2 mm bins from 0 (the last bin: everything above).
+    pub final_rms_counts: Vec<usize>,
+    /// Initial rms histogram: counts in 0.5 mm bins from 0 (the last bin: everything above).
+    pub initial_rms_counts: Vec<usize>,
+}
+
+/// One trained instance, a line of `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Which instance.
+    #[serde(flatten)]
+    pub key: RunKey,
+    /// Its evaluation.
+    #[serde(flatten)]
+    pub evaluation: Evaluation,
+    /// Episodes during training.
+    pub episodes: usize,
+    /// Actor-critic updates during training.
+    pub updates: usize,
+    /// Sampler calls (anneals) during training.
+    pub sampler_calls: usize,
+    /// Wall time in the sampler during training, s.
+    pub sampler_seconds: f64,
+    /// Wall time of training and evaluation, s.
+    pub seconds: f64,
+}
+
+/// Bins of the rms histograms: (width mm, bins).
+const FINAL_BINS: (f64, usize) = (0.2, 20);
+const INITIAL_BINS: (f64, usize) = (0.5, 20);
+
+fn bin(value: f64, (width, bins): (f64, usize)) -> usize {
+    ((value / width).floor().max(0.0) as usize).min(bins)
+}
+
+/// Checks the whole config before anything is written.
+fn check(config: &StudyConfig) -> anyhow::Result<()> {
+    for (field, empty) in [
+        ("algorithms", config.algorithms.is_empty()),
+        ("interactions", config.interactions.is_empty()),
+    ] {
+        if empty {
+            bail!("{field} is empty: a study needs at least one");
+        }
+    }
+    for (field, value) in [
+        ("runs", config.runs),
+        ("evaluation_episodes", config.evaluation_episodes),
+    ] {
+        if value == 0 {
+            bail!("{field} = 0: must be at least 1");
+        }
+    }
+    if config.interactions.contains(&0) {
+        bail!(
+            "interactions = {:?}: every budget must be at least 1",
+            config.interactions
+        );
+    }
+    if !(0.0..=1.0).contains(&config.random_fraction) {
+        bail!(
+            "random_fraction = {}: must be in [0, 1]",
+            config.random_fraction
+        );
+    }
+    let env = Awake::new(config.awake.clone()).context("the [awake] settings")?;
+    let (dim_s, dim_a) = (
+        env.observation_space().dimension(),
+        env.action_space().dimension(),
+    );
+    let mut rng = agent_rng(0, 0);
+    if config.algorithms.contains(&Algorithm::Ddpg) {
+        Ddpg::ddpg(config.ddpg.clone(), dim_s, dim_a, &mut rng).context("the [ddpg] settings")?;
+    }
+    if config.algorithms.contains(&Algorithm::Hybrid) {
+        let annealer =
+            sqa::Annealer::new(config.annealer.clone()).context("the [annealer] settings")?;
+        let agent = HybridActorCritic::hybrid(config.hybrid.clone(), dim_s, dim_a, &mut rng)
+            .context("the [hybrid] settings")?;
+        let (beta, gamma) = annealer.final_point();
+        let reported = (config.sampler == SamplerChoice::Sqa)
+            .then_some(ising_model::FinalPoint { beta, gamma });
+        agent
+            .critic()
+            .free_energy_point()
+            .resolve(&format!("{:?}", config.sampler), reported)
+            .context("the [hybrid.critic] settings")?;
+    }
+    Ok(())
+}
+
+/// Study B as the runner runs it.
+pub struct StudyB<'c> {
+    config: &'c StudyConfig,
+    source: Option<SampleSource>,
+    /// The evaluation's initial states, the same for every instance.
+    starts: Vec<u64>,
+}
+
+impl<'c> StudyB<'c> {
+    /// Checks the config and starts the critic's sampler.
+    pub fn new(config: &'c StudyConfig) -> anyhow::Result<Self> {
+        check(config)?;
+        let source = if config.algorithms.contains(&Algorithm::Hybrid) {
+            Some(
+                SampleSource::start(config.sampler, &config.annealer, config.dwave.as_ref())
+                    .context("starting the critic's sampler")?,
+            )
+        } else {
+            None
+        };
+        // One seed per evaluation episode, from the study seed alone.
+        let starts = (0..config.evaluation_episodes)
+            .map(|i| crate::runner::job_seed(config.seed, &format!("evaluation|{i}")))
+            .collect();
+        Ok(StudyB {
+            config,
+            source,
+            starts,
+        })
+    }
+
+    fn env(&self) -> anyhow::Result<Awake> {
+        Ok(Awake::new(self.config.awake.clone())?)
+    }
+
+    /// Runs every evaluation episode with `act` choosing the actions.
+    fn evaluate(
+        &self,
+        mut act: impl FnMut(&Awake, &[f64]) -> anyhow::Result<beamline_envs::Action>,
+    ) -> anyhow::Result<Evaluation> {
+        let mut env = self.env()?;
+        let max_steps = self.config.awake.max_steps;
+        let mut steps_counts = vec![0; max_steps + 2];
+        let mut final_counts = vec![0; FINAL_BINS.1 + 1];
+        let mut initial_counts = vec![0; INITIAL_BINS.1 + 1];
+        let (mut steps_sum, mut steps_sq, mut failures) = (0.0, 0.0, 0usize);
+        let (mut initial_sum, mut final_sum) = (0.0, 0.0);
+        for &start in &self.starts {
+            let mut rng = agent_rng(start, 0);
+            let mut observation = env.reset(&mut rng)?;
+            let initial = -env.current_reward()?;
+            let (mut steps, mut reached) = (0, false);
+            let last = loop {
+                let action = act(&env, &observation)?;
+                let step = env.step(&action)?;
+                steps += 1;
+                if step.info == StepInfo::ObjectiveReached {
+                    reached = true;
+                }
+                if step.terminated || step.truncated {
+                    break -step.reward;
+                }
+                observation = step.observation;
+            };
+            let counted = if reached { steps } else { max_steps };
+            steps_counts[if reached {
+                steps.min(max_steps)
+            } else {
+                max_steps + 1
+            }] += 1;
+            failures += usize::from(!reached);
+            steps_sum += counted as f64;
+            steps_sq += (counted * counted) as f64;
+            initial_sum += initial;
+            final_sum += last;
+            final_counts[bin(last, FINAL_BINS)] += 1;
+            initial_counts[bin(initial, INITIAL_BINS)] += 1;
+        }
+        let n = self.starts.len() as f64;
+        let mean = steps_sum / n;
+        Ok(Evaluation {
+            mean_steps: mean,
+            sd_steps: (steps_sq / n - mean * mean).max(0.0).sqrt(),
+            failure_rate: failures as f64 / n,
+            initial_rms_mm: initial_sum / n,
+            final_rms_mm: final_sum / n,
+            steps_counts,
+            final_rms_counts: final_counts,
+            initial_rms_counts: initial_counts,
+        })
+    }
+
+    /// The SVD correction from the nominal response on the same initial states.
+    fn svd_reference(&self) -> anyhow::Result<Evaluation> {
+        let env = self.env()?;
+        let svd = SvdCorrector::new(env.nominal_response(), 0.0)?;
+        self.evaluate(|env, observation| Ok(svd.action(env, observation)))
+    }
+
+    fn random_steps(&self, interactions: usize) -> usize {
+        (self.config.random_fraction * interactions as f64).ceil() as usize
+    }
+
+    /// Trains one instance and evaluates its actor.
+    fn train_and_evaluate(
+        &self,
+        key: &RunKey,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> anyhow::Result<(Evaluation, qbm_rl::TrainingLog, usize)> {
+        let mut env = self.env()?;
+        let (dim_s, dim_a) = (
+            env.observation_space().dimension(),
+            env.action_space().dimension(),
+        );
+        let random_steps = self.random_steps(key.interactions);
+        match key.algorithm {
+            Algorithm::Hybrid => {
+                let source = self
+                    .source
+                    .as_ref()
+                    .context("the hybrid agent needs the critic's sampler")?;
+                let sampler = source.sampler()?;
+                let mut config = self.config.hybrid.clone();
+                config.agent.random_steps = random_steps;
+                let mut agent = HybridActorCritic::hybrid(config, dim_s, dim_a, rng)?;
+                let mut trainer =
+                    Trainer::new(&mut env, key.interactions).with_sampler(sampler.as_ref());
+                trainer.train(&mut agent, rng, &mut ())?;
+                trainer.end_training(&mut agent, rng)?;
+                let log = trainer.log();
+                let updates = agent.num_updates();
+                let evaluation = self.evaluate(|_, s| Ok(agent.policy_action(s)))?;
+                Ok((evaluation, log, updates))
+            }
+            Algorithm::Ddpg => {
+                let mut config = self.config.ddpg.clone();
+                config.agent.random_steps = random_steps;
+                let mut agent = Ddpg::ddpg(config, dim_s, dim_a, rng)?;
+                let mut trainer = Trainer::new(&mut env, key.interactions);
+                trainer.train(&mut agent, rng, &mut ())?;
+                trainer.end_training(&mut agent, rng)?;
+                let log = trainer.log();
+                let updates = agent.num_updates();
+                let evaluation = self.evaluate(|_, s| Ok(agent.policy_action(s)))?;
+                Ok((evaluation, log, updates))
+            }
+        }
+    }
+}
+
+/// The actor's action without noise, as an environment action.
+trait PolicyAction {
+    fn policy_action(&mut self, state: &[f64]) -> beamline_envs::Action;
+}
+
+impl<C: qbm_rl::Critic> PolicyAction for qbm_rl::ActorCritic<C> {
+    fn policy_action(&mut self, state: &[f64]) -> beamline_envs::Action {
+        beamline_envs::Action::Continuous(self.policy(state))
+    }
+}
+
+impl crate::runner::Study for StudyB<'_> {
+    type Key = RunKey;
+    type Outcome = RunResult;
+
+    fn name(&self) -> &str {
+        "study-b"
+    }
+
+    fn seed(&self) -> u64 {
+        self.config.seed
+    }
+
+    fn threads(&self) -> usize {
+        self.config.threads
+    }
+
+    fn resolved_config(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self.config)?)
+    }
+
+    fn jobs(&self) -> Vec<RunKey> {
+        let mut jobs = Vec::new();
+        for &algorithm in &self.config.algorithms {
+            for &interactions in &self.config.interactions {
+                for run in 0..self.config.runs {
+                    jobs.push(RunKey {
+                        algorithm,
+                        interactions,
+                        run,
+                    });
+                }
+            }
+        }
+        // Longest first (the hybrid agent's anneals dominate), so the threads finish together.
+        jobs.sort_by_key(|k| std::cmp::Reverse((k.algorithm == Algorithm::Hybrid, k.interactions)));
+        jobs
+    }
+
+    fn key(outcome: &RunResult) -> RunKey {
+        outcome.key.clone()
+    }
+
+    fn run(&self, key: &RunKey, seed: u64) -> anyhow::Result<RunResult> {
+        let start = Instant::now();
+        let mut rng = agent_rng(seed, 0);
+        let (evaluation, log, updates) = self.train_and_evaluate(key, &mut rng)?;
+        Ok(RunResult {
+            key: key.clone(),
+            evaluation,
+            episodes: log.episodes,
+            updates,
+            sampler_calls: log.anneals,
+            sampler_seconds: log.sampler_seconds,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn describe(r: &RunResult) -> String {
+        format!(
+            "{} interactions={} run={} mean_steps={:.2} failures={:.1} % final_rms={:.2} mm \
+             anneals={}",
+            r.key.algorithm,
+            r.key.interactions,
+            r.key.run,
+            r.evaluation.mean_steps,
+            100.0 * r.evaluation.failure_rate,
+            r.evaluation.final_rms_mm,
+            r.sampler_calls
+        )
+    }
+
+    fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
+        let svd = self.svd_reference()?;
+        let summary = summary::summarise(self.config, results, svd);
+        write(&out.join("summary.md"), &summary.markdown(self.config))?;
+        write(
+            &out.join("summary.json"),
+            &serde_json::to_string_pretty(&summary)?,
+        )?;
+        write(&out.join("convergence.svg"), &summary.convergence_svg()?)?;
+        write(
+            &out.join("histograms.svg"),
+            &summary.histograms_svg(results)?,
+        )?;
+        Ok(())
+    }
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs (or resumes) the study into `out`.
+pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
+    crate::runner::run(&StudyB::new(config)?, out)
+}
+
+/// Loads a config file, naming it in errors.
+pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// Groups results by algorithm and budget.
+fn grouped(results: &[RunResult]) -> HashMap<(Algorithm, usize), Vec<&RunResult>> {
+    let mut groups: HashMap<(Algorithm, usize), Vec<&RunResult>> = HashMap::new();
+    for r in results {
+        groups
+            .entry((r.key.algorithm, r.key.interactions))
+            .or_default()
+            .push(r);
+    }
+    groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn config_path(name: &str) -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"))
+    }
+
+    /// The paper-code study shrunk: small networks, a 1 x 1-cell critic, short anneals, two
+    /// budgets, two instances, 20 evaluation episodes.
+    fn tiny() -> StudyConfig {
+        let mut config = load(&config_path("study-b-paper-code")).unwrap();
+        config.runs = 2;
+        config.interactions = vec![6, 12];
+        config.evaluation_episodes = 20;
+        config.threads = 2;
+        config.annealer.steps = 20;
+        for agent in [&mut config.hybrid.agent, &mut config.ddpg.agent] {
+            agent.actor_layers = vec![16];
+            agent.batch_size = 4;
+        }
+        config.ddpg.critic.layers = vec![16];
+        config.hybrid.critic.cell_rows = 1;
+        config.hybrid.critic.cell_cols = 1;
+        config
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let out =
+            std::env::temp_dir().join(format!("qbm-rl-study-b-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        out
+    }
+
+    #[test]
+    fn a_tiny_study_writes_its_files_resumes_and_does_not_depend_on_threads() {
+        let out = temp("files");
+        let config = tiny();
+        let first = run(&config, &out).unwrap();
+        assert_eq!(first.len(), 2 * 2 * 2);
+        for file in [
+            "config.toml",
+            "config.hash",
+            "runs.jsonl",
+            "summary.md",
+            "summary.json",
+            "convergence.svg",
+            "histograms.svg",
+        ] {
+            assert!(out.join(file).exists(), "{file}");
+        }
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(summary.contains("| hybrid A-C (QBM critic) |"), "{summary}");
+        assert!(summary.contains("| SVD correction (nominal response) | 1.00 +- 0.00 |"));
+        assert!(summary.contains("near-perfect after 50 interactions"));
+        for r in &first {
+            let e = &r.evaluation;
+            assert_eq!(e.steps_counts.iter().sum::<usize>(), 20);
+            assert_eq!(e.final_rms_counts.iter().sum::<usize>(), 20);
+            assert!((1.0..=10.0).contains(&e.mean_steps));
+            // Random exploration is ceil(0.3 x budget) steps; the hybrid critic anneals, DDPG
+            // does not.
+            assert_eq!(r.sampler_calls > 0, r.key.algorithm == Algorithm::Hybrid);
+            assert!(r.updates > 0 || r.key.interactions == 6);
+        }
+        let line = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+        for field in [
+            "\"algorithm\":",
+            "\"interactions\":",
+            "\"run\":",
+            "\"mean_steps\":",
+            "\"failure_rate\":",
+            "\"final_rms_mm\":",
+            "\"sampler_calls\":",
+            "\"seconds\":",
+        ] {
+            assert!(line.contains(field), "{field}");
+        }
+        // Resume after losing half the lines: the same numbers.
+        let lines: Vec<&str> = line.lines().collect();
+        std::fs::write(out.join("runs.jsonl"), lines[..4].join("\n") + "\n").unwrap();
+        let second = run(&config, &out).unwrap();
+        let numbers = |rs: &[RunResult]| -> Vec<(RunKey, Evaluation, usize)> {
+            rs.iter()
+                .map(|r| (r.key.clone(), r.evaluation.clone(), r.sampler_calls))
+                .collect()
+        };
+        assert_eq!(numbers(&first), numbers(&second));
+        // One thread: the same numbers.
+        let single = run(
+            &StudyConfig {
+                threads: 1,
+                ..config
+            },
+            &out.join("one-thread"),
+        )
+        .unwrap();
+        assert_eq!(numbers(&first), numbers(&single));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn the_local_sapi_code_path_gives_the_sqa_numbers() {
+        let mut config = tiny();
+        config.algorithms = vec![Algorithm::Hybrid];
+        config.interactions = vec![8];
+        config.runs = 1;
+        let key = RunKey {
+            algorithm: Algorithm::Hybrid,
+            interactions: 8,
+            run: 0,
+        };
+        let run_with = |sampler| {
+            let config = StudyConfig {
+                sampler,
+                ..config.clone()
+            };
+            let study = StudyB::new(&config).unwrap();
+            crate::runner::Study::run(&study, &key, 5).unwrap()
+        };
+        let a = run_with(SamplerChoice::Sqa);
+        let b = run_with(SamplerChoice::LocalSapi);
+        assert_eq!(
+            (&a.evaluation, a.sampler_calls, a.updates),
+            (&b.evaluation, b.sampler_calls, b.updates)
+        );
+        assert!(a.sampler_calls > 0);
+    }
+
+    #[test]
+    fn every_study_b_config_loads_and_passes_its_checks() {
+        for name in ["study-b", "study-b-paper-code", "study-b-fd", "study-b-qpu"] {
+            let config = load(&config_path(name)).unwrap();
+            check(&config).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        }
+    }
+
+    #[test]
+    fn bad_configs_are_refused_by_name_before_anything_is_written() {
+        let out = temp("bad");
+        let bad = |edit: &dyn Fn(&mut StudyConfig)| {
+            let mut config = tiny();
+            edit(&mut config);
+            let err = format!("{:#}", run(&config, &out).unwrap_err());
+            assert!(!out.exists(), "{err}");
+            err
+        };
+        assert!(bad(&|c| c.interactions.clear()).contains("interactions is empty"));
+        assert!(bad(&|c| c.interactions.push(0)).contains("interactions = [6, 12, 0]"));
+        assert!(bad(&|c| c.runs = 0).contains("runs = 0"));
+        assert!(bad(&|c| c.random_fraction = 1.5).contains("random_fraction = 1.5"));
+        assert!(bad(&|c| c.hybrid.agent.tau_actor = 2.0).contains("tau_actor"));
+        assert!(bad(&|c| c.ddpg.agent.batch_size = 0).contains("[ddpg]"));
+        let err = bad(&|c| c.hybrid.critic.free_energy_point = qbm_rl::PointSource::Sampler);
+        assert!(err.contains("free_energy_beta"), "{err}");
+        let text = std::fs::read_to_string(config_path("study-b")).unwrap();
+        let err = toml::from_str::<StudyConfig>(
+            &text.replace("[hybrid.critic]", "[hybrid.critic]\nclips = 1.0"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("clips"), "{err}");
+    }
+}
