@@ -39,5 +39,5 @@ pub use awake::{
 };
 pub use env::{Action, Env, Space, Step, StepInfo};
 pub use error::{EnvError, Result};
-pub use tt24::{Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics, erf};
+pub use tt24::{Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
 pub use wrappers::{EpisodeRecorder, EpisodeStats, TimeLimit};

@@ -203,7 +203,7 @@ impl Tt24 {
     /// `x` (m) on the target: `(erf((3 sigma - x) / (sigma sqrt 2)) + erf((3 sigma + x) / (sigma sqrt 2))) / 2`.
     pub fn intensity_at(&self, x: f64) -> f64 {
         let s = self.sigma * std::f64::consts::SQRT_2;
-        0.5 * (erf((3.0 * self.sigma - x) / s) + erf((3.0 * self.sigma + x) / s))
+        0.5 * (libm::erf((3.0 * self.sigma - x) / s) + libm::erf((3.0 * self.sigma + x) / s))
     }
 
     /// The largest intensity, `erf(3 / sqrt 2)` (0.9973).
@@ -445,30 +445,6 @@ impl Env for Tt24 {
             None => Ok(self.last_reward),
         }
     }
-}
-
-/// The error function, to about 1e-14: its Taylor series below 2.5 (terms shrink after the
-/// sixth; the cancellation costs at most two digits there), and `1 - erfc` above, with `erfc`
-/// from its continued fraction `exp(-x^2) / (sqrt(pi) (x + (1/2) / (x + 1 / (x + (3/2) / ...))))`,
-/// evaluated bottom-up over 120 levels (converged to rounding for `x >= 2.5`).
-pub fn erf(x: f64) -> f64 {
-    let z = x.abs();
-    let value = if z < 2.5 {
-        let (mut term, mut sum, mut n) = (z, z, 0.0);
-        while term.abs() > 1e-17 * sum.abs() {
-            n += 1.0;
-            term *= -z * z / n;
-            sum += term / (2.0 * n + 1.0);
-        }
-        sum * 2.0 / std::f64::consts::PI.sqrt()
-    } else {
-        let mut fraction = z;
-        for k in (1..=120).rev() {
-            fraction = z + (f64::from(k) / 2.0) / fraction;
-        }
-        1.0 - (-z * z).exp() / (std::f64::consts::PI.sqrt() * fraction)
-    };
-    value.copysign(x)
 }
 
 /// The binary-discrete variant of the paper's appendix: the normalised BPM reading binned into

@@ -4,7 +4,7 @@
 
 use beamline_envs::{
     Action, Env, EnvError, EpisodeRecorder, Space, StepInfo, Terminals, TimeLimit, Tt24,
-    Tt24Binary, Tt24Config, Tt24Optics, erf,
+    Tt24Binary, Tt24Config, Tt24Optics,
 };
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -43,19 +43,7 @@ fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
 }
 
 #[test]
-fn erf_and_intensity_agree_with_numerical_integration() {
-    // erf(x) = 2/sqrt(pi) int_0^x exp(-t^2) dt; Simpson with 2000 intervals has error
-    // ~ h^4 max|f''''| / 180 < 1e-13 over these ranges.
-    for x in [0.1, 0.5, 1.0, 2.0, 2.49, 2.51, 3.0, 4.0, 5.5] {
-        let integral =
-            simpson(|t: f64| (-t * t).exp(), 0.0, x, 2000) * 2.0 / std::f64::consts::PI.sqrt();
-        assert!(
-            (erf(x) - integral).abs() < 1e-12,
-            "x = {x}: {} vs {integral}",
-            erf(x)
-        );
-        assert_eq!(erf(-x), -erf(x));
-    }
+fn intensity_agrees_with_numerical_integration() {
     let env = Tt24::paper().unwrap();
     let sigma = env.sigma_m();
     for x in [0.0, 0.2e-3, 0.5e-3, 1.0e-3, -0.7e-3] {
