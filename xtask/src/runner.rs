@@ -287,6 +287,19 @@ pub fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
                     out.display()
                 );
             }
+            // A folder with files of its own and no result of ours: never write over them.
+            let foreign = std::fs::read_dir(out)
+                .with_context(|| format!("reading {}", out.display()))?
+                .filter_map(Result::ok)
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .find(|name| name != "config.hash");
+            if let Some(name) = foreign {
+                bail!(
+                    "{} is not empty ({name}) and is no result folder of this tool (no \
+                     config.toml): choose another --out",
+                    out.display()
+                );
+            }
         }
         Err(e) => return Err(e).with_context(|| format!("reading {}", stored_path.display())),
     }

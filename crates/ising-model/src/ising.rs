@@ -81,6 +81,11 @@ impl From<Ising> for IsingData {
     }
 }
 
+/// `sum |h_i| + sum |J_ij|`: a bound on `|E(s)|` for every spin state.
+fn magnitude(h: &[f64], couplings: &[Coupling]) -> f64 {
+    h.iter().map(|v| v.abs()).sum::<f64>() + couplings.iter().map(|c| c.value.abs()).sum::<f64>()
+}
+
 impl Ising {
     /// Builds a problem from its linear biases (one per spin, which fixes the number of spins)
     /// and couplings `(i, j, J_ij)` in either index order.
@@ -120,6 +125,16 @@ impl Ising {
                 j: w[0].j,
             });
         }
+        let bound = magnitude(&h, &list);
+        if !bound.is_finite() {
+            return Err(IsingError::InvalidParameter {
+                field: "h and J".into(),
+                requirement: "must have a finite sum of magnitudes (every energy is bounded by \
+                              it; beyond f64's range energies would be infinite)"
+                    .into(),
+                value: format!("{bound}"),
+            });
+        }
         Ok(Self::from_sorted(h, list))
     }
 
@@ -156,7 +171,16 @@ impl Ising {
 
     /// Sets the constant energy offset (it shifts every energy, changes no distribution).
     pub fn with_offset(mut self, offset: f64) -> Result<Self> {
-        self.offset = finite(|| "offset".to_owned(), offset)?;
+        finite(|| "offset".to_owned(), offset)?;
+        let bound = magnitude(&self.h, &self.couplings) + offset.abs();
+        if !bound.is_finite() {
+            return Err(IsingError::InvalidParameter {
+                field: "offset".into(),
+                requirement: "must keep the sum of magnitudes of h, J and the offset finite".into(),
+                value: offset.to_string(),
+            });
+        }
+        self.offset = offset;
         Ok(self)
     }
 
@@ -321,6 +345,16 @@ pub(crate) mod tests {
             .with_offset(f64::NAN)
             .unwrap_err();
         assert!(err.to_string().contains("offset"), "{err}");
+        // Each value finite, their sum not: energies of +-inf are refused, not computed.
+        let err = Ising::new(vec![1.7e308, 0.0], [(0, 1, 1.7e308)]).unwrap_err();
+        assert!(err.to_string().contains("h and J"), "{err}");
+        let err = Ising::new(vec![1.7e308, 0.0], [])
+            .unwrap()
+            .with_offset(1.7e308)
+            .unwrap_err();
+        assert!(err.to_string().contains("offset"), "{err}");
+        let big = Ising::new(vec![8e307, 0.0], [(0, 1, 8e307)]).unwrap();
+        assert!(big.energy(&[1, 1]).unwrap().is_finite());
     }
 
     #[test]

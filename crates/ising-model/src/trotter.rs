@@ -40,8 +40,9 @@ use crate::ising::{Ising, check_spin_vector};
 /// The replica coupling `w_plus = ln coth(beta Gamma / N_r) / (2 beta)` (natural log).
 ///
 /// Zero for one replica (a slice has no other neighbour) and for `Gamma = 0` (see the module
-/// docs). Finite for every finite `beta > 0`, `Gamma >= 0`. The arguments are not validated:
-/// [`TrotterHamiltonian::new`] validates them.
+/// docs). Finite for finite `beta > 0`, `Gamma >= 0` unless `beta` is so small (below about
+/// 1e-300) that `ln coth / (2 beta)` leaves f64's range: then infinite. The arguments are not
+/// validated: [`TrotterHamiltonian::new`] validates them and refuses such a `beta`.
 pub fn replica_coupling(beta: f64, gamma: f64, replicas: usize) -> f64 {
     if replicas <= 1 || gamma == 0.0 {
         return 0.0;
@@ -100,7 +101,8 @@ pub struct TrotterHamiltonian<'a> {
 }
 
 impl<'a> TrotterHamiltonian<'a> {
-    /// Validates `replicas >= 1`, `beta > 0` finite and `gamma >= 0` finite.
+    /// Validates `replicas >= 1`, `beta > 0` finite, `gamma >= 0` finite, and a finite replica
+    /// coupling (a `beta` below about 1e-300 with a field is refused, naming `beta`).
     pub fn new(ising: &'a Ising, replicas: usize, beta: f64, gamma: f64) -> Result<Self> {
         if replicas == 0 {
             return Err(IsingError::InvalidParameter {
@@ -126,6 +128,16 @@ impl<'a> TrotterHamiltonian<'a> {
             });
         }
         let w_plus = replica_coupling(beta, gamma, replicas);
+        if !w_plus.is_finite() {
+            return Err(IsingError::InvalidParameter {
+                field: "beta".into(),
+                requirement: format!(
+                    "must keep the replica coupling w_plus = ln coth(beta Gamma / N_r) / (2 beta) \
+                     finite (Gamma {gamma}, N_r {replicas})"
+                ),
+                value: beta.to_string(),
+            });
+        }
         Ok(TrotterHamiltonian {
             ising,
             replicas,
@@ -254,6 +266,18 @@ mod tests {
     use super::*;
     use crate::ising::tests::random_problem;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_beta_too_small_for_a_finite_coupling_is_refused_by_name() {
+        let ising = Ising::new(vec![0.5, -0.5], [(0, 1, 1.0)]).unwrap();
+        let err = TrotterHamiltonian::new(&ising, 4, 1e-310, 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("beta") && err.contains("w_plus"), "{err}");
+        // Without a field there is no coupling, and any positive beta is fine.
+        assert!(TrotterHamiltonian::new(&ising, 4, 1e-310, 0.0).is_ok());
+        assert!(TrotterHamiltonian::new(&ising, 4, 1e-300, 1.0).is_ok());
+    }
 
     #[test]
     fn coupling_matches_the_formula_and_stays_finite() {
