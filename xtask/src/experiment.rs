@@ -22,38 +22,38 @@ const EXPERIMENTS: &[(&str, &str, Option<RunStudy>)] = &[
     ),
 ];
 
-/// Study B from `config_path` into `out`.
-fn study_b(config_path: &Path, out: &Path) -> anyhow::Result<()> {
-    let config = crate::study_b::load(config_path)?;
-    let start = std::time::Instant::now();
-    crate::study_b::run(&config, out).with_context(|| {
-        format!(
-            "study-b with --config {} --out {}",
-            config_path.display(),
-            out.display()
-        )
-    })?;
-    let summary = std::fs::read_to_string(out.join("summary.md"))?;
-    println!(
-        "{summary}\nwritten to {} in {:.0} s",
-        out.display(),
-        start.elapsed().as_secs_f64()
-    );
-    Ok(())
-}
-
 /// Study A from `config_path` into `out`.
 fn study_a(config_path: &Path, out: &Path) -> anyhow::Result<()> {
-    let config = crate::study_a::load(config_path)?;
+    run_and_print("study-a", config_path, out, || {
+        crate::study_a::run(&crate::runner::load_toml(config_path)?, out).map(drop)
+    })
+}
+
+/// Study B from `config_path` into `out`.
+fn study_b(config_path: &Path, out: &Path) -> anyhow::Result<()> {
+    run_and_print("study-b", config_path, out, || {
+        crate::study_b::run(&crate::runner::load_toml(config_path)?, out).map(drop)
+    })
+}
+
+/// Runs a study, naming its config and folder in errors, and prints its summary.
+fn run_and_print(
+    name: &str,
+    config_path: &Path,
+    out: &Path,
+    run: impl FnOnce() -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
-    crate::study_a::run(&config, out).with_context(|| {
+    run().with_context(|| {
         format!(
-            "study-a with --config {} --out {}",
+            "{name} with --config {} --out {}",
             config_path.display(),
             out.display()
         )
     })?;
-    let summary = std::fs::read_to_string(out.join("summary.md"))?;
+    let path = out.join("summary.md");
+    let summary =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     println!(
         "{summary}\nwritten to {} in {:.0} s",
         out.display(),

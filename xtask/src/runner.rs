@@ -59,6 +59,19 @@ pub trait RunObserver<O>: Send {
     fn stopped(&mut self) {}
 }
 
+/// Loads a study config, naming the file in errors (unknown keys are the config type's to
+/// refuse).
+pub fn load_toml<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// Writes a report file, naming it in errors.
+pub fn write_report(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
 /// A job's own seed: the study seed mixed with its key's text (FNV-1a), so that adding or
 /// reordering jobs does not change the others.
 pub fn job_seed(seed: u64, key: &str) -> u64 {

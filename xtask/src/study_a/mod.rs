@@ -533,25 +533,20 @@ impl crate::runner::Study for StudyA<'_> {
     fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
         let config = self.config;
         let summary = summarise(config, results);
-        write(&out.join("summary.md"), &summary.markdown(config))?;
-        write(
+        crate::runner::write_report(&out.join("summary.md"), &summary.markdown(config))?;
+        crate::runner::write_report(
             &out.join("summary.json"),
             &serde_json::to_string_pretty(&summary)?,
         )?;
         let svg =
             crate::svg::loglog_panels(&summary.panels(config), "training steps", "optimality");
-        write(&out.join("optimality.svg"), &svg)?;
+        crate::runner::write_report(&out.join("optimality.svg"), &svg)?;
         if let Some(panel) = summary.capacity_panel(config) {
             let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
-            write(&out.join("capacity.svg"), &svg)?;
+            crate::runner::write_report(&out.join("capacity.svg"), &svg)?;
         }
         Ok(())
     }
-}
-
-/// Writes a report file, naming it in errors.
-fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Runs (or resumes) the study into `out`.
@@ -560,10 +555,9 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
 }
 
 /// Loads a config file, naming it in errors.
+#[cfg(test)]
 pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+    crate::runner::load_toml(path)
 }
 
 /// The default output folder of a study run from `config`: `results/` and the config file's

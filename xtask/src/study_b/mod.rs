@@ -436,22 +436,18 @@ impl crate::runner::Study for StudyB<'_> {
     fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
         let svd = self.svd_reference()?;
         let summary = summary::summarise(self.config, results, svd);
-        write(&out.join("summary.md"), &summary.markdown(self.config))?;
-        write(
+        crate::runner::write_report(&out.join("summary.md"), &summary.markdown(self.config))?;
+        crate::runner::write_report(
             &out.join("summary.json"),
             &serde_json::to_string_pretty(&summary)?,
         )?;
-        write(&out.join("convergence.svg"), &summary.convergence_svg()?)?;
-        write(
+        crate::runner::write_report(&out.join("convergence.svg"), &summary.convergence_svg()?)?;
+        crate::runner::write_report(
             &out.join("histograms.svg"),
             &summary.histograms_svg(results)?,
         )?;
         Ok(())
     }
-}
-
-fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Runs (or resumes) the study into `out`.
@@ -460,10 +456,9 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
 }
 
 /// Loads a config file, naming it in errors.
+#[cfg(test)]
 pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+    crate::runner::load_toml(path)
 }
 
 /// Groups results by algorithm and budget.
