@@ -229,12 +229,7 @@ impl Actor {
         lr: f64,
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
-        let mut sizes = vec![state_dim];
-        sizes.extend(layers);
-        sizes.push(action_dim);
-        let mut activations = vec![Activation::Relu; layers.len()];
-        activations.push(Activation::Tanh);
-        let online = Mlp::new(&sizes, &activations, rng)?;
+        let online = Mlp::relu(state_dim, layers, action_dim, Activation::Tanh, rng)?;
         Ok(Actor {
             target: online.clone(),
             adam: Adam::new(online.num_params(), lr),
@@ -516,12 +511,7 @@ impl MlpCritic {
                 0,
             ));
         }
-        let mut sizes = vec![state_dim + action_dim];
-        sizes.extend(layers);
-        sizes.push(1);
-        let mut activations = vec![Activation::Relu; layers.len()];
-        activations.push(Activation::Identity);
-        let online = Mlp::new(&sizes, &activations, rng)?;
+        let online = Mlp::relu(state_dim + action_dim, layers, 1, Activation::Identity, rng)?;
         Ok(MlpCritic {
             target: online.clone(),
             adam: Adam::new(online.num_params(), 1e-3),

@@ -116,12 +116,13 @@ impl DqnAgent {
         if num_actions < 2 {
             return Err(invalid("num_actions", "must be at least 2", num_actions));
         }
-        let mut sizes = vec![state_dim];
-        sizes.extend(&config.layers);
-        sizes.push(num_actions);
-        let mut activations = vec![Activation::Relu; config.layers.len()];
-        activations.push(Activation::Identity);
-        let q = Mlp::new(&sizes, &activations, rng)?;
+        let q = Mlp::relu(
+            state_dim,
+            &config.layers,
+            num_actions,
+            Activation::Identity,
+            rng,
+        )?;
         let adam = Adam::new(q.num_params(), config.lr);
         Ok(DqnAgent {
             target: q.clone(),

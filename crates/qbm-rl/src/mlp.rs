@@ -84,6 +84,23 @@ impl Mlp {
         })
     }
 
+    /// `input -> hidden (ReLU each) -> output` with `last` on the output layer: the shape of
+    /// every network of the agents (DQN, the actors, DDPG's critic).
+    pub fn relu(
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        last: Activation,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Self> {
+        let mut sizes = vec![input];
+        sizes.extend(hidden);
+        sizes.push(output);
+        let mut activations = vec![Activation::Relu; hidden.len()];
+        activations.push(last);
+        Mlp::new(&sizes, &activations, rng)
+    }
+
     /// Number of parameters.
     pub fn num_params(&self) -> usize {
         self.params.len()
