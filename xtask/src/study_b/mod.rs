@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use beamline_envs::{Awake, AwakeConfig, Env, StepInfo, SvdCorrector};
+use beamline_envs::{Awake, AwakeConfig, Env, MachineErrors, StepInfo, SvdCorrector};
 use qbm_rl::{Ddpg, DdpgConfig, HybridActorCritic, HybridConfig, Trainer, agent_rng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
@@ -74,6 +74,10 @@ pub struct StudyConfig {
     pub hybrid: HybridConfig,
     /// DDPG.
     pub ddpg: DdpgConfig,
+    /// Sim-to-real: lines with machine errors (`[[real]]`) on which every trained actor is also
+    /// evaluated, without retraining, beside the SVD correction from the nominal response.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub real: Vec<MachineErrors>,
 }
 
 /// What identifies an instance: algorithm, budget, index.
@@ -135,6 +139,9 @@ pub struct RunResult {
     pub sampler_seconds: f64,
     /// Wall time of training and evaluation, s.
     pub seconds: f64,
+    /// The same actor on each `[[real]]` line, in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub real: Vec<Evaluation>,
 }
 
 /// Bins of the rms histograms: (width mm, bins).
@@ -176,6 +183,10 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
         );
     }
     let env = Awake::new(config.awake.clone()).context("the [awake] settings")?;
+    for (k, line) in config.real.iter().enumerate() {
+        Awake::new(real_line(&config.awake, line))
+            .with_context(|| format!("[[real]] line {k} (from 0)"))?;
+    }
     let (dim_s, dim_a) = (
         env.observation_space().dimension(),
         env.action_space().dimension(),
@@ -199,6 +210,14 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
             .context("the [hybrid.critic] settings")?;
     }
     Ok(())
+}
+
+/// The environment of a sim-to-real line: the study's with those machine errors.
+fn real_line(awake: &AwakeConfig, errors: &MachineErrors) -> AwakeConfig {
+    AwakeConfig {
+        errors: errors.clone(),
+        ..awake.clone()
+    }
 }
 
 /// Study B as the runner runs it.
@@ -236,12 +255,36 @@ impl<'c> StudyB<'c> {
         Ok(Awake::new(self.config.awake.clone())?)
     }
 
-    /// Runs every evaluation episode with `act` choosing the actions.
-    fn evaluate(
+    /// The nominal line and then every `[[real]]` line.
+    fn lines(&self) -> Vec<AwakeConfig> {
+        std::iter::once(self.config.awake.clone())
+            .chain(
+                self.config
+                    .real
+                    .iter()
+                    .map(|e| real_line(&self.config.awake, e)),
+            )
+            .collect()
+    }
+
+    /// Evaluates `act` on every line: the nominal one first, then the `[[real]]` ones.
+    fn evaluate_everywhere(
         &self,
         mut act: impl FnMut(&Awake, &[f64]) -> anyhow::Result<beamline_envs::Action>,
+    ) -> anyhow::Result<Vec<Evaluation>> {
+        self.lines()
+            .iter()
+            .map(|line| self.evaluate(line, &mut act))
+            .collect()
+    }
+
+    /// Runs every evaluation episode on `line` with `act` choosing the actions.
+    fn evaluate(
+        &self,
+        line: &AwakeConfig,
+        mut act: impl FnMut(&Awake, &[f64]) -> anyhow::Result<beamline_envs::Action>,
     ) -> anyhow::Result<Evaluation> {
-        let mut env = self.env()?;
+        let mut env = Awake::new(line.clone())?;
         let max_steps = self.config.awake.max_steps;
         let mut steps_counts = vec![0; max_steps + 2];
         let mut final_counts = vec![0; FINAL_BINS.1 + 1];
@@ -293,11 +336,11 @@ impl<'c> StudyB<'c> {
         })
     }
 
-    /// The SVD correction from the nominal response on the same initial states.
-    fn svd_reference(&self) -> anyhow::Result<Evaluation> {
+    /// The SVD correction from the nominal response on the same initial states, on every line.
+    fn svd_reference(&self) -> anyhow::Result<Vec<Evaluation>> {
         let env = self.env()?;
         let svd = SvdCorrector::new(env.nominal_response(), 0.0)?;
-        self.evaluate(|env, observation| Ok(svd.action(env, observation)))
+        self.evaluate_everywhere(|env, observation| Ok(svd.action(env, observation)))
     }
 
     fn random_steps(&self, interactions: usize) -> usize {
@@ -309,7 +352,7 @@ impl<'c> StudyB<'c> {
         &self,
         key: &RunKey,
         rng: &mut Xoshiro256PlusPlus,
-    ) -> anyhow::Result<(Evaluation, qbm_rl::TrainingLog, usize)> {
+    ) -> anyhow::Result<(Vec<Evaluation>, qbm_rl::TrainingLog, usize)> {
         let mut env = self.env()?;
         let (dim_s, dim_a) = (
             env.observation_space().dimension(),
@@ -332,8 +375,8 @@ impl<'c> StudyB<'c> {
                 trainer.end_training(&mut agent, rng)?;
                 let log = trainer.log();
                 let updates = agent.num_updates();
-                let evaluation = self.evaluate(|_, s| Ok(agent.policy_action(s)))?;
-                Ok((evaluation, log, updates))
+                let evaluations = self.evaluate_everywhere(|_, s| Ok(agent.policy_action(s)))?;
+                Ok((evaluations, log, updates))
             }
             Algorithm::Ddpg => {
                 let mut config = self.config.ddpg.clone();
@@ -344,8 +387,8 @@ impl<'c> StudyB<'c> {
                 trainer.end_training(&mut agent, rng)?;
                 let log = trainer.log();
                 let updates = agent.num_updates();
-                let evaluation = self.evaluate(|_, s| Ok(agent.policy_action(s)))?;
-                Ok((evaluation, log, updates))
+                let evaluations = self.evaluate_everywhere(|_, s| Ok(agent.policy_action(s)))?;
+                Ok((evaluations, log, updates))
             }
         }
     }
@@ -407,10 +450,12 @@ impl crate::runner::Study for StudyB<'_> {
     fn run(&self, key: &RunKey, seed: u64) -> anyhow::Result<RunResult> {
         let start = Instant::now();
         let mut rng = agent_rng(seed, 0);
-        let (evaluation, log, updates) = self.train_and_evaluate(key, &mut rng)?;
+        let (mut evaluations, log, updates) = self.train_and_evaluate(key, &mut rng)?;
+        let real = evaluations.split_off(1);
         Ok(RunResult {
             key: key.clone(),
-            evaluation,
+            evaluation: evaluations.remove(0),
+            real,
             episodes: log.episodes,
             updates,
             sampler_calls: log.anneals,
@@ -511,7 +556,14 @@ mod tests {
     #[test]
     fn a_tiny_study_writes_its_files_resumes_and_does_not_depend_on_threads() {
         let out = temp("files");
-        let config = tiny();
+        let mut config = tiny();
+        config.real = vec![MachineErrors {
+            quad_gradient_rel: 0.05,
+            bpm_noise_mm: 0.1,
+            bpm_calibration_rel: 0.05,
+            corrector_calibration_rel: 0.05,
+            seed: 3,
+        }];
         let first = run(&config, &out).unwrap();
         assert_eq!(first.len(), 2 * 2 * 2);
         for file in [
@@ -529,6 +581,17 @@ mod tests {
         assert!(summary.contains("| hybrid A-C (QBM critic) |"), "{summary}");
         assert!(summary.contains("| SVD correction (nominal response) | 1.00 +- 0.00 |"));
         assert!(summary.contains("near-perfect after 50 interactions"));
+        // Sim-to-real: every actor also on the error line, beside the SVD correction there.
+        assert!(
+            summary.contains("## Sim-to-real, line 0: quadrupole gradients 5.0 %"),
+            "{summary}"
+        );
+        assert!(first.iter().all(|r| r.real.len() == 1));
+        assert!(
+            first
+                .iter()
+                .all(|r| r.real[0].initial_rms_mm != r.evaluation.initial_rms_mm)
+        );
         for r in &first {
             let e = &r.evaluation;
             assert_eq!(e.steps_counts.iter().sum::<usize>(), 20);
@@ -556,9 +619,16 @@ mod tests {
         let lines: Vec<&str> = line.lines().collect();
         std::fs::write(out.join("runs.jsonl"), lines[..4].join("\n") + "\n").unwrap();
         let second = run(&config, &out).unwrap();
-        let numbers = |rs: &[RunResult]| -> Vec<(RunKey, Evaluation, usize)> {
+        let numbers = |rs: &[RunResult]| -> Vec<(RunKey, Evaluation, Vec<Evaluation>, usize)> {
             rs.iter()
-                .map(|r| (r.key.clone(), r.evaluation.clone(), r.sampler_calls))
+                .map(|r| {
+                    (
+                        r.key.clone(),
+                        r.evaluation.clone(),
+                        r.real.clone(),
+                        r.sampler_calls,
+                    )
+                })
                 .collect()
         };
         assert_eq!(numbers(&first), numbers(&second));

@@ -33,6 +33,23 @@ pub struct Row {
     pub sampler_calls: f64,
 }
 
+/// One algorithm at one budget on one sim-to-real line, over its instances.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RealRow {
+    /// The `[[real]]` line, from 0.
+    pub line: usize,
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// The budget.
+    pub interactions: usize,
+    /// Mean steps over instances and episodes.
+    pub mean_steps: f64,
+    /// Share of failed episodes.
+    pub failure_rate: f64,
+    /// Mean final rms, mm.
+    pub final_rms_mm: f64,
+}
+
 /// The study's statistics.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -40,17 +57,39 @@ pub struct Summary {
     pub rows: Vec<Row>,
     /// The SVD correction from the nominal response, on the same initial states.
     pub svd: Evaluation,
+    /// The trained actors on each `[[real]]` line.
+    pub real: Vec<RealRow>,
+    /// The SVD correction from the nominal response on each `[[real]]` line.
+    pub real_svd: Vec<Evaluation>,
 }
 
-pub(super) fn summarise(config: &StudyConfig, results: &[RunResult], svd: Evaluation) -> Summary {
+pub(super) fn summarise(
+    config: &StudyConfig,
+    results: &[RunResult],
+    mut svd: Vec<Evaluation>,
+) -> Summary {
     let groups = grouped(results);
     let mut rows = Vec::new();
+    let mut real = Vec::new();
     for &algorithm in &config.algorithms {
         for &interactions in &config.interactions {
             let Some(runs) = groups.get(&(algorithm, interactions)) else {
                 continue;
             };
             let n = runs.len() as f64;
+            for line in 0..config.real.len() {
+                let evaluations: Vec<&Evaluation> =
+                    runs.iter().filter_map(|r| r.real.get(line)).collect();
+                let m = evaluations.len().max(1) as f64;
+                real.push(RealRow {
+                    line,
+                    algorithm,
+                    interactions,
+                    mean_steps: evaluations.iter().map(|e| e.mean_steps).sum::<f64>() / m,
+                    failure_rate: evaluations.iter().map(|e| e.failure_rate).sum::<f64>() / m,
+                    final_rms_mm: evaluations.iter().map(|e| e.final_rms_mm).sum::<f64>() / m,
+                });
+            }
             let means: Vec<f64> = runs.iter().map(|r| r.evaluation.mean_steps).collect();
             let mean = means.iter().sum::<f64>() / n;
             // Pooled over instances and episodes: E[x^2] - E[x]^2 with equal episodes each.
@@ -73,7 +112,13 @@ pub(super) fn summarise(config: &StudyConfig, results: &[RunResult], svd: Evalua
             });
         }
     }
-    Summary { rows, svd }
+    let real_svd = svd.split_off(1);
+    Summary {
+        rows,
+        svd: svd.remove(0),
+        real,
+        real_svd,
+    }
 }
 
 /// What the paper reports for each algorithm (Figs. 9-10 and their text).
@@ -173,6 +218,55 @@ impl Summary {
         ));
         text.push_str("\n## Anneals per trained instance (the critic's sampler calls)\n\n");
         text.push_str(&self.table(config, |r| format!("{:.0}", r.sampler_calls), None));
+        for (k, errors) in config.real.iter().enumerate() {
+            let _ = write!(
+                text,
+                "\n## Sim-to-real, line {k}: quadrupole gradients {:.1} %, BPM noise {} mm, BPM and corrector calibrations {:.1} % / {:.1} % (seed {}); mean steps (failed episodes), no retraining\n\n",
+                100.0 * errors.quad_gradient_rel,
+                errors.bpm_noise_mm,
+                100.0 * errors.bpm_calibration_rel,
+                100.0 * errors.corrector_calibration_rel,
+                errors.seed
+            );
+            let cell =
+                |r: &RealRow| format!("{:.2} ({:.1} %)", r.mean_steps, 100.0 * r.failure_rate);
+            let mut table = String::from("| agent |");
+            for b in &config.interactions {
+                let _ = write!(table, " {b} |");
+            }
+            table.push_str("\n|---|");
+            table.push_str(&"---:|".repeat(config.interactions.len()));
+            table.push('\n');
+            for &a in &config.algorithms {
+                let _ = write!(table, "| {} |", label(a));
+                for &b in &config.interactions {
+                    match self
+                        .real
+                        .iter()
+                        .find(|r| r.line == k && r.algorithm == a && r.interactions == b)
+                    {
+                        Some(r) => {
+                            let _ = write!(table, " {} |", cell(r));
+                        }
+                        None => table.push_str(" - |"),
+                    }
+                }
+                table.push('\n');
+            }
+            if let Some(svd) = self.real_svd.get(k) {
+                let reference = format!(
+                    " {:.2} ({:.1} %) |",
+                    svd.mean_steps,
+                    100.0 * svd.failure_rate
+                );
+                let _ = writeln!(
+                    table,
+                    "| SVD correction (nominal response) |{}",
+                    reference.repeat(config.interactions.len())
+                );
+            }
+            text.push_str(&table);
+        }
         text.push_str("\n## The paper\n\n| agent | the paper (Figs. 9-10, SQA, after its hyperparameter search) |\n|---|---|\n");
         for &alg in &config.algorithms {
             let _ = writeln!(text, "| {} | {} |", label(alg), paper_says(alg));
