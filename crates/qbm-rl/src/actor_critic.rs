@@ -395,18 +395,17 @@ impl<C: Critic> ActorCritic<C> {
         let batch = self.batch(cx.rng)?;
         let next_actions = self.actor.actions(&batch.next_states, true);
         let proposed = self.actor.actions(&batch.states, false);
-        let first = self.critic.actor_gradient_first();
-        let mut dq_da = if first {
-            Some(self.critic.action_gradients(&batch.states, &proposed, cx)?)
+        // The hybrid agent reads dQ/da from the critic before its update, DDPG after it.
+        let dq_da = if self.critic.actor_gradient_first() {
+            let dq_da = self.critic.action_gradients(&batch.states, &proposed, cx)?;
+            self.critic
+                .learn(&batch, &next_actions, discount, critic_lr, cx)?;
+            dq_da
         } else {
-            None
+            self.critic
+                .learn(&batch, &next_actions, discount, critic_lr, cx)?;
+            self.critic.action_gradients(&batch.states, &proposed, cx)?
         };
-        self.critic
-            .learn(&batch, &next_actions, discount, critic_lr, cx)?;
-        if dq_da.is_none() {
-            dq_da = Some(self.critic.action_gradients(&batch.states, &proposed, cx)?);
-        }
-        let dq_da = dq_da.unwrap_or_default();
         self.actor.ascend(&batch.states, &dq_da, actor_lr, clip);
         self.critic.update_target(self.config.tau_critic);
         self.actor.update_target(self.config.tau_actor);

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::actor_critic::{ActorCritic, ActorCriticConfig, Batch, Critic, MlpCritic};
 use crate::agent::Context;
-use crate::error::{Result, check_finite, invalid};
+use crate::error::{Result, check_finite};
 use crate::free_energy::{FreeEnergyPoint, LogBase, PointSource};
 use crate::qbm::{ClampedQbm, CouplingPattern, QModel, QValue, QbmLayout};
 
@@ -379,9 +379,6 @@ impl ActorCritic<MlpCritic> {
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
         config.agent.check()?;
-        if action_dim == 0 {
-            return Err(invalid("action_dim", "must be at least 1", 0));
-        }
         let mut actor_rng = rng.clone();
         rng.jump();
         let critic = MlpCritic::new(state_dim, action_dim, &config.critic.layers, rng)?;

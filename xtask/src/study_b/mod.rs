@@ -368,40 +368,38 @@ impl<'c> StudyB<'c> {
                 let sampler = source.sampler()?;
                 let mut config = self.config.hybrid.clone();
                 config.agent.random_steps = random_steps;
-                let mut agent = HybridActorCritic::hybrid(config, dim_s, dim_a, rng)?;
-                let mut trainer =
-                    Trainer::new(&mut env, key.interactions).with_sampler(sampler.as_ref());
-                trainer.train(&mut agent, rng, &mut ())?;
-                trainer.end_training(&mut agent, rng)?;
-                let log = trainer.log();
-                let updates = agent.num_updates();
-                let evaluations = self.evaluate_everywhere(|_, s| Ok(agent.policy_action(s)))?;
-                Ok((evaluations, log, updates))
+                let agent = HybridActorCritic::hybrid(config, dim_s, dim_a, rng)?;
+                self.train(agent, &mut env, key, Some(sampler.as_ref()), rng)
             }
             Algorithm::Ddpg => {
                 let mut config = self.config.ddpg.clone();
                 config.agent.random_steps = random_steps;
-                let mut agent = Ddpg::ddpg(config, dim_s, dim_a, rng)?;
-                let mut trainer = Trainer::new(&mut env, key.interactions);
-                trainer.train(&mut agent, rng, &mut ())?;
-                trainer.end_training(&mut agent, rng)?;
-                let log = trainer.log();
-                let updates = agent.num_updates();
-                let evaluations = self.evaluate_everywhere(|_, s| Ok(agent.policy_action(s)))?;
-                Ok((evaluations, log, updates))
+                let agent = Ddpg::ddpg(config, dim_s, dim_a, rng)?;
+                self.train(agent, &mut env, key, None, rng)
             }
         }
     }
-}
 
-/// The actor's action without noise, as an environment action.
-trait PolicyAction {
-    fn policy_action(&mut self, state: &[f64]) -> beamline_envs::Action;
-}
-
-impl<C: qbm_rl::Critic> PolicyAction for qbm_rl::ActorCritic<C> {
-    fn policy_action(&mut self, state: &[f64]) -> beamline_envs::Action {
-        beamline_envs::Action::Continuous(self.policy(state))
+    /// Trains `agent` for the key's budget (a cut last episode still gets its updates) and
+    /// evaluates its noise-free actor on every line.
+    fn train<C: qbm_rl::Critic>(
+        &self,
+        mut agent: qbm_rl::ActorCritic<C>,
+        env: &mut Awake,
+        key: &RunKey,
+        sampler: Option<&dyn ising_model::Sampler>,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> anyhow::Result<(Vec<Evaluation>, qbm_rl::TrainingLog, usize)> {
+        let mut trainer = Trainer::new(env, key.interactions);
+        if let Some(sampler) = sampler {
+            trainer = trainer.with_sampler(sampler);
+        }
+        trainer.train(&mut agent, rng, &mut ())?;
+        trainer.end_training(&mut agent, rng)?;
+        let log = trainer.log();
+        let evaluations = self
+            .evaluate_everywhere(|_, s| Ok(beamline_envs::Action::Continuous(agent.policy(s))))?;
+        Ok((evaluations, log, agent.num_updates()))
     }
 }
 

@@ -155,33 +155,7 @@ impl Summary {
         cell: impl Fn(&Row) -> String,
         reference: Option<String>,
     ) -> String {
-        let mut text = String::from("| agent |");
-        for b in &config.interactions {
-            let _ = write!(text, " {b} |");
-        }
-        text.push_str("\n|---|");
-        text.push_str(&"---:|".repeat(config.interactions.len()));
-        text.push('\n');
-        for &a in &config.algorithms {
-            let _ = write!(text, "| {} |", label(a));
-            for &b in &config.interactions {
-                match self.row(a, b) {
-                    Some(r) => {
-                        let _ = write!(text, " {} |", cell(r));
-                    }
-                    None => text.push_str(" - |"),
-                }
-            }
-            text.push('\n');
-        }
-        if let Some(reference) = reference {
-            let _ = writeln!(
-                text,
-                "| SVD correction (nominal response) |{}",
-                format!(" {reference} |").repeat(config.interactions.len())
-            );
-        }
-        text
+        table(config, |a, b| self.row(a, b).map(&cell), reference)
     }
 
     /// The Markdown summary.
@@ -228,43 +202,17 @@ impl Summary {
                 100.0 * errors.corrector_calibration_rel,
                 errors.seed
             );
-            let cell =
-                |r: &RealRow| format!("{:.2} ({:.1} %)", r.mean_steps, 100.0 * r.failure_rate);
-            let mut table = String::from("| agent |");
-            for b in &config.interactions {
-                let _ = write!(table, " {b} |");
-            }
-            table.push_str("\n|---|");
-            table.push_str(&"---:|".repeat(config.interactions.len()));
-            table.push('\n');
-            for &a in &config.algorithms {
-                let _ = write!(table, "| {} |", label(a));
-                for &b in &config.interactions {
-                    match self
-                        .real
-                        .iter()
-                        .find(|r| r.line == k && r.algorithm == a && r.interactions == b)
-                    {
-                        Some(r) => {
-                            let _ = write!(table, " {} |", cell(r));
-                        }
-                        None => table.push_str(" - |"),
-                    }
-                }
-                table.push('\n');
-            }
-            if let Some(svd) = self.real_svd.get(k) {
-                let reference = format!(
-                    " {:.2} ({:.1} %) |",
-                    svd.mean_steps,
-                    100.0 * svd.failure_rate
-                );
-                let _ = writeln!(
-                    table,
-                    "| SVD correction (nominal response) |{}",
-                    reference.repeat(config.interactions.len())
-                );
-            }
+            let reference = self
+                .real_svd
+                .get(k)
+                .map(|svd| format!("{:.2} ({:.1} %)", svd.mean_steps, 100.0 * svd.failure_rate));
+            let cell = |a: Algorithm, b: usize| {
+                self.real
+                    .iter()
+                    .find(|r| r.line == k && r.algorithm == a && r.interactions == b)
+                    .map(|r| format!("{:.2} ({:.1} %)", r.mean_steps, 100.0 * r.failure_rate))
+            };
+            let table = table(config, cell, reference);
             text.push_str(&table);
         }
         text.push_str("\n## The paper\n\n| agent | the paper (Figs. 9-10, SQA, after its hyperparameter search) |\n|---|---|\n");
@@ -476,6 +424,37 @@ impl Summary {
         }
         Ok(text)
     }
+}
+
+/// A table with a row per algorithm and a column per budget (`cell`: `None` shows `-`), and the
+/// SVD reference's row when given.
+fn table(
+    config: &StudyConfig,
+    cell: impl Fn(Algorithm, usize) -> Option<String>,
+    reference: Option<String>,
+) -> String {
+    let mut text = String::from("| agent |");
+    for b in &config.interactions {
+        let _ = write!(text, " {b} |");
+    }
+    text.push_str("\n|---|");
+    text.push_str(&"---:|".repeat(config.interactions.len()));
+    text.push('\n');
+    for &a in &config.algorithms {
+        let _ = write!(text, "| {} |", label(a));
+        for &b in &config.interactions {
+            let _ = write!(text, " {} |", cell(a, b).unwrap_or_else(|| "-".into()));
+        }
+        text.push('\n');
+    }
+    if let Some(reference) = reference {
+        let _ = writeln!(
+            text,
+            "| SVD correction (nominal response) |{}",
+            format!(" {reference} |").repeat(config.interactions.len())
+        );
+    }
+    text
 }
 
 fn plot<E: std::fmt::Debug>(e: E) -> anyhow::Error {
