@@ -82,6 +82,15 @@ pub fn job_seed(seed: u64, key: &str) -> u64 {
 
 /// Runs (or resumes) `study` into `out`; returns every finished job, sorted by key.
 pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
+    let mut keys = study.jobs();
+    keys.sort();
+    if let Some(twice) = keys.windows(2).find(|w| w[0] == w[1]) {
+        bail!(
+            "{} job {} is listed twice: a list of the config repeats a value",
+            study.name(),
+            twice[0]
+        );
+    }
     claim(out, &study.resolved_config()?)?;
     let runs_path = out.join("runs.jsonl");
     let mut outcomes = finished::<S::Outcome>(&runs_path)?;
@@ -431,5 +440,70 @@ mod tests {
         );
         assert!(err.contains("`n = 8` there, `n = 9` here"), "{err}");
         let _ = std::fs::remove_dir_all(&out);
+        // A folder of the user's own files is never written into.
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("summary.md"), "my notes").unwrap();
+        let err = format!(
+            "{:#}",
+            run(
+                &Squares {
+                    n: 2,
+                    fail_at: None
+                },
+                &out
+            )
+            .unwrap_err()
+        );
+        assert!(err.contains("is not empty (summary.md)"), "{err}");
+        assert_eq!(
+            std::fs::read_to_string(out.join("summary.md")).unwrap(),
+            "my notes"
+        );
+        assert!(!out.join("config.toml").exists());
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// Jobs 1, 2, 1: a config list that repeats a value.
+    struct Twice;
+
+    impl Study for Twice {
+        type Key = u64;
+        type Outcome = Square;
+        fn name(&self) -> &str {
+            "twice"
+        }
+        fn seed(&self) -> u64 {
+            1
+        }
+        fn threads(&self) -> usize {
+            1
+        }
+        fn resolved_config(&self) -> anyhow::Result<String> {
+            Ok(String::new())
+        }
+        fn jobs(&self) -> Vec<u64> {
+            vec![1, 2, 1]
+        }
+        fn key(o: &Square) -> u64 {
+            o.x
+        }
+        fn run(&self, &x: &u64, seed: u64) -> anyhow::Result<Square> {
+            Ok(Square { x, square: x, seed })
+        }
+        fn describe(_: &Square) -> String {
+            String::new()
+        }
+        fn report(&self, _: &Path, _: &[Square]) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_job_listed_twice_is_refused_before_anything_is_written() {
+        let out = std::env::temp_dir().join(format!("xtask-runner-twice-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let err = format!("{:#}", run(&Twice, &out).unwrap_err());
+        assert!(err.contains("twice job 1 is listed twice"), "{err}");
+        assert!(!out.exists());
     }
 }
