@@ -20,8 +20,10 @@ fn main() -> anyhow::Result<()> {
         .and_then(|r| r.parse().ok())
         .unwrap_or(16);
     let mut params = bench_parameters(replicas, steps, reads);
-    if std::env::var("SWEEP").is_ok_and(|s| s == "random-site") {
-        params.sweep = sqa::SweepOrder::RandomSite;
+    match std::env::var("SWEEP").as_deref() {
+        Ok("random-site") => params.sweep = sqa::SweepOrder::RandomSite,
+        Ok("colour-classes") => params.sweep = sqa::SweepOrder::ColourClasses,
+        _ => {}
     }
     if std::env::var("PRECISION").is_ok_and(|p| p == "f32") {
         params.precision = sqa::Precision::F32;

@@ -5,6 +5,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHamiltonian};
 
+use crate::colour::{self, Colouring};
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
 use crate::lanes::{LaneBlock, NARROW, WIDE, random_site_lanes};
@@ -143,12 +144,22 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
+        let colour = (self.params.sweep == SweepOrder::ColourClasses).then(|| {
+            let colouring = Colouring::of(problem);
+            let layout = Layout::<R>::relabelled(problem, &colouring);
+            (colouring, layout)
+        });
+        // The colour kernel compiled for this CPU, or (where lanes are not allowed: tests with
+        // observers) for the baseline CPU.
+        let kernel = colour::Kernel::for_call(lanes);
         let lanes = lanes
             && n > 0
             && match self.params.sweep {
                 SweepOrder::Sequential => true,
                 SweepOrder::RandomSite => random_site_lanes(&layout),
+                SweepOrder::ColourClasses => false,
             };
+
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
             |state: &mut Replicas<R>, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
@@ -160,6 +171,16 @@ impl Annealer {
         // Anneals a contiguous block of reads, L at a time where it can, with state buffers
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
+            if let Some((colouring, layout)) = &colour {
+                let run = ColourRun {
+                    colouring,
+                    layout,
+                    initial,
+                    schedule,
+                    kernel,
+                };
+                return run.reads(out, rngs, replicas, obs);
+            }
             let mut state = Replicas::new(replicas, n);
             if !lanes {
                 for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
@@ -353,6 +374,49 @@ impl<R: Real> BlockPlan<'_, R> {
             for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
                 block.write(lane, read_out);
             }
+        }
+    }
+}
+
+/// What the reads of one call share with colour-class sweeps: the colouring, the padded
+/// layout, the initial state (if given), the schedule and the kernel.
+struct ColourRun<'a, R> {
+    colouring: &'a Colouring,
+    layout: &'a Layout<R>,
+    initial: Option<&'a [i8]>,
+    schedule: (&'a [Step], usize, SweepOrder),
+    kernel: colour::Kernel,
+}
+
+impl<R: Real> ColourRun<'_, R> {
+    /// Anneals a contiguous block of reads one after the other, with one padded state.
+    fn reads<O: FlipObserver>(
+        &self,
+        out: &mut [i8],
+        rngs: &[Xoshiro256PlusPlus],
+        replicas: usize,
+        observer: &mut O,
+    ) {
+        let n = self.colouring.position.len();
+        let stack_len = replicas * n;
+        let mut state = Replicas::new(replicas, self.colouring.padded_len());
+        let mut stack = vec![0i8; stack_len];
+        let run = colour::ClassRun {
+            layout: self.layout,
+            classes: &self.colouring.classes,
+            steps: self.schedule.0,
+            sweeps_per_step: self.schedule.1,
+        };
+        for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
+            let mut stream = Stream::continuing(rng);
+            match self.initial {
+                Some(given) => stack.copy_from_slice(given),
+                None => colour::random_stack(&mut stack, &mut stream),
+            }
+            self.colouring.load(self.layout, &stack, &mut state);
+            let mut lanes = colour::LaneStreams::seeded(&mut stream);
+            colour::anneal(self.kernel, run, &mut state, &mut lanes, observer);
+            self.colouring.write(&state, read_out);
         }
     }
 }

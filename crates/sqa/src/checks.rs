@@ -123,6 +123,110 @@ proptest! {
     }
 }
 
+/// `ising` relabelled by its colouring, ghosts included: the problem the colour kernel's
+/// observers see.
+fn padded_problem(ising: &Ising) -> Ising {
+    let colouring = crate::colour::Colouring::of(ising);
+    let h = colouring
+        .spin_at
+        .iter()
+        .map(|s| s.map_or(0.0, |i| ising.h()[i]))
+        .collect();
+    let couplings = ising
+        .couplings()
+        .iter()
+        .map(|c| (colouring.position[c.i], colouring.position[c.j], c.value));
+    Ising::new(h, couplings).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn every_colour_class_flip_matches_recomputation(
+        n in 1usize..12,
+        density in 0.1f64..1.0,
+        replicas in 1usize..5,
+        single in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let ising = random_problem(n, density, seed);
+        let mut params = parameters(replicas, SweepOrder::ColourClasses, 2, 1);
+        // As in the other orders' check (n < 12 neighbours, 16 steps between refreshes: at
+        // most 11 x 16 rounded updates of 6e-8 x 12 each in f32).
+        let tolerance = if single {
+            params.precision = crate::Precision::F32;
+            (2e-4, 1.5e-4)
+        } else {
+            (1e-10, 1e-9)
+        };
+        let annealer = Annealer::new(params).unwrap();
+        let padded = padded_problem(&ising);
+        let set = annealer
+            .run(&ising, seed, None, false, &mut || Recompute { ising: padded.clone(), replicas, flips: 0, tolerance })
+            .unwrap();
+        prop_assert_eq!(set.num_reads(), 2);
+        // The result is the padded state read back in the problem's order: its energies are
+        // the problem's.
+        for (stack, &e) in set.reads().zip(set.energies()) {
+            let h = TrotterHamiltonian::new(&ising, replicas, if replicas == 1 { 1.0 } else { 2.0 }, 0.0).unwrap();
+            prop_assert!((h.energy(stack).unwrap() - e).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn every_colour_kernel_equals_the_baseline_kernel_bit_for_bit() {
+    use crate::colour::{FORCED, Kernel};
+    use crate::kernel::Unobserved;
+    let sparse = random_problem(21, 0.25, 4);
+    let chimera = {
+        let graph = ising_model::topology::Chimera::new(2, 2, 4)
+            .unwrap()
+            .graph();
+        let mut couplings = Vec::new();
+        for (k, &(a, b)) in graph.edges().iter().enumerate() {
+            couplings.push((a, b, ((k * 37 % 19) as f64 - 9.0) / 9.0));
+        }
+        let h = (0..32)
+            .map(|i| ((i * 13 % 11) as f64 - 5.0) / 10.0)
+            .collect();
+        Ising::new(h, couplings).unwrap()
+    };
+    let kernels = Kernel::available();
+    eprintln!("colour kernels on this CPU: {kernels:?}");
+    for (name, ising) in [("sparse", &sparse), ("chimera", &chimera)] {
+        let n = ising.num_spins();
+        for (replicas, reads, precision) in [
+            (1, 3, crate::Precision::F64),
+            (2, 2, crate::Precision::F64),
+            (5, 1, crate::Precision::F64),
+            (1, 2, crate::Precision::F32),
+            (3, 2, crate::Precision::F32),
+        ] {
+            let mut p = parameters(replicas, SweepOrder::ColourClasses, reads, 1);
+            p.precision = precision;
+            p.steps = 40;
+            let annealer = Annealer::new(p).unwrap();
+            for initial in [None, Some(vec![-1i8; n * replicas])] {
+                let baseline = annealer
+                    .run(ising, 3, initial.as_deref(), false, &mut || Unobserved)
+                    .unwrap();
+                for &kernel in &kernels {
+                    FORCED.with(|f| f.set(Some(kernel)));
+                    let other = annealer
+                        .run(ising, 3, initial.as_deref(), true, &mut || Unobserved)
+                        .unwrap();
+                    FORCED.with(|f| f.set(None));
+                    assert_eq!(
+                        baseline, other,
+                        "{name}, {kernel:?}, {replicas} replicas, {precision:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn the_check_really_runs() {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -147,6 +251,8 @@ fn identical_for_any_thread_count() {
         (1, SweepOrder::RandomSite),
         (4, SweepOrder::Sequential),
         (3, SweepOrder::RandomSite),
+        (1, SweepOrder::ColourClasses),
+        (3, SweepOrder::ColourClasses),
     ] {
         let one = Annealer::new(parameters(replicas, sweep, 13, 1))
             .unwrap()

@@ -56,6 +56,35 @@ impl<R: Real> Layout<R> {
         }
     }
 
+    /// The layout of `ising` relabelled by `colouring` (spin `spin_at[p]` at position `p`,
+    /// ghosts without bias or coupling), neighbours in the problem's CSR order.
+    pub(crate) fn relabelled(ising: &Ising, colouring: &crate::colour::Colouring) -> Self {
+        let n = colouring.padded_len();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut neighbour = Vec::new();
+        let mut coupling = Vec::new();
+        let mut h = Vec::with_capacity(n);
+        start.push(0);
+        for spin in &colouring.spin_at {
+            if let &Some(i) = spin {
+                for (j, value) in ising.neighbours(i) {
+                    let p = colouring.position[j];
+                    neighbour.push(u32::try_from(p).unwrap_or(u32::MAX));
+                    coupling.push(R::from_f64(value));
+                }
+            }
+            h.push(spin.map_or(0.0, |i| ising.h()[i]));
+            start.push(neighbour.len());
+        }
+        Layout {
+            n,
+            h,
+            start,
+            neighbour,
+            coupling,
+        }
+    }
+
     /// An error naming the first bias or coupling of `ising` that overflows `R` (only `f32`
     /// can: the problem's values are finite `f64`).
     pub(crate) fn check_range(ising: &Ising) -> Result<(), SqaError> {
@@ -167,6 +196,9 @@ impl<R: Real> Replicas<R> {
 
 /// Watches accepted flips; the production observer does nothing and compiles away.
 pub(crate) trait FlipObserver {
+    /// Whether `accepted` does anything (kernels skip the bookkeeping it needs where not).
+    const WATCHES: bool = true;
+
     /// Called after every accepted flip of stack entry `index` with the new state and the
     /// flip's `dE`.
     fn accepted<R: Real>(&mut self, state: &Replicas<R>, step: &Step, index: usize, delta: f64);
@@ -176,6 +208,8 @@ pub(crate) trait FlipObserver {
 pub(crate) struct Unobserved;
 
 impl FlipObserver for Unobserved {
+    const WATCHES: bool = false;
+
     #[inline(always)]
     fn accepted<R: Real>(&mut self, _: &Replicas<R>, _: &Step, _: usize, _: f64) {}
 }
@@ -312,10 +346,11 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
         };
         for _ in 0..sweeps_per_step {
             match (order, quantum) {
-                (SweepOrder::Sequential, true) => {
+                // Colour classes run in `colour`; the annealer never sends them here.
+                (SweepOrder::Sequential | SweepOrder::ColourClasses, true) => {
                     sweep.sequential::<true, O>(state, step, rng, observer)
                 }
-                (SweepOrder::Sequential, false) => {
+                (SweepOrder::Sequential | SweepOrder::ColourClasses, false) => {
                     sweep.sequential::<false, O>(state, step, rng, observer)
                 }
                 (SweepOrder::RandomSite, true) => {

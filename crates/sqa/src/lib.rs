@@ -21,6 +21,14 @@
 //! (`cargo xtask-release bench-peers` measures it). Random-site sweeps (the paper's SA) also
 //! run in lanes on AVX-512, at about 6-9 ns per update (14-17 ns in the scalar kernel).
 //!
+//! One read of a sparse problem (a clamped QBM critic: 1 read of 72-128 spins) leaves the read
+//! lanes idle; `SweepOrder::ColourClasses` vectorises within the read instead: the spins of a
+//! replica in classes of mutually uncoupled spins (two for Chimera), each class attempted
+//! eight spins at a time with a stream per lane. Same equilibrium, its own chain; on an AVX2
+//! CPU (no AVX-512) about 9 ns per update for one read of 128 spins x 5 replicas, against 35 ns
+//! for the sequential order's single read (`SWEEP=colour-classes READS=1
+//! target/release/examples/profile_anneal 4 5 10000` under `perf stat`).
+//!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
 //! cached fields and energy changes are single precision (about 1.5 times faster); decisions
 //! stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32` energy change, and the
@@ -51,6 +59,7 @@
 //! ```
 
 mod annealer;
+mod colour;
 mod error;
 mod kernel;
 mod lanes;

@@ -39,6 +39,13 @@ pub enum SweepOrder {
     /// As many single-spin attempts as there are spins (of all replicas), each at a uniformly
     /// drawn site, with replacement: the simulated-annealing mode of the paper's annealer.
     RandomSite,
+    /// Replica by replica, the spins in classes of mutually uncoupled spins (two for Chimera
+    /// and other bipartite graphs, a greedy colouring otherwise), each class attempted eight
+    /// spins at a time in vector lanes with a stream per lane: the fast order for one or a few
+    /// reads of a sparse problem (a clamped QBM critic), where the other orders run one read
+    /// per lane block. A different chain from `Sequential` (other order, other draws), with
+    /// the same equilibrium.
+    ColourClasses,
 }
 
 /// The arithmetic of the Metropolis kernels.

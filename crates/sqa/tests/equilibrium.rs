@@ -8,7 +8,15 @@ mod common;
 use common::{chi_square, chi_square_threshold, fixed_point, histogram, random_problem};
 use ising_model::TrotterHamiltonian;
 use ising_model::exact::{BoltzmannDistribution, replica_distribution};
+use ising_model::{Ising, topology::Chimera};
 use sqa::{Annealer, SweepOrder};
+
+/// Every sweep order.
+const ALL_ORDERS: [SweepOrder; 3] = [
+    SweepOrder::Sequential,
+    SweepOrder::RandomSite,
+    SweepOrder::ColourClasses,
+];
 
 /// Samples `reads` stacks at the fixed point and compares them with the exact distribution:
 /// the full histogram by chi-square, and the mean of `H_eff` within 5 standard errors.
@@ -50,7 +58,7 @@ fn three_spins_two_replicas_match_exact_distribution() {
     let (beta, gamma) = (1.0, 0.8);
     let exact =
         replica_distribution(&TrotterHamiltonian::new(&ising, 2, beta, gamma).unwrap()).unwrap();
-    for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
+    for sweep in ALL_ORDERS {
         let annealer = Annealer::new(fixed_point(2, beta, gamma, 40_000, 60, sweep)).unwrap();
         let samples = annealer.anneal(&ising, 2024).unwrap();
         check_equilibrium(&exact, &samples, &format!("3 x 2, {sweep:?}"));
@@ -83,11 +91,67 @@ fn one_replica_matches_the_classical_boltzmann_distribution() {
     let ising = random_problem(5, 0.7, 3);
     let beta = 0.9;
     let exact = BoltzmannDistribution::of_ising(&ising, beta).unwrap();
-    for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
+    for sweep in ALL_ORDERS {
         let annealer = Annealer::new(fixed_point(1, beta, 0.0, 40_000, 40, sweep)).unwrap();
         let samples = annealer.anneal(&ising, 99).unwrap();
         check_equilibrium(&exact, &samples, &format!("classical, {sweep:?}"));
     }
+}
+
+#[test]
+fn colour_classes_of_a_chimera_cell_match_exact_distributions() {
+    // One Chimera cell (K4,4): two classes of four real spins and four ghosts each, so lane
+    // blocks, padding and the per-lane streams all take part. Classical: 256 states; two
+    // replicas: 65536 states, too many bins for 40 000 reads, so the replica case is checked on
+    // a 2 x 2 cell fragment (a 4-cycle, bipartite: 256 replica states).
+    let cell = Chimera::new(1, 1, 4).unwrap().graph();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let h: Vec<f64> = (0..8).map(|_| 0.5 * next()).collect();
+    let edges: Vec<_> = cell
+        .edges()
+        .iter()
+        .map(|&(a, b)| (a, b, 0.6 * next()))
+        .collect();
+    let ising = Ising::new(h, edges).unwrap();
+    let beta = 0.8;
+    let exact = BoltzmannDistribution::of_ising(&ising, beta).unwrap();
+    let annealer = Annealer::new(fixed_point(
+        1,
+        beta,
+        0.0,
+        40_000,
+        40,
+        SweepOrder::ColourClasses,
+    ))
+    .unwrap();
+    let samples = annealer.anneal(&ising, 31).unwrap();
+    check_equilibrium(&exact, &samples, "Chimera cell, colour classes");
+
+    let square = Ising::new(
+        vec![0.3, -0.2, 0.1, -0.4],
+        [(0, 2, 0.7), (0, 3, -0.5), (1, 2, 0.4), (1, 3, -0.8)],
+    )
+    .unwrap();
+    let (beta, gamma) = (1.2, 0.9);
+    let exact =
+        replica_distribution(&TrotterHamiltonian::new(&square, 2, beta, gamma).unwrap()).unwrap();
+    let annealer = Annealer::new(fixed_point(
+        2,
+        beta,
+        gamma,
+        40_000,
+        60,
+        SweepOrder::ColourClasses,
+    ))
+    .unwrap();
+    let samples = annealer.anneal(&square, 32).unwrap();
+    check_equilibrium(&exact, &samples, "4-cycle x 2 replicas, colour classes");
 }
 
 #[test]
@@ -119,7 +183,7 @@ fn the_f32_kernels_sample_the_same_equilibrium() {
     let (beta, gamma) = (1.0, 0.8);
     let exact =
         replica_distribution(&TrotterHamiltonian::new(&ising, 2, beta, gamma).unwrap()).unwrap();
-    for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
+    for sweep in ALL_ORDERS {
         let mut params = fixed_point(2, beta, gamma, 40_000, 60, sweep);
         params.precision = sqa::Precision::F32;
         let samples = Annealer::new(params).unwrap().anneal(&ising, 2025).unwrap();

@@ -21,7 +21,11 @@ use sqa::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
 /// here succeed in about 40 % of reads, so a correct annealer misses one with odds 0.6^100).
 #[test]
 fn simulated_annealing_finds_the_ground_state_in_most_reads() {
-    for sweep in [SweepOrder::Sequential, SweepOrder::RandomSite] {
+    for sweep in [
+        SweepOrder::Sequential,
+        SweepOrder::RandomSite,
+        SweepOrder::ColourClasses,
+    ] {
         let annealer = Annealer::new(AnnealParameters {
             precision: Default::default(),
             num_reads: 100,

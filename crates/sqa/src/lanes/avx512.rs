@@ -196,10 +196,11 @@ impl<W: Wide> Lines<'_, W> {
             };
             for _ in 0..sweeps_per_step {
                 match (order, self.replicas > 1) {
-                    (SweepOrder::Sequential, true) => {
+                    // Colour classes run in `colour`; the annealer never sends them here.
+                    (SweepOrder::Sequential | SweepOrder::ColourClasses, true) => {
                         self.sweep::<true>(layout, &lanes, &mut generators)
                     }
-                    (SweepOrder::Sequential, false) => {
+                    (SweepOrder::Sequential | SweepOrder::ColourClasses, false) => {
                         self.sweep::<false>(layout, &lanes, &mut generators)
                     }
                     (SweepOrder::RandomSite, true) => {
