@@ -489,6 +489,9 @@ impl crate::runner::Study for StudyB<'_> {
             &out.join("histograms.svg"),
             &summary.histograms_svg(results)?,
         )?;
+        if let Some(svg) = summary.sim_to_real_svg(self.config, results)? {
+            crate::runner::write_report(&out.join("sim-to-real.svg"), &svg)?;
+        }
         Ok(())
     }
 }
@@ -585,6 +588,11 @@ mod tests {
             "{summary}"
         );
         assert!(first.iter().all(|r| r.real.len() == 1));
+        // The sim-to-real figure: a row per algorithm, nominal and error line side by side.
+        let figure = std::fs::read_to_string(out.join("sim-to-real.svg")).unwrap();
+        assert_eq!(figure.matches("<g transform=").count(), 2, "{figure}");
+        assert!(figure.contains("hybrid A-C (QBM critic), errors 5 % / 0.1 mm"));
+        assert!(figure.contains("DDPG, nominal line"));
         assert!(
             first
                 .iter()

@@ -347,83 +347,160 @@ impl Summary {
                 if runs.is_empty() {
                     continue;
                 }
-                let sum = |f: &dyn Fn(&Evaluation) -> &Vec<usize>| -> Vec<f64> {
-                    let mut total = vec![0.0; f(&runs[0].evaluation).len()];
-                    for r in &runs {
-                        for (t, c) in total.iter_mut().zip(f(&r.evaluation)) {
-                            *t += *c as f64;
-                        }
-                    }
-                    let all: f64 = total.iter().sum();
-                    total.iter().map(|t| t / all.max(1.0)).collect()
-                };
                 series.push((
                     format!("{}, {b} interactions", label(algorithm)),
-                    [
-                        sum(&|e| &e.steps_counts),
-                        sum(&|e| &e.initial_rms_counts),
-                        sum(&|e| &e.final_rms_counts),
-                    ],
+                    shares(runs.iter().map(|r| &r.evaluation)),
                 ));
             }
         }
-        let mut text = String::new();
-        {
-            let root = SVGBackend::with_string(&mut text, (1200, 400)).into_drawing_area();
-            root.fill(&WHITE).map_err(plot)?;
-            let panels = root.split_evenly((1, 3));
-            let titles = [
-                ("steps taken (last bar: failed)", 1.0, "steps"),
-                ("initial rms", INITIAL_BINS.0, "mm"),
-                ("final rms", FINAL_BINS.0, "mm"),
-            ];
-            for (p, (panel, (title, width, unit))) in panels.iter().zip(titles).enumerate() {
-                let bins = series.first().map_or(1, |s| s.1[p].len());
-                let y_max = series
-                    .iter()
-                    .flat_map(|s| s.1[p].iter().copied())
-                    .fold(0.1, f64::max);
-                let mut chart = ChartBuilder::on(panel)
-                    .caption(title, ("sans-serif", 16))
-                    .margin(10)
-                    .x_label_area_size(35)
-                    .y_label_area_size(45)
-                    .build_cartesian_2d(0.0..bins as f64 * width, 0.0..y_max * 1.1)
-                    .map_err(plot)?;
-                chart
-                    .configure_mesh()
-                    .x_desc(unit)
-                    .y_desc("share of episodes")
-                    .draw()
-                    .map_err(plot)?;
-                let group = series.len().max(1) as f64;
-                for (k, (name, data)) in series.iter().enumerate() {
-                    let colour = Palette99::pick(k).to_rgba();
-                    let bar = width / group;
-                    let rects = data[p].iter().enumerate().map(|(i, &v)| {
-                        let x0 = i as f64 * width + k as f64 * bar;
-                        Rectangle::new([(x0, 0.0), (x0 + bar, v)], colour.mix(0.7).filled())
-                    });
-                    let drawn = chart.draw_series(rects).map_err(plot)?;
-                    if p == 0 {
-                        drawn.label(name.clone()).legend(move |(x, y)| {
-                            Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
-                        });
-                    }
-                }
+        histogram_panels(&series)
+    }
+
+    /// Sim-to-real (the paper's Fig. 14 analogue): the actors after the largest budget,
+    /// evaluated on the nominal line and, without retraining, on every `[[real]]` line, one row
+    /// of histograms (steps, initial rms, final rms) per algorithm. `None` without `[[real]]`
+    /// lines.
+    pub fn sim_to_real_svg(
+        &self,
+        config: &StudyConfig,
+        results: &[RunResult],
+    ) -> anyhow::Result<Option<String>> {
+        let Some(&budget) = config.interactions.iter().max() else {
+            return Ok(None);
+        };
+        if config.real.is_empty() {
+            return Ok(None);
+        }
+        let mut rows = Vec::new();
+        for &algorithm in &config.algorithms {
+            let runs: Vec<&RunResult> = results
+                .iter()
+                .filter(|r| r.key.algorithm == algorithm && r.key.interactions == budget)
+                .collect();
+            if runs.is_empty() {
+                continue;
+            }
+            let mut series = vec![(
+                format!("{}, nominal line", label(algorithm)),
+                shares(runs.iter().map(|r| &r.evaluation)),
+            )];
+            for (line, real) in config.real.iter().enumerate() {
+                series.push((
+                    format!(
+                        "{}, errors {:.0} % / {} mm",
+                        label(algorithm),
+                        100.0 * real.quad_gradient_rel,
+                        real.bpm_noise_mm
+                    ),
+                    shares(runs.iter().filter_map(|r| r.real.get(line))),
+                ));
+            }
+            rows.push(histogram_panels(&series)?);
+        }
+        if rows.is_empty() {
+            return Ok(None);
+        }
+        Ok(Some(stack_vertically(&rows)))
+    }
+}
+
+/// The three histograms of evaluations summed over instances, as shares of episodes.
+fn shares<'a>(evaluations: impl Iterator<Item = &'a Evaluation> + Clone) -> [Vec<f64>; 3] {
+    let sum = |f: &dyn Fn(&Evaluation) -> &Vec<usize>| -> Vec<f64> {
+        let mut total: Vec<f64> = Vec::new();
+        for e in evaluations.clone() {
+            let counts = f(e);
+            total.resize(total.len().max(counts.len()), 0.0);
+            for (t, &c) in total.iter_mut().zip(counts) {
+                *t += c as f64;
+            }
+        }
+        let all: f64 = total.iter().sum();
+        total.iter().map(|t| t / all.max(1.0)).collect()
+    };
+    [
+        sum(&|e| &e.steps_counts),
+        sum(&|e| &e.initial_rms_counts),
+        sum(&|e| &e.final_rms_counts),
+    ]
+}
+
+/// SVG documents (of one width) stacked top to bottom into one.
+fn stack_vertically(parts: &[String]) -> String {
+    let (width, height) = (1200, 400);
+    let mut text = format!(
+        "<svg width=\"{width}\" height=\"{}\" viewBox=\"0 0 {width} {}\" xmlns=\"http://www.w3.org/2000/svg\">\n",
+        height * parts.len(),
+        height * parts.len()
+    );
+    for (k, part) in parts.iter().enumerate() {
+        let _ = writeln!(text, "<g transform=\"translate(0,{})\">", k * height);
+        // The inner document's own <svg> element nests as it is.
+        text.push_str(part.trim_start_matches(|c| c != '<'));
+        text.push_str("\n</g>\n");
+    }
+    text.push_str("</svg>\n");
+    text
+}
+
+/// One row of three bar charts (steps, initial rms, final rms), a bar group per series.
+fn histogram_panels(series: &[(String, [Vec<f64>; 3])]) -> anyhow::Result<String> {
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, (1200, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot)?;
+        let panels = root.split_evenly((1, 3));
+        let titles = [
+            ("steps taken (last bar: failed)", 1.0, "steps"),
+            ("initial rms", INITIAL_BINS.0, "mm"),
+            ("final rms", FINAL_BINS.0, "mm"),
+        ];
+        for (p, (panel, (title, width, unit))) in panels.iter().zip(titles).enumerate() {
+            let bins = series.first().map_or(1, |s| s.1[p].len());
+            let y_max = series
+                .iter()
+                .flat_map(|s| s.1[p].iter().copied())
+                .fold(0.1, f64::max);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(45)
+                .build_cartesian_2d(0.0..bins as f64 * width, 0.0..y_max * 1.1)
+                .map_err(plot)?;
+            chart
+                .configure_mesh()
+                .x_desc(unit)
+                .y_desc("share of episodes")
+                .draw()
+                .map_err(plot)?;
+            let group = series.len().max(1) as f64;
+            for (k, (name, data)) in series.iter().enumerate() {
+                let colour = Palette99::pick(k).to_rgba();
+                let bar = width / group;
+                let rects = data[p].iter().enumerate().map(|(i, &v)| {
+                    let x0 = i as f64 * width + k as f64 * bar;
+                    Rectangle::new([(x0, 0.0), (x0 + bar, v)], colour.mix(0.7).filled())
+                });
+                let drawn = chart.draw_series(rects).map_err(plot)?;
                 if p == 0 {
-                    chart
-                        .configure_series_labels()
-                        .background_style(WHITE.mix(0.8))
-                        .border_style(BLACK)
-                        .draw()
-                        .map_err(plot)?;
+                    drawn.label(name.clone()).legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
+                    });
                 }
             }
-            root.present().map_err(plot)?;
+            if p == 0 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(plot)?;
+            }
         }
-        Ok(text)
+        root.present().map_err(plot)?;
     }
+    Ok(text)
 }
 
 /// A table with a row per algorithm and a column per budget (`cell`: `None` shows `-`), and the
