@@ -50,15 +50,15 @@ impl Args {
 
 /// One timing to take: a sampler on a problem with a number of reads and sweeps.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-struct Case {
-    problem: String,
-    sampler: String,
-    replicas: usize,
-    reads: usize,
-    sweeps: usize,
-    repeats: usize,
+pub(crate) struct Case {
+    pub(crate) problem: String,
+    pub(crate) sampler: String,
+    pub(crate) replicas: usize,
+    pub(crate) reads: usize,
+    pub(crate) sweeps: usize,
+    pub(crate) repeats: usize,
     #[serde(default)]
-    seconds: f64,
+    pub(crate) seconds: f64,
 }
 
 impl Case {
@@ -174,7 +174,8 @@ fn time_ours(
 }
 
 /// Creates (once) a virtual environment with the peers, runs the script, reads its timings.
-fn time_peers(
+/// A case's sampler is this crate's mode (`sqa...` or `sa...`); the answers name the peer.
+pub(crate) fn time_peers(
     python: &str,
     dir: &Path,
     cases: &[Case],

@@ -1,9 +1,11 @@
 //! Project automation: `cargo xtask <command>`.
 //!
 //! One module per command: [`experiment`] (the studies of the paper), [`bench_peers`] (the
-//! annealer against the samplers people use today) and [`sapi_serve`] (the local SAPI server);
+//! annealer against the samplers people use today), [`bench_agents`] (the agents' own workloads
+//! end to end) and [`sapi_serve`] (the local SAPI server);
 //! [`source`] starts the sampler a study's config names, for every study.
 
+mod bench_agents;
 mod bench_peers;
 mod experiment;
 mod runner;
@@ -33,6 +35,8 @@ enum Command {
     Experiment(experiment::Args),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
     BenchPeers(bench_peers::Args),
+    /// Time the agents' own workloads (FERL, the hybrid critic) end to end, with peers.
+    BenchAgents(bench_agents::Args),
     /// Serve a local SAPI-compatible endpoint on 127.0.0.1 that anneals with sqa.
     SapiServe(sapi_serve::Args),
 }
@@ -45,6 +49,7 @@ fn main() -> anyhow::Result<()> {
         }
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
+        Some(Command::BenchAgents(args)) => bench_agents::run(&args),
         Some(Command::SapiServe(args)) => sapi_serve::run(&args),
     }
 }

@@ -548,7 +548,11 @@ mod tests {
             }
             let _ = (&mut copy, avx2);
             for (lane, reference) in references.iter_mut().enumerate() {
-                assert_eq!(words[lane], reference.next_u64(), "lane {lane}, step {step}");
+                assert_eq!(
+                    words[lane],
+                    reference.next_u64(),
+                    "lane {lane}, step {step}"
+                );
             }
         }
     }
