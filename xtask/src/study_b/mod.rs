@@ -502,7 +502,6 @@ pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
 }
 
 /// Loads a config file, naming it in errors.
-#[cfg(test)]
 pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
     crate::runner::load_toml(path)
 }
@@ -681,7 +680,13 @@ mod tests {
 
     #[test]
     fn every_study_b_config_loads_and_passes_its_checks() {
-        for name in ["study-b", "study-b-paper-code", "study-b-fd", "study-b-qpu"] {
+        for name in [
+            "study-b",
+            "study-b-paper-code",
+            "study-b-fd",
+            "study-b-nr1",
+            "study-b-qpu",
+        ] {
             let config = load(&config_path(name)).unwrap();
             check(&config).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         }
