@@ -83,7 +83,8 @@ pub fn list() {
         println!("  {name:<12} {what}");
     }
     println!(
-        "\nother commands: cargo xtask bench-peers (annealer against openjij and dwave-samplers)"
+        "\nother commands: cargo xtask bench-peers (annealer against openjij and dwave-samplers), \
+         cargo xtask bench-agents (the agents' workloads end to end)"
     );
 }
 

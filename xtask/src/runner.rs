@@ -93,6 +93,7 @@ pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
     }
     claim(out, &study.resolved_config()?)?;
     let runs_path = out.join("runs.jsonl");
+    cut_torn_tail(&runs_path)?;
     let mut outcomes = finished::<S::Outcome>(&runs_path)?;
     let done: BTreeSet<S::Key> = outcomes.iter().map(S::key).collect();
     let jobs: Vec<S::Key> = study
@@ -195,7 +196,11 @@ pub struct JsonLines {
 
 impl<O> RunObserver<O> for JsonLines {
     fn finished(&mut self, _: &O, json: &str, _: &str) -> anyhow::Result<()> {
-        writeln!(self.file, "{json}")
+        // One complete line in one write: a kill leaves whole records or a torn tail that the
+        // next resume cuts (`cut_torn_tail`), never a record glued onto the next.
+        let line = format!("{json}\n");
+        self.file
+            .write_all(line.as_bytes())
             .and_then(|()| self.file.flush())
             .with_context(|| format!("writing {}", self.path.display()))
     }
@@ -256,7 +261,32 @@ impl<O> RunObserver<O> for Progress {
     }
 }
 
-/// Reads the jobs already in `runs.jsonl` (a torn last line from a kill is ignored).
+/// Cuts a record torn by a kill (the bytes after the last newline) off `runs.jsonl`, so that
+/// appended records start on a line of their own; the torn job runs again.
+fn cut_torn_tail(path: &Path) -> anyhow::Result<()> {
+    let bytes = match std::fs::read(path) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    if bytes.last().is_none_or(|&b| b == b'\n') {
+        return Ok(());
+    }
+    let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    eprintln!(
+        "{}: cutting a torn last record ({} bytes) left by an interrupted run",
+        path.display(),
+        bytes.len() - keep
+    );
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_len(keep as u64))
+        .with_context(|| format!("cutting the torn tail of {}", path.display()))
+}
+
+/// Reads the jobs already in `runs.jsonl` (a line that does not parse is ignored: its job runs
+/// again).
 fn finished<O: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<O>> {
     match std::fs::read_to_string(path) {
         Ok(text) => Ok(text
@@ -460,6 +490,41 @@ mod tests {
             "my notes"
         );
         assert!(!out.join("config.toml").exists());
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn a_record_torn_by_a_kill_is_cut_and_its_job_runs_again() {
+        let out = std::env::temp_dir().join(format!("xtask-runner-torn-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let study = Squares {
+            n: 4,
+            fail_at: None,
+        };
+        run(&study, &out).unwrap();
+        let path = out.join("runs.jsonl");
+        let text = std::fs::read_to_string(&path).unwrap();
+        // A kill in the middle of the third record's write: two whole lines and half a line.
+        let lines: Vec<&str> = text.lines().collect();
+        let torn = format!(
+            "{}\n{}\n{}",
+            lines[0],
+            lines[1],
+            &lines[2][..lines[2].len() / 2]
+        );
+        std::fs::write(&path, &torn).unwrap();
+        let all = run(&study, &out).unwrap();
+        assert_eq!(all.len(), 4);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.ends_with('\n'));
+        let parsed: Vec<Square> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
+            .collect();
+        assert_eq!(parsed.len(), 4, "{text}");
+        let mut xs: Vec<u64> = parsed.iter().map(|s| s.x).collect();
+        xs.sort_unstable();
+        assert_eq!(xs, vec![0, 1, 2, 3]);
         let _ = std::fs::remove_dir_all(&out);
     }
 
