@@ -7,6 +7,8 @@
 
 mod bench_agents;
 mod bench_peers;
+#[cfg(test)]
+mod config_fuzz;
 mod experiment;
 mod runner;
 mod sapi_serve;

@@ -229,6 +229,7 @@ impl Actor {
         lr: f64,
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
+        crate::error::check_layers("actor_layers", layers)?;
         let online = Mlp::relu(state_dim, layers, action_dim, Activation::Tanh, rng)?;
         Ok(Actor {
             target: online.clone(),
@@ -503,13 +504,7 @@ impl MlpCritic {
         layers: &[usize],
         rng: &mut Xoshiro256PlusPlus,
     ) -> Result<Self> {
-        if let Some(i) = layers.iter().position(|&w| w == 0) {
-            return Err(invalid(
-                &format!("critic_layers[{i}]"),
-                "must be at least 1",
-                0,
-            ));
-        }
+        crate::error::check_layers("layers", layers)?;
         let online = Mlp::relu(state_dim + action_dim, layers, 1, Activation::Identity, rng)?;
         Ok(MlpCritic {
             target: online.clone(),

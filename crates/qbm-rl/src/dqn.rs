@@ -116,6 +116,7 @@ impl DqnAgent {
         if num_actions < 2 {
             return Err(invalid("num_actions", "must be at least 2", num_actions));
         }
+        crate::error::check_layers("layers", &config.layers)?;
         let q = Mlp::relu(
             state_dim,
             &config.layers,

@@ -49,6 +49,19 @@ pub(crate) fn check_fractions(fields: &[(&str, f64)]) -> Result<()> {
 
 /// Every `(field, value)` finite and at least 0 (`strict`: above 0), or an error naming the
 /// first that is not.
+/// Hidden layer widths named by their config key: each in `1..=65536` (a wider layer is no
+/// network of this workspace's size and would not be allocatable beside its Adam state).
+pub(crate) fn check_layers(field: &str, layers: &[usize]) -> Result<()> {
+    match layers.iter().position(|w| !(1..=65_536).contains(w)) {
+        Some(i) => Err(invalid(
+            &format!("{field}[{i}]"),
+            "must be in 1..=65536",
+            layers[i],
+        )),
+        None => Ok(()),
+    }
+}
+
 pub(crate) fn check_finite(fields: &[(&str, f64)], strict: bool) -> Result<()> {
     let bad = |v: f64| !v.is_finite() || v < 0.0 || (strict && v == 0.0);
     match fields.iter().find(|(_, v)| bad(*v)) {

@@ -46,6 +46,12 @@ impl QbmLayout {
         action_dim: usize,
         pattern: CouplingPattern,
     ) -> Result<Self> {
+        // At most 256 cells a side: 2^19 hidden units, beyond any annealer's graph.
+        for (field, cells) in [("cell_rows", rows), ("cell_cols", cols)] {
+            if !(1..=256).contains(&cells) {
+                return Err(invalid(field, "must be in 1..=256", cells));
+            }
+        }
         let graph = Chimera::new(rows, cols, 4)?.graph();
         let hidden = graph.nodes().len();
         let mut visible_pairs = Vec::new();
@@ -118,10 +124,11 @@ pub struct ClampedQbm {
 impl ClampedQbm {
     /// Weights uniform in `[-scale, scale]` from `rng`.
     pub fn random(layout: QbmLayout, scale: f64, rng: &mut Xoshiro256PlusPlus) -> Result<Self> {
-        if !(scale.is_finite() && scale >= 0.0) {
+        // The draw spans `2 scale`, which must be finite too.
+        if !((2.0 * scale).is_finite() && scale >= 0.0) {
             return Err(invalid(
-                "weight scale",
-                "must be non-negative and finite",
+                "weight_scale",
+                "must be non-negative and finite (and twice it finite)",
                 scale,
             ));
         }

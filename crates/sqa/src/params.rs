@@ -160,6 +160,18 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
             return Err(invalid(field, "must be at least 1", 0));
         }
     }
+    // Bounds that keep the step plan, the generators and the replica stacks allocatable (the
+    // spins of all reads of one call are held at once); far above any anneal that finishes.
+    for (field, value, most) in [
+        ("num_reads", p.num_reads, 10_000_000),
+        ("replicas", p.replicas, 100_000),
+        ("steps", p.steps, 100_000_000),
+        ("sweeps_per_step", p.sweeps_per_step, 1_000_000),
+    ] {
+        if value > most {
+            return Err(invalid(field, &format!("must be at most {most}"), value));
+        }
+    }
     match &p.annealing {
         Annealing::TransverseField { beta, gamma } => {
             if !(beta.is_finite() && *beta > 0.0) {
@@ -208,7 +220,30 @@ pub(crate) fn plan(p: &AnnealParameters) -> Result<Vec<Step>> {
 
 /// The schedule's values, each required to be non-negative (the error names the step).
 fn non_negative(schedule: &Schedule, steps: usize, field: &str) -> Result<Vec<f64>> {
+    let ends = schedule.ends();
+    let named = ends.map_or_else(Vec::new, |(start, end)| {
+        vec![("start", start), ("end", end)]
+    });
+    for (end_name, value) in named {
+        if value < 0.0 {
+            return Err(invalid(
+                &format!("{field}.{end_name}"),
+                "must be non-negative",
+                value,
+            ));
+        }
+    }
     let values = schedule.values(steps, field)?;
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let shape = ends.map_or_else(String::new, |(start, end)| {
+            format!(" (start = {start:e}, end = {end:e})")
+        });
+        return Err(invalid(
+            &format!("{field}{shape}"),
+            "must give a finite value at every step",
+            format!("{} at step {i}", values[i]),
+        ));
+    }
     match values.iter().position(|v| *v < 0.0) {
         Some(i) => Err(invalid(
             &format!("{field} (step {i})"),
@@ -302,7 +337,7 @@ mod tests {
                         },
                     }
                 }),
-                "annealing.gamma (step 5)",
+                "annealing.gamma.end",
             ),
             (
                 Box::new(|p| {
@@ -319,6 +354,17 @@ mod tests {
         for (mutate, field) in cases {
             let mut p = quantum();
             mutate(&mut p);
+            let err = plan(&p).unwrap_err();
+            assert!(err.to_string().starts_with(field), "{field}: {err}");
+        }
+        // Sizes that could not be allocated are refused by name before anything is.
+        for field in ["steps", "num_reads", "replicas"] {
+            let mut p = quantum();
+            match field {
+                "steps" => p.steps = usize::MAX,
+                "num_reads" => p.num_reads = 1 << 40,
+                _ => p.replicas = 1 << 40,
+            }
             let err = plan(&p).unwrap_err();
             assert!(err.to_string().starts_with(field), "{field}: {err}");
         }

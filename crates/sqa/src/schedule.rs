@@ -55,6 +55,17 @@ pub enum Schedule {
 }
 
 impl Schedule {
+    /// `(start, end)` of a shaped schedule (`None` for given values).
+    pub fn ends(&self) -> Option<(f64, f64)> {
+        match *self {
+            Schedule::Linear { start, end }
+            | Schedule::Geometric { start, end }
+            | Schedule::Logarithmic { start, end }
+            | Schedule::Sqrt { start, end } => Some((start, end)),
+            Schedule::Values { .. } => None,
+        }
+    }
+
     /// The value at every step; `field` names the schedule in error messages.
     pub fn values(&self, steps: usize, field: &str) -> Result<Vec<f64>> {
         if steps == 0 {

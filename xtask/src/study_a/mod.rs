@@ -182,6 +182,12 @@ fn label(config: &StudyConfig, algorithm: &Algorithm) -> String {
     }
 }
 
+/// Checks a whole config as a run does before anything is written (the config fuzz tests).
+#[cfg(test)]
+pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
+    check(config).map(|_| ())
+}
+
 /// Checks every algorithm name and resolves every FERL setup, before anything is written; returns
 /// the FERL setups by algorithm name.
 fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> {
@@ -212,7 +218,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> 
     for (name, plan) in &config.plans {
         if !config.algorithms.iter().any(|a| a.to_string() == *name) {
             bail!(
-                "[plans.{name}] names no algorithm of the study ({:?})",
+                "[plans.{name}] names no algorithm of the study (algorithms = {:?})",
                 config.algorithms
             );
         }
@@ -235,13 +241,14 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> 
             bail!("[variants.{name}] label must not be empty");
         }
     }
-    if config.algorithms.iter().any(|a| !a.is_ferl()) || config.capacity.is_some() {
-        DqnAgent::new(config.dqn.clone(), 1, 2, &mut agent_rng(0, 0))
-            .context("the [dqn] settings")?;
-    }
+    environment(config, &config.tt24, config.dqn_max_steps).context("the [tt24] settings")?;
+    // Checked even where no DQN runs: a config never holds a value it would refuse.
+    DqnAgent::new(config.dqn.clone(), 1, 2, &mut agent_rng(0, 0)).context("the [dqn] settings")?;
     let mut setups = HashMap::new();
     for a in config.algorithms.iter().filter(|a| a.is_ferl()) {
         let setup = ferl_setup(config, a)?;
+        environment(config, &setup.tt24, setup.tt24.max_steps)
+            .with_context(|| format!("the [tt24] settings of {a}"))?;
         let annealer = sqa::Annealer::new(setup.annealer.clone())
             .with_context(|| format!("the annealer of {a}"))?;
         let agent = qbm_rl::FerlAgent::new(setup.ferl.clone(), 1, 2, &mut agent_rng(0, 0))

@@ -152,6 +152,12 @@ fn bin(value: f64, (width, bins): (f64, usize)) -> usize {
     ((value / width).floor().max(0.0) as usize).min(bins)
 }
 
+/// Checks a whole config as a run does before anything is written (the config fuzz tests).
+#[cfg(test)]
+pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
+    check(config)
+}
+
 /// Checks the whole config before anything is written.
 fn check(config: &StudyConfig) -> anyhow::Result<()> {
     for (field, empty) in [
@@ -192,10 +198,10 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
         env.action_space().dimension(),
     );
     let mut rng = agent_rng(0, 0);
-    if config.algorithms.contains(&Algorithm::Ddpg) {
-        Ddpg::ddpg(config.ddpg.clone(), dim_s, dim_a, &mut rng).context("the [ddpg] settings")?;
-    }
-    if config.algorithms.contains(&Algorithm::Hybrid) {
+    // Both agents are checked even where one does not run: a config never holds a value it
+    // would refuse.
+    Ddpg::ddpg(config.ddpg.clone(), dim_s, dim_a, &mut rng).context("the [ddpg] settings")?;
+    {
         let annealer =
             sqa::Annealer::new(config.annealer.clone()).context("the [annealer] settings")?;
         let agent = HybridActorCritic::hybrid(config.hybrid.clone(), dim_s, dim_a, &mut rng)

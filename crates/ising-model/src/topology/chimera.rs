@@ -47,6 +47,18 @@ impl Chimera {
                 });
             }
         }
+        // Node indices must fit a usize with room for the graph's arithmetic; a billion qubits
+        // is far beyond any machine.
+        let nodes = m
+            .checked_mul(n)
+            .and_then(|c| c.checked_mul(2 * t.min(usize::MAX / 2)));
+        if nodes.is_none_or(|nodes| nodes > 1 << 30) {
+            return Err(IsingError::InvalidParameter {
+                field: "chimera m x n x t".into(),
+                requirement: "must give at most 2^30 qubits (2 m n t)".into(),
+                value: format!("{m} x {n} x {t}"),
+            });
+        }
         Ok(Chimera { m, n, t })
     }
 
