@@ -125,14 +125,17 @@ impl Ising {
                 j: w[0].j,
             });
         }
+        // Every energy is bounded by the sum of magnitudes, every energy change (a flip's is
+        // twice the spin's field) by twice it: both stay finite.
         let bound = magnitude(&h, &list);
-        if !bound.is_finite() {
+        if !(2.0 * bound).is_finite() {
             return Err(IsingError::InvalidParameter {
                 field: "h and J".into(),
-                requirement: "must have a finite sum of magnitudes (every energy is bounded by \
-                              it; beyond f64's range energies would be infinite)"
+                requirement: "must have a sum of magnitudes below f64::MAX / 2 (it bounds every \
+                              energy, twice it every energy change; beyond, they would be \
+                              infinite)"
                     .into(),
-                value: format!("{bound}"),
+                value: format!("{bound:e}"),
             });
         }
         Ok(Self::from_sorted(h, list))
@@ -348,13 +351,18 @@ pub(crate) mod tests {
         // Each value finite, their sum not: energies of +-inf are refused, not computed.
         let err = Ising::new(vec![1.7e308, 0.0], [(0, 1, 1.7e308)]).unwrap_err();
         assert!(err.to_string().contains("h and J"), "{err}");
-        let err = Ising::new(vec![1.7e308, 0.0], [])
+        let err = Ising::new(vec![8e307, 0.0], [])
             .unwrap()
             .with_offset(1.7e308)
             .unwrap_err();
         assert!(err.to_string().contains("offset"), "{err}");
-        let big = Ising::new(vec![8e307, 0.0], [(0, 1, 8e307)]).unwrap();
+        // A finite sum whose double is not: a flip's energy change (twice the spin's field)
+        // would overflow.
+        let err = Ising::new(vec![8e307, 0.0], [(0, 1, 8e307)]).unwrap_err();
+        assert!(err.to_string().contains("f64::MAX / 2"), "{err}");
+        let big = Ising::new(vec![4e307, 0.0], [(0, 1, 4e307)]).unwrap();
         assert!(big.energy(&[1, 1]).unwrap().is_finite());
+        assert!(big.flip_delta(&[1, 1], 0).unwrap().is_finite());
     }
 
     #[test]

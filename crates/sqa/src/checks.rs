@@ -373,14 +373,16 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
 }
 
 #[test]
-fn couplings_whose_double_overflows_still_agree_with_the_scalar_kernel() {
+fn huge_couplings_agree_with_the_scalar_kernel_and_overflowing_ones_are_refused() {
     use crate::kernel::Unobserved;
-    // `2 J` overflows in f64 here (and J itself in f32): the AVX-512 kernel, whose fused field
-    // update is exact only where `2 J` is finite, hands such problems to the generic lane
-    // kernel; the lanes must still agree with the scalar kernel.
+    // `2 J` overflowing f64 (J = 1e308) is refused by `Ising::new` (energy changes would be
+    // infinite), so every problem the kernels see has finite `2 J`; the largest kind of value
+    // left (1e300) still anneals identically in lanes and in the scalar kernel.
+    let refused = Ising::new(vec![0.5, -0.25], [(0, 1, 1e308)]).unwrap_err();
+    assert!(refused.to_string().contains("h and J"), "{refused}");
     let ising = Ising::new(
         vec![0.5, -0.25, 0.0, 1.0],
-        [(0, 1, 1e308), (1, 2, -1.0), (2, 3, 0.5), (0, 3, -0.75)],
+        [(0, 1, 1e300), (1, 2, -1.0), (2, 3, 0.5), (0, 3, -0.75)],
     )
     .unwrap();
     let mut p = parameters(3, SweepOrder::Sequential, 16, 1);
@@ -392,11 +394,11 @@ fn couplings_whose_double_overflows_still_agree_with_the_scalar_kernel() {
         .run(&ising, 5, None, true, &mut || Unobserved)
         .unwrap();
     assert_eq!(scalar.spins(), lanes.spins());
-    // f32 cannot hold J = 1e308 at all: a clear error instead of infinite fields.
+    // f32 cannot hold J = 1e300 at all: a clear error instead of infinite fields.
     p.precision = crate::Precision::F32;
     let err = Annealer::new(p).unwrap().anneal(&ising, 5).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "precision: J[0, 1] = 1e308 overflows f32; choose precision = \"f64\" or rescale the problem"
+        "precision: J[0, 1] = 1e300 overflows f32; choose precision = \"f64\" or rescale the problem"
     );
 }
