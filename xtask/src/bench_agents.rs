@@ -321,7 +321,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Vec::new()
     } else {
         let dir: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-peers");
-        std::fs::create_dir_all(&dir)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let cases: Vec<Case> = rows.iter().filter_map(|r| r.peer.clone()).collect();
         peers_or_nothing(&args.python, &dir, &cases, &problems)
     };

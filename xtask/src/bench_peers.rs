@@ -214,12 +214,13 @@ pub(crate) fn time_peers(
             ..c.clone()
         })
         .collect();
-    std::fs::write(
-        dir.join("problems.json"),
-        serde_json::to_string(&problems_json)?,
-    )?;
-    std::fs::write(dir.join("cases.json"), serde_json::to_string(&peer_cases)?)?;
-    std::fs::write(dir.join("peers.py"), PEERS_SCRIPT)?;
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    };
+    write("problems.json", &serde_json::to_string(&problems_json)?)?;
+    write("cases.json", &serde_json::to_string(&peer_cases)?)?;
+    write("peers.py", PEERS_SCRIPT)?;
     let output = Command::new(&venv_python)
         .arg(dir.join("peers.py"))
         .arg(dir.join("problems.json"))
@@ -400,7 +401,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Vec::new()
     } else {
         let dir: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-peers");
-        std::fs::create_dir_all(&dir)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         match time_peers(&args.python, &dir, &cases, &problems) {
             Ok(p) => p,
             Err(e) => {

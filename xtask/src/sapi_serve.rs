@@ -3,6 +3,7 @@
 
 use std::io::Write;
 
+use anyhow::Context as _;
 use dwave_client::server::{BackgroundSapi, ServerConfig, SimulatedSolver};
 
 /// Arguments of `sapi-serve`.
@@ -62,7 +63,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!("SAPI endpoint: {}", server.endpoint());
     std::io::stdout().flush()?;
     if let Some(path) = &args.endpoint_file {
-        std::fs::write(path, server.endpoint())?;
+        std::fs::write(path, server.endpoint())
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     server.wait();
     Ok(())
