@@ -156,7 +156,7 @@ impl Annealer {
             && n > 0
             && match self.params.sweep {
                 SweepOrder::Sequential => true,
-                SweepOrder::RandomSite => random_site_lanes(&layout),
+                SweepOrder::RandomSite => random_site_lanes(&layout, reads),
                 SweepOrder::ColourClasses => false,
             };
 

@@ -317,7 +317,7 @@ pub(crate) fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize)
 
 /// Uniform integer in `0..range` from 32 random bits (multiply-high; bias below `range / 2^32`).
 #[inline(always)]
-fn below(bits32: u64, range: usize) -> usize {
+pub(crate) fn below(bits32: u64, range: usize) -> usize {
     ((bits32 * range as u64) >> 32) as usize
 }
 

@@ -8,16 +8,17 @@
 //! decision becomes a mask, a rejected move adds zero to the neighbours' fields, and the
 //! compiler vectorises the loops over lanes. On CPUs with AVX-512 the blocks run the
 //! hand-written kernel of `lanes/avx512.rs` instead (same numbers, about twice as fast).
-//! The generic lane kernel runs sequential sweeps only; random-site sweeps (different sites in
-//! different reads) run in lanes only in the AVX-512 kernel, where spins and fields are
-//! gathered per lane ([`random_site_lanes`] says when).
+//! Random-site sweeps (different sites in different reads) run in lanes too: spins and fields
+//! gathered per lane, the energy changes, draws and decisions in lanes, the flipped lanes'
+//! neighbours one lane at a time; in the AVX-512 kernel, and in the generic one's AVX2 build
+//! when the reads fill at least a narrow block ([`random_site_lanes`] says when).
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 
 use std::any::Any;
 
-use crate::kernel::{Layout, Replicas, refresh_before, ring};
+use crate::kernel::{Layout, Replicas, below, refresh_before, ring};
 use crate::metropolis::uniform;
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
@@ -165,12 +166,102 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         }
     }
 
+    /// The next word of every lane's Xoshiro256++ stream.
+    #[inline(always)]
+    fn draw(&mut self) -> [u64; L] {
+        let mut bits = [0u64; L];
+        let [s0, s1, s2, s3] = &mut self.rng;
+        for i in 0..L {
+            let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
+            bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
+            let t = b << 17;
+            let c2 = c ^ a;
+            let d2 = d ^ b;
+            s1[i] = b ^ c2;
+            s0[i] = a ^ d2;
+            s2[i] = c2 ^ t;
+            s3[i] = d2.rotate_left(45);
+        }
+        bits
+    }
+
+    /// One random-site attempt in every lane, each at its own site and replica (the scalar
+    /// kernel's `random_site` step: a word for the site, a word for the decision): spins and
+    /// fields gathered per lane, energy changes and decisions in lanes, the flipped lanes'
+    /// neighbours updated one lane at a time.
+    #[inline(always)]
+    fn random_site_attempt<const QUANTUM: bool, const FMA: bool>(
+        &mut self,
+        layout: &Layout<R>,
+        step: &Sweep<R>,
+    ) {
+        let (n, replicas) = (layout.n, self.replicas);
+        let words = self.draw();
+        let (mut row, mut base) = ([0usize; L], [0usize; L]);
+        let (mut s, mut delta) = ([R::ZERO; L], [R::ZERO; L]);
+        for i in 0..L {
+            let j = below(words[i] >> 32, n);
+            let l = if QUANTUM {
+                below(words[i] & 0xffff_ffff, replicas)
+            } else {
+                0
+            };
+            let (b, prev, next) = ring(l, replicas, n);
+            (base[i], row[i]) = (b, b + j);
+            s[i] = self.spins[b + j][i];
+            let f = self.field[b + j][i];
+            delta[i] = if QUANTUM {
+                let neighbours = self.spins[prev + j][i] + self.spins[next + j][i];
+                -R::TWO * s[i] * (f * step.inv_replicas - step.w_plus * neighbours)
+            } else {
+                -R::TWO * s[i] * f
+            };
+        }
+        let bits = self.draw();
+        let mut flip = [false; L];
+        let mut unsure_anywhere = false;
+        for i in 0..L {
+            let uphill = delta[i] > R::ZERO;
+            let (below, unsure) = R::sure_decision::<FMA>(bits[i], step.beta * delta[i]);
+            flip[i] = !uphill | below;
+            unsure_anywhere |= uphill & unsure;
+        }
+        if unsure_anywhere {
+            decide_with_libm(&delta, &bits, step.beta, &mut flip);
+        }
+        for i in (0..L).filter(|&i| flip[i]) {
+            self.spins[row[i]][i] = -s[i];
+            let change = -R::TWO * s[i];
+            let j = row[i] - base[i];
+            let (from, to) = (layout.start[j], layout.start[j + 1]);
+            for (&k, &coupling) in layout.neighbour[from..to]
+                .iter()
+                .zip(&layout.coupling[from..to])
+            {
+                let cell = &mut self.field[base[i] + k as usize][i];
+                *cell = *cell + change * coupling;
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn random_sites<const QUANTUM: bool, const FMA: bool>(
+        &mut self,
+        layout: &Layout<R>,
+        step: &Sweep<R>,
+    ) {
+        for _ in 0..layout.n * self.replicas {
+            self.random_site_attempt::<QUANTUM, FMA>(layout, step);
+        }
+    }
+
     #[inline(always)]
     fn anneal_body<const FMA: bool>(
         &mut self,
         layout: &Layout<R>,
         steps: &[Step],
         sweeps_per_step: usize,
+        order: SweepOrder,
     ) {
         if layout.n == 0 {
             return;
@@ -186,10 +277,15 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
                 inv_replicas,
             };
             for _ in 0..sweeps_per_step {
-                if self.replicas > 1 {
-                    self.sweep::<true, FMA>(layout, &sweep);
-                } else {
-                    self.sweep::<false, FMA>(layout, &sweep);
+                match (order, self.replicas > 1) {
+                    (SweepOrder::RandomSite, true) => {
+                        self.random_sites::<true, FMA>(layout, &sweep)
+                    }
+                    (SweepOrder::RandomSite, false) => {
+                        self.random_sites::<false, FMA>(layout, &sweep)
+                    }
+                    (_, true) => self.sweep::<true, FMA>(layout, &sweep),
+                    (_, false) => self.sweep::<false, FMA>(layout, &sweep),
                 }
             }
         }
@@ -197,8 +293,14 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn anneal_avx2(&mut self, layout: &Layout<R>, steps: &[Step], sweeps_per_step: usize) {
-        self.anneal_body::<true>(layout, steps, sweeps_per_step);
+    fn anneal_avx2(
+        &mut self,
+        layout: &Layout<R>,
+        steps: &[Step],
+        sweeps_per_step: usize,
+        order: SweepOrder,
+    ) {
+        self.anneal_body::<true>(layout, steps, sweeps_per_step, order);
     }
 
     /// Runs the whole schedule on all lanes: the hand-written kernel of `lanes/avx512.rs` where
@@ -214,17 +316,12 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         if !generic_only() && self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
             return;
         }
-        assert!(
-            order == SweepOrder::Sequential,
-            "random-site lane blocks run only where random_site_lanes allows them"
-        );
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if avx2() {
             // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
-            return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step) };
+            return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step, order) };
         }
-        self.anneal_body::<false>(layout, steps, sweeps_per_step);
+        self.anneal_body::<false>(layout, steps, sweeps_per_step, order);
     }
 }
 
@@ -264,18 +361,27 @@ where
     Some(avx512::anneal(state, layout, run))
 }
 
-/// Whether lane blocks anneal `layout` with random-site sweeps here: where the AVX-512 kernel
-/// runs it (the generic lane kernel has sequential sweeps only).
-pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>) -> bool {
+/// Whether lane blocks anneal `layout` with random-site sweeps here (`reads` in the call):
+/// where the AVX-512 kernel runs it, or the generic lane kernel compiled for AVX2 when the
+/// reads fill at least a narrow block (its per-lane gathers are scalar loads, so every lane
+/// costs about what a scalar read does: spare lanes would be paid for in full; and on the
+/// baseline CPU the scalar kernel is as fast).
+pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, reads: usize) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        !generic_only() && avx512::runs(layout)
+        (!generic_only() && avx512::runs(layout)) || (avx2() && reads >= NARROW)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = layout;
+        let _ = (layout, reads);
         false
     }
+}
+
+/// Whether this CPU runs the generic lane kernel's AVX2 build.
+#[cfg(target_arch = "x86_64")]
+fn avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 #[cfg(test)]

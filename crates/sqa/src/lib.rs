@@ -19,7 +19,9 @@
 //! that is about 1.4-1.6 ns per spin update for SQA in `f64` (1.0 ns in `f32`), against about
 //! 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
 //! (`cargo xtask-release bench-peers` measures it). Random-site sweeps (the paper's SA) also
-//! run in lanes on AVX-512, at about 6-9 ns per update (14-17 ns in the scalar kernel).
+//! run in lanes, at about 6-9 ns per update on AVX-512 (14-17 ns in the scalar kernel) and, on
+//! an AVX2 CPU with 8 or more reads, about 12 ns against the scalar kernel's 24 (16 reads of 128
+//! spins).
 //!
 //! One read of a sparse problem (a clamped QBM critic: 1 read of 72-128 spins) leaves the read
 //! lanes idle; `SweepOrder::ColourClasses` vectorises within the read instead: the spins of a
