@@ -65,6 +65,16 @@ fn time_per_call(
     Ok(best)
 }
 
+/// Seconds per anneal of `problem` by `annealer` alone, a new seed each call.
+fn pure_anneal(annealer: &Annealer, problem: &Ising, reps: (usize, usize)) -> anyhow::Result<f64> {
+    let mut seed = 0;
+    time_per_call(reps.0, reps.1, || {
+        seed += 1;
+        std::hint::black_box(annealer.anneal(problem, seed)?);
+        Ok(())
+    })
+}
+
 /// A Study B config from `configs/`.
 fn study_b(name: &str) -> anyhow::Result<crate::study_b::StudyConfig> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"));
@@ -100,12 +110,7 @@ fn ferl_q_value(reps: (usize, usize), problems: &mut Vec<(String, Ising)>) -> an
     let problem = agent
         .qbm()
         .sampled_problem(&[0.3, 1.0], FerlConfig::default().q_model)?;
-    let mut seed = 0;
-    let anneal = time_per_call(reps.0, reps.1, || {
-        seed += 1;
-        std::hint::black_box(annealer.anneal(&problem, seed)?);
-        Ok(())
-    })?;
+    let anneal = pure_anneal(&annealer, &problem, reps)?;
     problems.push(("ferl".into(), problem));
     Ok(Row {
         name: "FERL Q-value (paper: SA, 16 reads x 180 steps, 16 hidden)".into(),
@@ -166,12 +171,7 @@ fn critic_q_value(
     let problem = critic
         .qbm()
         .sampled_problem(&visible, config.hybrid.critic.q_model)?;
-    let mut seed = 0;
-    let anneal = time_per_call(reps.0, reps.1, || {
-        seed += 1;
-        std::hint::black_box(annealer.anneal(&problem, seed)?);
-        Ok(())
-    })?;
+    let anneal = pure_anneal(&annealer, &problem, reps)?;
     let p = &config.annealer;
     let name = format!(
         "critic Q-value, {label} ({} hidden x {} replicas, {} read(s), {} steps, {})",

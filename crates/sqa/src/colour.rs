@@ -33,7 +33,7 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::kernel::{FlipObserver, Layout, Replicas, refresh_before, ring};
-use crate::metropolis::uniform;
+use crate::lanes::decide;
 use crate::params::Step;
 use crate::real::Real;
 use crate::stream::Stream;
@@ -222,20 +222,7 @@ pub(crate) struct Portable;
 impl LaneDraws for Portable {
     #[inline(always)]
     unsafe fn next(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
-        let mut bits = [0u64; LANES];
-        let [s0, s1, s2, s3] = rng;
-        for i in 0..LANES {
-            let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
-            bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
-            let t = b << 17;
-            let c2 = c ^ a;
-            let d2 = d ^ b;
-            s1[i] = b ^ c2;
-            s0[i] = a ^ d2;
-            s2[i] = c2 ^ t;
-            s3[i] = d2.rotate_left(45);
-        }
-        bits
+        crate::stream::next_in_lanes(rng)
     }
 }
 
@@ -440,18 +427,7 @@ impl<R: Real> Sweep<'_, R> {
                 }
             }
         }
-        let bits = rng.next::<G>();
-        let mut flip = [false; LANES];
-        let mut unsure_anywhere = false;
-        for i in 0..LANES {
-            let uphill = delta[i] > R::ZERO;
-            let (below, unsure) = R::sure_decision::<FMA>(bits[i], self.beta * delta[i]);
-            flip[i] = !uphill | below;
-            unsure_anywhere |= uphill & unsure;
-        }
-        if unsure_anywhere {
-            decide_with_libm(&delta, &bits, self.beta, &mut flip);
-        }
+        let flip = decide::<R, LANES, FMA>(&delta, &rng.next::<G>(), self.beta);
         let mut mask = 0u32;
         for (i, &f) in flip.iter().enumerate() {
             mask |= u32::from(f) << i;
@@ -505,21 +481,6 @@ impl<R: Real> Sweep<'_, R> {
             self.flip(state, (base, start), 1 << i);
             mask &= mask - 1;
             observer.accepted(state, step, base + start + i, delta[i].to_f64());
-        }
-    }
-}
-
-/// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.
-#[cold]
-fn decide_with_libm<R: Real>(
-    delta: &[R; LANES],
-    bits: &[u64; LANES],
-    beta: R,
-    flip: &mut [bool; LANES],
-) {
-    for i in 0..LANES {
-        if delta[i] > R::ZERO {
-            flip[i] = uniform(bits[i]) < (-(beta * delta[i]).to_f64()).exp();
         }
     }
 }

@@ -113,28 +113,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
             }
         }
         // Xoshiro256++ in every lane, one draw per attempt as in the scalar kernel (no blends).
-        let mut bits = [0u64; L];
-        let mut flip = [false; L];
-        let mut unsure_anywhere = false;
-        let [s0, s1, s2, s3] = &mut self.rng;
-        for i in 0..L {
-            let uphill = delta[i] > R::ZERO;
-            let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
-            bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
-            let t = b << 17;
-            let c2 = c ^ a;
-            let d2 = d ^ b;
-            s1[i] = b ^ c2;
-            s0[i] = a ^ d2;
-            s2[i] = c2 ^ t;
-            s3[i] = d2.rotate_left(45);
-            let (below, unsure) = R::sure_decision::<FMA>(bits[i], step.beta * delta[i]);
-            flip[i] = !uphill | below;
-            unsure_anywhere |= uphill & unsure;
-        }
-        if unsure_anywhere {
-            decide_with_libm(&delta, &bits, step.beta, &mut flip);
-        }
+        let flip = decide::<R, L, FMA>(&delta, &self.draw(), step.beta);
         let mut change = [R::ZERO; L];
         let row = &mut self.spins[idx];
         for i in 0..L {
@@ -169,20 +148,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     /// The next word of every lane's Xoshiro256++ stream.
     #[inline(always)]
     fn draw(&mut self) -> [u64; L] {
-        let mut bits = [0u64; L];
-        let [s0, s1, s2, s3] = &mut self.rng;
-        for i in 0..L {
-            let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
-            bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
-            let t = b << 17;
-            let c2 = c ^ a;
-            let d2 = d ^ b;
-            s1[i] = b ^ c2;
-            s0[i] = a ^ d2;
-            s2[i] = c2 ^ t;
-            s3[i] = d2.rotate_left(45);
-        }
-        bits
+        crate::stream::next_in_lanes(&mut self.rng)
     }
 
     /// One random-site attempt in every lane, each at its own site and replica (the scalar
@@ -217,18 +183,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
                 -R::TWO * s[i] * f
             };
         }
-        let bits = self.draw();
-        let mut flip = [false; L];
-        let mut unsure_anywhere = false;
-        for i in 0..L {
-            let uphill = delta[i] > R::ZERO;
-            let (below, unsure) = R::sure_decision::<FMA>(bits[i], step.beta * delta[i]);
-            flip[i] = !uphill | below;
-            unsure_anywhere |= uphill & unsure;
-        }
-        if unsure_anywhere {
-            decide_with_libm(&delta, &bits, step.beta, &mut flip);
-        }
+        let flip = decide::<R, L, FMA>(&delta, &self.draw(), step.beta);
         for i in (0..L).filter(|&i| flip[i]) {
             self.spins[row[i]][i] = -s[i];
             let change = -R::TWO * s[i];
@@ -427,6 +382,29 @@ struct Sweep<R> {
     beta: R,
     w_plus: R,
     inv_replicas: R,
+}
+
+/// The Metropolis decisions of `L` lanes from their energy changes and draws: downhill and
+/// flat moves always, uphill ones by the fast two-sided test, libm in its band (exactly the
+/// scalar kernel's `accepts`).
+#[inline(always)]
+pub(crate) fn decide<R: Real, const L: usize, const FMA: bool>(
+    delta: &[R; L],
+    bits: &[u64; L],
+    beta: R,
+) -> [bool; L] {
+    let mut flip = [false; L];
+    let mut unsure_anywhere = false;
+    for i in 0..L {
+        let uphill = delta[i] > R::ZERO;
+        let (below, unsure) = R::sure_decision::<FMA>(bits[i], beta * delta[i]);
+        flip[i] = !uphill | below;
+        unsure_anywhere |= uphill & unsure;
+    }
+    if unsure_anywhere {
+        decide_with_libm(delta, bits, beta, &mut flip);
+    }
+    flip
 }
 
 /// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.

@@ -41,6 +41,27 @@ impl Stream {
     }
 }
 
+/// One Xoshiro256++ step of `L` streams held side by side (`rng[word][lane]`, as the lane
+/// kernels keep them): every lane's next word, every state advanced. The same arithmetic as
+/// [`Stream::next_u64`], lane by lane, in a loop the compiler vectorises.
+#[inline(always)]
+pub(crate) fn next_in_lanes<const L: usize>(rng: &mut [[u64; L]; 4]) -> [u64; L] {
+    let mut bits = [0u64; L];
+    let [s0, s1, s2, s3] = rng;
+    for i in 0..L {
+        let (a, b, c, d) = (s0[i], s1[i], s2[i], s3[i]);
+        bits[i] = a.wrapping_add(d).rotate_left(23).wrapping_add(a);
+        let t = b << 17;
+        let c2 = c ^ a;
+        let d2 = d ^ b;
+        s1[i] = b ^ c2;
+        s0[i] = a ^ d2;
+        s2[i] = c2 ^ t;
+        s3[i] = d2.rotate_left(45);
+    }
+    bits
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
