@@ -4,8 +4,11 @@ use std::path::Path;
 
 use anyhow::{Context, bail};
 
-/// How a study runs: its config file and its output folder.
-type RunStudy = fn(&Path, &Path) -> anyhow::Result<()>;
+use crate::runner::ForeignFiles;
+
+/// How a study runs: its config file, its output folder, and what to do with foreign files
+/// there.
+type RunStudy = fn(&Path, &Path, ForeignFiles) -> anyhow::Result<()>;
 
 /// The studies of the paper, by the name `cargo xtask experiment NAME` takes: what each is, and
 /// how it runs (`None`: being built). Listing and dispatch both read this one table.
@@ -23,16 +26,16 @@ const EXPERIMENTS: &[(&str, &str, Option<RunStudy>)] = &[
 ];
 
 /// Study A from `config_path` into `out`.
-fn study_a(config_path: &Path, out: &Path) -> anyhow::Result<()> {
+fn study_a(config_path: &Path, out: &Path, foreign: ForeignFiles) -> anyhow::Result<()> {
     run_and_print("study-a", config_path, out, || {
-        crate::study_a::run(&crate::runner::load_toml(config_path)?, out).map(drop)
+        crate::study_a::run_with(&crate::runner::load_toml(config_path)?, out, foreign).map(drop)
     })
 }
 
 /// Study B from `config_path` into `out`.
-fn study_b(config_path: &Path, out: &Path) -> anyhow::Result<()> {
+fn study_b(config_path: &Path, out: &Path, foreign: ForeignFiles) -> anyhow::Result<()> {
     run_and_print("study-b", config_path, out, || {
-        crate::study_b::run(&crate::runner::load_toml(config_path)?, out).map(drop)
+        crate::study_b::run_with(&crate::runner::load_toml(config_path)?, out, foreign).map(drop)
     })
 }
 
@@ -74,6 +77,10 @@ pub struct Args {
     /// resumed, if it holds the runs of the same resolved config.
     #[arg(long)]
     out: Option<std::path::PathBuf>,
+    /// Write into `--out` even if it holds files and no result of this tool (files of the
+    /// result's names are overwritten; others are left alone).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Prints the studies.
@@ -108,5 +115,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| crate::study_a::default_out(&config_path));
-    runner(&config_path, &out)
+    let foreign = if args.force {
+        ForeignFiles::Overwrite
+    } else {
+        ForeignFiles::Refuse
+    };
+    runner(&config_path, &out, foreign)
 }

@@ -80,8 +80,28 @@ pub fn job_seed(seed: u64, key: &str) -> u64 {
     })
 }
 
-/// Runs (or resumes) `study` into `out`; returns every finished job, sorted by key.
+/// `run_with` refusing a folder of foreign files (the tests' entry).
+#[cfg(test)]
 pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
+    run_with(study, out, ForeignFiles::Refuse)
+}
+
+/// What a study does with an output folder that holds files but no result of this tool.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForeignFiles {
+    /// Refuse it, naming a file found (the default: the user's own files are never touched).
+    Refuse,
+    /// Write into it all the same, overwriting files of the result's names (`--force`).
+    Overwrite,
+}
+
+/// Runs (or resumes) `study` into `out`, doing with a folder of foreign files what `foreign`
+/// says; returns every finished job, sorted by key.
+pub fn run_with<S: Study>(
+    study: &S,
+    out: &Path,
+    foreign: ForeignFiles,
+) -> anyhow::Result<Vec<S::Outcome>> {
     let mut keys = study.jobs();
     keys.sort();
     if let Some(twice) = keys.windows(2).find(|w| w[0] == w[1]) {
@@ -91,7 +111,7 @@ pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
             twice[0]
         );
     }
-    claim(out, &study.resolved_config()?)?;
+    claim(out, &study.resolved_config()?, foreign)?;
     let runs_path = out.join("runs.jsonl");
     cut_torn_tail(&runs_path)?;
     let mut outcomes = finished::<S::Outcome>(&runs_path)?;
@@ -309,7 +329,7 @@ fn fingerprint(text: &str) -> String {
 /// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml` and
 /// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
 /// hashes and their first differing line, so that a resume never mixes two configs' runs.
-pub fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
+pub fn claim(out: &Path, resolved: &str, foreign: ForeignFiles) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let stored_path = out.join("config.toml");
     match std::fs::read_to_string(&stored_path) {
@@ -340,15 +360,15 @@ pub fn claim(out: &Path, resolved: &str) -> anyhow::Result<()> {
                 );
             }
             // A folder with files of its own and no result of ours: never write over them.
-            let foreign = std::fs::read_dir(out)
+            let found = std::fs::read_dir(out)
                 .with_context(|| format!("reading {}", out.display()))?
                 .filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
                 .find(|name| name != "config.hash");
-            if let Some(name) = foreign {
+            if let Some(name) = found.filter(|_| foreign == ForeignFiles::Refuse) {
                 bail!(
                     "{} is not empty ({name}) and is no result folder of this tool (no \
-                     config.toml): choose another --out",
+                     config.toml): choose another --out, or pass --force to write into it",
                     out.display()
                 );
             }
@@ -490,6 +510,20 @@ mod tests {
             "my notes"
         );
         assert!(!out.join("config.toml").exists());
+        // Unless told to write into it (`--force`): the user's other files stay.
+        std::fs::write(out.join("notes.txt"), "keep me").unwrap();
+        let squares = Squares {
+            n: 2,
+            fail_at: None,
+        };
+        run_with(&squares, &out, ForeignFiles::Overwrite).unwrap();
+        assert!(out.join("config.toml").exists() && out.join("report.txt").exists());
+        assert_eq!(
+            std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+            "keep me"
+        );
+        // From then on it is a result folder of its config: resumed without --force.
+        assert_eq!(run(&squares, &out).unwrap().len(), 2);
         let _ = std::fs::remove_dir_all(&out);
     }
 

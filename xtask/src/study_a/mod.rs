@@ -556,9 +556,20 @@ impl crate::runner::Study for StudyA<'_> {
     }
 }
 
-/// Runs (or resumes) the study into `out`.
+/// Runs (or resumes) the study into `out`, refusing a folder of foreign files.
+#[cfg(test)]
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::run(&StudyA::new(config)?, out)
+    run_with(config, out, crate::runner::ForeignFiles::Refuse)
+}
+
+/// Runs (or resumes) the study into `out`, doing with a folder of foreign files what
+/// `foreign` says (`--force`).
+pub fn run_with(
+    config: &StudyConfig,
+    out: &Path,
+    foreign: crate::runner::ForeignFiles,
+) -> anyhow::Result<Vec<RunResult>> {
+    crate::runner::run_with(&StudyA::new(config)?, out, foreign)
 }
 
 /// Loads a config file, naming it in errors.
