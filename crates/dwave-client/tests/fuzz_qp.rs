@@ -177,3 +177,45 @@ async fn the_server_answers_mutated_submissions_and_keeps_serving() {
     // Still serving valid submissions.
     assert!(post(body).await.unwrap().status().is_success());
 }
+
+/// A small deflate body that inflates far beyond the limit (a "zip bomb") is refused with 413
+/// in SAPI's JSON error form after inflating at most the limit, and the server keeps serving.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_deflate_bomb_is_refused_without_inflating_it_whole() {
+    use std::io::Write as _;
+    let server = common::server().await;
+    // 96 MiB of spaces, over the 64 MiB limit, compressed to about 100 KB.
+    let mut encoder = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+    let chunk = vec![b' '; 1 << 20];
+    for _ in 0..96 {
+        encoder.write_all(&chunk).unwrap();
+    }
+    let bomb = encoder.finish().unwrap();
+    assert!(bomb.len() < 2 << 20, "{} bytes", bomb.len());
+    let url = format!("{}problems/", server.endpoint());
+    let http = reqwest::Client::new();
+    let response = http
+        .post(&url)
+        .header("X-Auth-Token", common::TOKEN)
+        .header("Content-Type", "application/json")
+        .header("Content-Encoding", "deflate")
+        .body(bomb)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), reqwest::StatusCode::PAYLOAD_TOO_LARGE);
+    let body: serde_json::Value = response.json().await.unwrap();
+    assert_eq!(body["error_code"], 413, "{body}");
+    assert!(
+        body["error_msg"].as_str().unwrap().contains("64 MiB"),
+        "{body}"
+    );
+    // Still serving.
+    let solvers = http
+        .get(format!("{}solvers/remote/", server.endpoint()))
+        .header("X-Auth-Token", common::TOKEN)
+        .send()
+        .await
+        .unwrap();
+    assert!(solvers.status().is_success());
+}

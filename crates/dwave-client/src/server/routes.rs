@@ -150,7 +150,15 @@ async fn one_solver(State(shared): App, headers: HeaderMap, Path(name): Path<Str
     }
 }
 
-fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, String> {
+/// The most bytes a request body may inflate to (a `Content-Encoding: deflate` body is read up
+/// to this and refused beyond it, so a small compressed body cannot make the server inflate
+/// gigabytes): 64 MiB, several times the official client's largest batch (20 full Advantage
+/// problems, about 0.5 MB of JSON each).
+pub(crate) const MAX_INFLATED_BODY: u64 = 64 << 20;
+
+/// The request body, inflated where it says `deflate`; an error answer (SAPI's JSON form)
+/// where it cannot be, or inflates beyond [`MAX_INFLATED_BODY`] (413).
+fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, Response> {
     let encoding = headers
         .get(header::CONTENT_ENCODING)
         .and_then(|v| v.to_str().ok())
@@ -160,11 +168,29 @@ fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, String> {
         "deflate" => {
             let mut out = Vec::new();
             flate2::read::ZlibDecoder::new(body)
+                .take(MAX_INFLATED_BODY + 1)
                 .read_to_end(&mut out)
-                .map_err(|e| format!("body is not a zlib stream: {e}"))?;
+                .map_err(|e| {
+                    error(
+                        StatusCode::BAD_REQUEST,
+                        &format!("body is not a zlib stream: {e}"),
+                    )
+                })?;
+            if out.len() as u64 > MAX_INFLATED_BODY {
+                return Err(error(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    &format!(
+                        "the body inflates to more than {} MiB",
+                        MAX_INFLATED_BODY >> 20
+                    ),
+                ));
+            }
             Ok(out)
         }
-        other => Err(format!("unsupported Content-Encoding {other:?}")),
+        other => Err(error(
+            StatusCode::BAD_REQUEST,
+            &format!("unsupported Content-Encoding {other:?}"),
+        )),
     }
 }
 
@@ -174,10 +200,15 @@ async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> R
         Err(r) => return r,
     };
     let jobs: Vec<Value> = match inflate(&headers, &body).and_then(|b| {
-        serde_json::from_slice(&b).map_err(|e| format!("body is not a JSON array: {e}"))
+        serde_json::from_slice(&b).map_err(|e| {
+            error(
+                StatusCode::BAD_REQUEST,
+                &format!("body is not a JSON array: {e}"),
+            )
+        })
     }) {
         Ok(jobs) => jobs,
-        Err(message) => return error(StatusCode::BAD_REQUEST, &message),
+        Err(answer) => return answer,
     };
     shared
         .submissions
@@ -385,10 +416,15 @@ async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) ->
         return r;
     }
     let ids: Vec<String> = match inflate(&headers, &body).and_then(|b| {
-        serde_json::from_slice(&b).map_err(|e| format!("body is not a JSON array of ids: {e}"))
+        serde_json::from_slice(&b).map_err(|e| {
+            error(
+                StatusCode::BAD_REQUEST,
+                &format!("body is not a JSON array of ids: {e}"),
+            )
+        })
     }) {
         Ok(ids) => ids,
-        Err(message) => return error(StatusCode::BAD_REQUEST, &message),
+        Err(answer) => return answer,
     };
     let items: Vec<Value> = ids
         .iter()
