@@ -11,16 +11,15 @@
 //! agent (per update, with the anneals it spent).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Context as _;
 use beamline_envs::{Awake, Env, Tt24};
 use ising_model::Ising;
 use qbm_rl::{Context, FerlAgent, FerlConfig, HybridActorCritic, QbmCritic, Trainer, agent_rng};
 use sqa::{AnnealParameters, Annealer, SweepOrder};
 
-use crate::bench_peers::{Case, time_peers};
+use crate::bench_peers::{Case, PeerArgs};
 
 /// Arguments of `bench-agents`.
 #[derive(clap::Args)]
@@ -28,12 +27,8 @@ pub struct Args {
     /// Fewer repetitions (a quick look, not a measurement).
     #[arg(long)]
     quick: bool,
-    /// The Python interpreter that creates the peers' virtual environment.
-    #[arg(long, default_value = "python3")]
-    python: String,
-    /// Only time this crate (no Python needed).
-    #[arg(long)]
-    no_peers: bool,
+    #[command(flatten)]
+    peers: PeerArgs,
 }
 
 /// One timed workload: the agent's call, the pure anneals it needs, and the peer's anneal.
@@ -317,14 +312,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         rows.push(q);
         rows.extend(training);
     }
-    let peers = if args.no_peers {
-        Vec::new()
-    } else {
-        let dir: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-peers");
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let cases: Vec<Case> = rows.iter().filter_map(|r| r.peer.clone()).collect();
-        peers_or_nothing(&args.python, &dir, &cases, &problems)
-    };
+    let cases: Vec<Case> = rows.iter().filter_map(|r| r.peer.clone()).collect();
+    let peers = args.peers.time("bench-agents", &cases, &problems)?;
     println!("one thread; agent call and pure anneal: best mean of repeated calls\n");
     print!("{}", report(&rows, &peers));
     println!(
@@ -333,22 +322,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
          sweeps (openjij SQASampler for SQA, dwave-samplers SA otherwise), Python call included"
     );
     Ok(())
-}
-
-/// The peers' timings, or none (with the reason on stderr) where Python or the packages fail.
-fn peers_or_nothing(
-    python: &str,
-    dir: &Path,
-    cases: &[Case],
-    problems: &[(String, Ising)],
-) -> Vec<Case> {
-    match time_peers(python, dir, cases, problems).context("timing the peers") {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("bench-agents: peers skipped ({e:#}); showing this crate alone");
-            Vec::new()
-        }
-    }
 }
 
 #[cfg(test)]

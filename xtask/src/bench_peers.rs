@@ -21,18 +21,50 @@ use sqa::{AnnealParameters, Annealer};
 
 const PEERS_SCRIPT: &str = include_str!("bench_peers.py");
 
+/// How the peers run: the arguments `bench-peers` and `bench-agents` share.
+#[derive(clap::Args)]
+pub struct PeerArgs {
+    /// The Python interpreter that creates the peers' virtual environment.
+    #[arg(long, default_value = "python3")]
+    python: String,
+    /// Only time this crate (no Python needed).
+    #[arg(long)]
+    no_peers: bool,
+}
+
+impl PeerArgs {
+    /// The peers' timings of `cases` (`sampler`: this crate's mode), in the virtual environment
+    /// under `target/bench-peers/`; none with `--no-peers`, or (the reason on stderr, as
+    /// `command`) where Python or the packages fail.
+    pub(crate) fn time(
+        &self,
+        command: &str,
+        cases: &[Case],
+        problems: &[(String, Ising)],
+    ) -> anyhow::Result<Vec<Case>> {
+        if self.no_peers {
+            return Ok(Vec::new());
+        }
+        let dir: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-peers");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        Ok(match time_peers(&self.python, &dir, cases, problems) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("{command}: peers skipped ({e:#}); showing this crate alone");
+                Vec::new()
+            }
+        })
+    }
+}
+
 /// Arguments of `bench-peers`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Fewer sweep counts and repetitions (a quick look, not a measurement).
     #[arg(long)]
     quick: bool,
-    /// The Python interpreter that creates the virtual environment.
-    #[arg(long, default_value = "python3")]
-    python: String,
-    /// Only time this crate (no Python needed).
-    #[arg(long)]
-    no_peers: bool,
+    #[command(flatten)]
+    peers: PeerArgs,
     /// The annealer's arithmetic: f64 (the default) or f32.
     #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
     precision: String,
@@ -175,7 +207,7 @@ fn time_ours(
 
 /// Creates (once) a virtual environment with the peers, runs the script, reads its timings.
 /// A case's sampler is this crate's mode (`sqa...` or `sa...`); the answers name the peer.
-pub(crate) fn time_peers(
+fn time_peers(
     python: &str,
     dir: &Path,
     cases: &[Case],
@@ -397,19 +429,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let cases = cases(args.quick);
     let ours = time_ours(&cases, &problems, args.precision())?;
-    let peers = if args.no_peers {
-        Vec::new()
-    } else {
-        let dir: PathBuf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-peers");
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        match time_peers(&args.python, &dir, &cases, &problems) {
-            Ok(p) => p,
-            Err(e) => {
-                eprintln!("bench-peers: peers skipped ({e:#}); showing this crate alone");
-                Vec::new()
-            }
-        }
-    };
+    let peers = args.peers.time("bench-peers", &cases, &problems)?;
     print!("{}", report(&ours, &peers, &problems));
     println!("this crate's precision: {}", args.precision);
     print!(

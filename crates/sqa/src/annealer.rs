@@ -125,7 +125,14 @@ impl Annealer {
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
         Layout::<R>::check_range(problem)?;
-        let layout = Layout::<R>::new(problem);
+        // Colour-class sweeps anneal the problem relabelled class by class (one layout either
+        // way, built once per call).
+        let colouring =
+            (self.params.sweep == SweepOrder::ColourClasses).then(|| Colouring::of(problem));
+        let layout = match &colouring {
+            Some(colouring) => Layout::<R>::relabelled(problem, colouring),
+            None => Layout::<R>::new(problem),
+        };
         let (reads, replicas, n) = (
             self.params.num_reads,
             self.params.replicas,
@@ -144,11 +151,6 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        let colour = (self.params.sweep == SweepOrder::ColourClasses).then(|| {
-            let colouring = Colouring::of(problem);
-            let layout = Layout::<R>::relabelled(problem, &colouring);
-            (colouring, layout)
-        });
         // The colour kernel compiled for this CPU, or (where lanes are not allowed: tests with
         // observers) for the baseline CPU.
         let kernel = colour::Kernel::for_call(lanes);
@@ -159,7 +161,6 @@ impl Annealer {
                 SweepOrder::RandomSite => random_site_lanes(&layout, reads),
                 SweepOrder::ColourClasses => false,
             };
-
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
             |state: &mut Replicas<R>, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
@@ -171,10 +172,10 @@ impl Annealer {
         // Anneals a contiguous block of reads, L at a time where it can, with state buffers
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
-            if let Some((colouring, layout)) = &colour {
+            if let Some(colouring) = &colouring {
                 let run = ColourRun {
                     colouring,
-                    layout,
+                    layout: &layout,
                     initial,
                     schedule,
                     kernel,
@@ -411,7 +412,7 @@ impl<R: Real> ColourRun<'_, R> {
             let mut stream = Stream::continuing(rng);
             match self.initial {
                 Some(given) => stack.copy_from_slice(given),
-                None => colour::random_stack(&mut stack, &mut stream),
+                None => kernel::random_spins(&mut stack, &mut stream, 1, -1),
             }
             self.colouring.load(self.layout, &stack, &mut state);
             let mut lanes = colour::LaneStreams::seeded(&mut stream);

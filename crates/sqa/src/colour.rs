@@ -112,17 +112,6 @@ impl Colouring {
     }
 }
 
-/// Draws a random replica stack from the read's stream as the other orders do (one word per
-/// 64 spins, in stack order), so that every order starts a read from the same state.
-pub(crate) fn random_stack(stack: &mut [i8], rng: &mut Stream) {
-    for chunk in stack.chunks_mut(64) {
-        let bits = rng.next_u64();
-        for (b, s) in chunk.iter_mut().enumerate() {
-            *s = if (bits >> b) & 1 == 1 { 1 } else { -1 };
-        }
-    }
-}
-
 /// A two-colouring of the interaction graph by breadth-first search, `None` if it has an odd
 /// cycle.
 fn two_colouring(ising: &Ising) -> Option<Vec<usize>> {
@@ -239,36 +228,6 @@ pub(crate) enum Kernel {
     Avx512,
 }
 
-impl Kernel {
-    /// Every kernel this CPU can run, the fastest last.
-    pub(crate) fn available() -> Vec<Kernel> {
-        #[allow(unused_mut)]
-        let mut kernels = vec![Kernel::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx2") && has!("fma") {
-                kernels.push(Kernel::Avx2);
-                if has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
-                    kernels.push(Kernel::Avx512);
-                }
-            }
-        }
-        kernels
-    }
-
-    /// The fastest kernel this CPU runs.
-    pub(crate) fn best() -> Kernel {
-        static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
-        *BEST.get_or_init(|| {
-            Kernel::available()
-                .last()
-                .copied()
-                .unwrap_or(Kernel::Baseline)
-        })
-    }
-}
-
 #[cfg(test)]
 thread_local! {
     /// Set by tests to run a given kernel where lanes are allowed, so that every kernel this
@@ -277,15 +236,36 @@ thread_local! {
 }
 
 impl Kernel {
-    /// The kernel of a call: the fastest where lanes are allowed, else the baseline one (its
-    /// observers are for tests, and any kernel gives the same numbers).
+    /// Every kernel this CPU can run, the fastest last.
+    pub(crate) fn available() -> Vec<Kernel> {
+        #[allow(unused_mut)]
+        let mut kernels = vec![Kernel::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx2() {
+            kernels.push(Kernel::Avx2);
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
+                kernels.push(Kernel::Avx512);
+            }
+        }
+        kernels
+    }
+
+    /// The kernel of a call: the fastest this CPU runs where lanes are allowed, else the
+    /// baseline one (its observers are for tests, and any kernel gives the same numbers).
     pub(crate) fn for_call(lanes: bool) -> Kernel {
         #[cfg(test)]
         if let Some(kernel) = FORCED.with(std::cell::Cell::get).filter(|_| lanes) {
             return kernel;
         }
+        static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
         if lanes {
-            Kernel::best()
+            *BEST.get_or_init(|| {
+                Kernel::available()
+                    .last()
+                    .copied()
+                    .unwrap_or(Kernel::Baseline)
+            })
         } else {
             Kernel::Baseline
         }

@@ -157,12 +157,7 @@ impl<R: Real> Replicas<R> {
 
     /// Sets every spin from the read's generator: one bit per spin.
     pub(crate) fn randomise(&mut self, layout: &Layout<R>, rng: &mut Stream) {
-        for chunk in self.spins.chunks_mut(64) {
-            let bits = rng.next_u64();
-            for (b, s) in chunk.iter_mut().enumerate() {
-                *s = R::from_f64(if (bits >> b) & 1 == 1 { 1.0 } else { -1.0 });
-            }
-        }
+        random_spins(&mut self.spins, rng, R::from_f64(1.0), R::from_f64(-1.0));
         self.refresh_fields(layout);
     }
 
@@ -190,6 +185,17 @@ impl<R: Real> Replicas<R> {
     pub(crate) fn write(&self, out: &mut [i8]) {
         for (o, &s) in out.iter_mut().zip(&self.spins) {
             *o = if s > R::ZERO { 1 } else { -1 };
+        }
+    }
+}
+
+/// Random spins (`up` or `down`) from `rng`: one word per 64 spins, bit `b` for spin `b`; every
+/// sweep order draws a read's initial stack this way, so all start from the same state.
+pub(crate) fn random_spins<T: Copy>(spins: &mut [T], rng: &mut Stream, up: T, down: T) {
+    for chunk in spins.chunks_mut(64) {
+        let bits = rng.next_u64();
+        for (b, s) in chunk.iter_mut().enumerate() {
+            *s = if (bits >> b) & 1 == 1 { up } else { down };
         }
     }
 }

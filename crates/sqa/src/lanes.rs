@@ -333,9 +333,10 @@ pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, reads: usize) -> bo
     }
 }
 
-/// Whether this CPU runs the generic lane kernel's AVX2 build.
+/// Whether this CPU has AVX2 and FMA (the generic lane kernel's and the colour kernel's AVX2
+/// builds).
 #[cfg(target_arch = "x86_64")]
-fn avx2() -> bool {
+pub(crate) fn avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 

@@ -425,13 +425,15 @@ fn shares<'a>(evaluations: impl Iterator<Item = &'a Evaluation> + Clone) -> [Vec
     ]
 }
 
-/// SVG documents (of one width) stacked top to bottom into one.
+/// Width and height of one row of histograms (`histogram_panels`), px.
+const HISTOGRAM_ROW: (u32, u32) = (1200, 400);
+
+/// Rows of histograms (`histogram_panels`' documents) stacked top to bottom into one.
 fn stack_vertically(parts: &[String]) -> String {
-    let (width, height) = (1200, 400);
+    let (width, height) = (HISTOGRAM_ROW.0, HISTOGRAM_ROW.1 as usize);
+    let total = height * parts.len();
     let mut text = format!(
-        "<svg width=\"{width}\" height=\"{}\" viewBox=\"0 0 {width} {}\" xmlns=\"http://www.w3.org/2000/svg\">\n",
-        height * parts.len(),
-        height * parts.len()
+        "<svg width=\"{width}\" height=\"{total}\" viewBox=\"0 0 {width} {total}\" xmlns=\"http://www.w3.org/2000/svg\">\n"
     );
     for (k, part) in parts.iter().enumerate() {
         let _ = writeln!(text, "<g transform=\"translate(0,{})\">", k * height);
@@ -447,7 +449,7 @@ fn stack_vertically(parts: &[String]) -> String {
 fn histogram_panels(series: &[(String, [Vec<f64>; 3])]) -> anyhow::Result<String> {
     let mut text = String::new();
     {
-        let root = SVGBackend::with_string(&mut text, (1200, 400)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut text, HISTOGRAM_ROW).into_drawing_area();
         root.fill(&WHITE).map_err(plot)?;
         let panels = root.split_evenly((1, 3));
         let titles = [
