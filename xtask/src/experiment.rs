@@ -1,41 +1,60 @@
 //! `cargo xtask experiment NAME`: the paper's studies (being built).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use crate::runner::load_toml;
 
-use crate::runner::ForeignFiles;
+use anyhow::Context;
 
-/// How a study runs: its config file, its output folder, and what to do with foreign files
-/// there.
-type RunStudy = fn(&Path, &Path, ForeignFiles) -> anyhow::Result<()>;
+use crate::runner::{ForeignFiles, Launch, Shard};
 
-/// The studies of the paper, by the name `cargo xtask experiment NAME` takes: what each is, and
-/// how it runs (`None`: being built). Listing and dispatch both read this one table.
-const EXPERIMENTS: &[(&str, &str, Option<RunStudy>)] = &[
-    (
-        "study-a",
-        "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)",
-        Some(study_a),
-    ),
-    (
-        "study-b",
-        "hybrid actor-critic vs DDPG on the AWAKE electron line (paper Figs. 9-10)",
-        Some(study_b),
-    ),
-];
-
-/// Study A from `config_path` into `out`.
-fn study_a(config_path: &Path, out: &Path, foreign: ForeignFiles) -> anyhow::Result<()> {
-    run_and_print("study-a", config_path, out, || {
-        crate::study_a::run_with(&crate::runner::load_toml(config_path)?, out, foreign).map(drop)
-    })
+/// A study of the paper, by the name `cargo xtask experiment NAME` takes: what it is, how it
+/// runs and how its shards are merged. Listing, dispatch and `merge` all read [`EXPERIMENTS`].
+struct Experiment {
+    name: &'static str,
+    what: &'static str,
+    /// Runs it from a config file into a folder.
+    run: fn(&Path, &Path, &Launch) -> anyhow::Result<()>,
+    /// Joins its shard folders (the config file, the shards, the result folder).
+    merge: fn(&Path, &[PathBuf], &Path, ForeignFiles) -> anyhow::Result<()>,
 }
 
-/// Study B from `config_path` into `out`.
-fn study_b(config_path: &Path, out: &Path, foreign: ForeignFiles) -> anyhow::Result<()> {
-    run_and_print("study-b", config_path, out, || {
-        crate::study_b::run_with(&crate::runner::load_toml(config_path)?, out, foreign).map(drop)
+const EXPERIMENTS: &[Experiment] = &[
+    Experiment {
+        name: "study-a",
+        what: "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)",
+        run: |config, out, launch| {
+            run_and_print("study-a", config, out, launch.shard, || {
+                crate::study_a::run_with(&load_toml(config)?, out, launch).map(drop)
+            })
+        },
+        merge: |config, shards, out, foreign| {
+            run_and_print("study-a", config, out, None, || {
+                crate::study_a::merge(&load_toml(config)?, shards, out, foreign).map(drop)
+            })
+        },
+    },
+    Experiment {
+        name: "study-b",
+        what: "hybrid actor-critic vs DDPG on the AWAKE electron line (paper Figs. 9-10)",
+        run: |config, out, launch| {
+            run_and_print("study-b", config, out, launch.shard, || {
+                crate::study_b::run_with(&load_toml(config)?, out, launch).map(drop)
+            })
+        },
+        merge: |config, shards, out, foreign| {
+            run_and_print("study-b", config, out, None, || {
+                crate::study_b::merge(&load_toml(config)?, shards, out, foreign).map(drop)
+            })
+        },
+    },
+];
+
+/// The study of this name.
+fn find(name: &str) -> anyhow::Result<&'static Experiment> {
+    EXPERIMENTS.iter().find(|e| e.name == name).ok_or_else(|| {
+        list();
+        anyhow::anyhow!("unknown experiment {name:?}")
     })
 }
 
@@ -44,6 +63,7 @@ fn run_and_print(
     name: &str,
     config_path: &Path,
     out: &Path,
+    shard: Option<Shard>,
     run: impl FnOnce() -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
@@ -54,6 +74,14 @@ fn run_and_print(
             out.display()
         )
     })?;
+    if let Some(shard) = shard {
+        println!(
+            "shard {shard} of {name} written to {} in {:.0} s",
+            out.display(),
+            start.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
     let path = out.join("summary.md");
     let summary =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
@@ -81,44 +109,71 @@ pub struct Args {
     /// result's names are overwritten; others are left alone).
     #[arg(long)]
     force: bool,
+    /// Run only shard I of N of the study's jobs (`--shard 0/4`), into a folder of its own
+    /// (default: the study's with `-shard-I-of-N`); `cargo xtask merge` joins the N folders.
+    #[arg(long)]
+    shard: Option<Shard>,
+}
+
+/// Arguments of `merge`.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The result folder to write (claimed as a study run claims its folder).
+    #[arg(long)]
+    out: PathBuf,
+    /// Write into `--out` even if it holds files and no result of this tool.
+    #[arg(long)]
+    force: bool,
+    /// Every shard folder of the run (`results/study-a-shard-*`).
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
 }
 
 /// Prints the studies.
 pub fn list() {
     println!("studies (cargo xtask experiment NAME):");
-    for (name, what, _) in EXPERIMENTS {
-        println!("  {name:<12} {what}");
+    for e in EXPERIMENTS {
+        println!("  {:<12} {}", e.name, e.what);
     }
     println!(
-        "\nother commands: cargo xtask bench-peers (annealer against openjij and dwave-samplers), \
-         cargo xtask bench-agents (the agents' workloads end to end)"
+        "\nother commands: cargo xtask tune (hyperparameter search), cargo xtask merge (join \
+         shards), cargo xtask slurm (job arrays), cargo xtask bench-peers (annealer against \
+         openjij and dwave-samplers), cargo xtask bench-agents (the agents' workloads end to end)"
     );
 }
 
-/// Runs a study.
+/// What to do with foreign files, from `--force`.
+fn foreign(force: bool) -> ForeignFiles {
+    if force {
+        ForeignFiles::Overwrite
+    } else {
+        ForeignFiles::Refuse
+    }
+}
+
+/// Runs a study (or one shard of it).
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let Some((_, _, runner)) = EXPERIMENTS.iter().find(|(n, _, _)| *n == args.name) else {
-        list();
-        bail!("unknown experiment {:?}", args.name);
-    };
-    let Some(runner) = runner else {
-        bail!(
-            "experiment {}: not implemented yet (see the open issues)",
-            args.name
-        );
-    };
+    let experiment = find(&args.name)?;
     let config_path = args
         .config
         .clone()
         .unwrap_or_else(|| format!("configs/{}.toml", args.name).into());
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::study_a::default_out(&config_path));
-    let foreign = if args.force {
-        ForeignFiles::Overwrite
-    } else {
-        ForeignFiles::Refuse
+    let out = args.out.clone().unwrap_or_else(|| {
+        let out = crate::study_a::default_out(&config_path);
+        match args.shard {
+            None => out,
+            Some(s) => format!("{}-shard-{}-of-{}", out.display(), s.index, s.count).into(),
+        }
+    });
+    let launch = Launch {
+        foreign: foreign(args.force),
+        shard: args.shard,
     };
-    runner(&config_path, &out, foreign)
+    (experiment.run)(&config_path, &out, &launch)
+}
+
+/// Joins the shard folders of a sharded study into one result folder.
+pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
+    let (name, config) = crate::runner::shard::shard_study(&args.shards[0])?;
+    (find(&name)?.merge)(&config, &args.shards, &args.out, foreign(args.force))
 }

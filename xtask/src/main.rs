@@ -35,6 +35,8 @@ enum Command {
     Experiments,
     /// Run a study: `cargo xtask experiment NAME [--config configs/NAME.toml]`.
     Experiment(experiment::Args),
+    /// Join the shard folders of a study run with `--shard I/N` into one result folder.
+    Merge(experiment::MergeArgs),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
     BenchPeers(bench_peers::Args),
     /// Time the agents' own workloads (FERL, the hybrid critic) end to end, with peers.
@@ -50,6 +52,7 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
         Some(Command::Experiment(args)) => experiment::run(&args),
+        Some(Command::Merge(args)) => experiment::merge(&args),
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
         Some(Command::BenchAgents(args)) => bench_agents::run(&args),
         Some(Command::SapiServe(args)) => sapi_serve::run(&args),

@@ -559,17 +559,26 @@ impl crate::runner::Study for StudyA<'_> {
 /// Runs (or resumes) the study into `out`, refusing a folder of foreign files.
 #[cfg(test)]
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    run_with(config, out, crate::runner::ForeignFiles::Refuse)
+    run_with(config, out, &crate::runner::Launch::default())
 }
 
-/// Runs (or resumes) the study into `out`, doing with a folder of foreign files what
-/// `foreign` says (`--force`).
+/// Runs (or resumes) the study, or the shard of it that `launch` names, into `out`.
 pub fn run_with(
     config: &StudyConfig,
     out: &Path,
+    launch: &crate::runner::Launch,
+) -> anyhow::Result<Vec<RunResult>> {
+    crate::runner::run_with(&StudyA::new(config)?, out, launch)
+}
+
+/// Joins the shard folders of a sharded run of `config` into `out` and reports them.
+pub fn merge(
+    config: &StudyConfig,
+    shards: &[std::path::PathBuf],
+    out: &Path,
     foreign: crate::runner::ForeignFiles,
 ) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::run_with(&StudyA::new(config)?, out, foreign)
+    crate::runner::merge(&StudyA::new(config)?, shards, out, foreign)
 }
 
 /// Loads a config file, naming it in errors.
@@ -613,6 +622,79 @@ mod tests {
             config.plans.insert(format!("ferl-{name}"), plan);
         }
         config
+    }
+
+    #[test]
+    fn three_shards_merged_are_the_whole_study_number_for_number() {
+        let dir =
+            std::env::temp_dir().join(format!("qbm-rl-study-a-shards-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = tiny();
+        let whole = run(&config, &dir.join("whole")).unwrap();
+        let shards: Vec<PathBuf> = (0..3).map(|i| dir.join(format!("shard-{i}"))).collect();
+        let mut sizes = Vec::new();
+        for (index, out) in shards.iter().enumerate() {
+            let shard = Some(crate::runner::Shard { index, count: 3 });
+            let launch = crate::runner::Launch {
+                shard,
+                ..Default::default()
+            };
+            sizes.push(run_with(&config, out, &launch).unwrap().len());
+            assert!(!out.join("summary.md").exists(), "a shard writes no report");
+        }
+        assert_eq!(sizes.iter().sum::<usize>(), whole.len(), "{sizes:?}");
+        assert!(sizes.iter().all(|&n| n > 0), "{sizes:?}");
+        let merged_out = dir.join("merged");
+        let foreign = crate::runner::ForeignFiles::Refuse;
+        let merged = merge(&config, &shards, &merged_out, foreign).unwrap();
+        // Every number but the wall times, bit for bit.
+        let numbers = |r: &RunResult| {
+            let RunResult {
+                key,
+                optimality,
+                return_optimality,
+                episodes,
+                anneals,
+                ..
+            } = r;
+            (
+                key.clone(),
+                optimality.to_bits(),
+                return_optimality.to_bits(),
+                *episodes,
+                *anneals,
+            )
+        };
+        assert_eq!(
+            whole.iter().map(numbers).collect::<Vec<_>>(),
+            merged.iter().map(numbers).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("whole/summary.md")).unwrap(),
+            std::fs::read_to_string(merged_out.join("summary.md")).unwrap()
+        );
+        // A shard that lost a record is refused, naming it; so is a shard left out.
+        let runs = shards[1].join("runs.jsonl");
+        let text = std::fs::read_to_string(&runs).unwrap();
+        let rest: Vec<&str> = text.lines().skip(1).collect();
+        std::fs::write(&runs, rest.join("\n") + "\n").unwrap();
+        let err = format!(
+            "{:#}",
+            merge(&config, &shards, &dir.join("m2"), foreign).unwrap_err()
+        );
+        assert!(
+            err.contains("1 of the study's") && err.contains("shard 1/3's"),
+            "{err}"
+        );
+        let err = format!(
+            "{:#}",
+            merge(&config, &shards[..2], &dir.join("m3"), foreign).unwrap_err()
+        );
+        assert!(
+            err.contains("shard 2/3 is not among the 2 folders"),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

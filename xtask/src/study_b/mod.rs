@@ -505,17 +505,26 @@ impl crate::runner::Study for StudyB<'_> {
 /// Runs (or resumes) the study into `out`, refusing a folder of foreign files.
 #[cfg(test)]
 pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    run_with(config, out, crate::runner::ForeignFiles::Refuse)
+    run_with(config, out, &crate::runner::Launch::default())
 }
 
-/// Runs (or resumes) the study into `out`, doing with a folder of foreign files what
-/// `foreign` says (`--force`).
+/// Runs (or resumes) the study, or the shard of it that `launch` names, into `out`.
 pub fn run_with(
     config: &StudyConfig,
     out: &Path,
+    launch: &crate::runner::Launch,
+) -> anyhow::Result<Vec<RunResult>> {
+    crate::runner::run_with(&StudyB::new(config)?, out, launch)
+}
+
+/// Joins the shard folders of a sharded run of `config` into `out` and reports them.
+pub fn merge(
+    config: &StudyConfig,
+    shards: &[std::path::PathBuf],
+    out: &Path,
     foreign: crate::runner::ForeignFiles,
 ) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::run_with(&StudyB::new(config)?, out, foreign)
+    crate::runner::merge(&StudyB::new(config)?, shards, out, foreign)
 }
 
 /// Loads a config file, naming it in errors.

@@ -18,6 +18,10 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+pub mod shard;
+use shard::claim_shard;
+pub use shard::{Shard, merge};
+
 /// A study: its jobs, how to run one, and how to report them all.
 pub trait Study: Sync {
     /// What identifies a job in `runs.jsonl`; its `Display` text seeds the job's stream.
@@ -80,45 +84,50 @@ pub fn job_seed(seed: u64, key: &str) -> u64 {
     })
 }
 
-/// `run_with` refusing a folder of foreign files (the tests' entry).
+/// `run_with` refusing a folder of foreign files, the whole study (the tests' entry).
 #[cfg(test)]
 pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
-    run_with(study, out, ForeignFiles::Refuse)
+    run_with(study, out, &Launch::default())
+}
+
+/// How a study is launched: what to do with foreign files in its folder, and which shard of
+/// its jobs this process runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Launch {
+    /// A folder of foreign files: refused (default) or written into (`--force`).
+    pub foreign: ForeignFiles,
+    /// The shard of the jobs to run (`--shard I/N`); `None`: all of them.
+    pub shard: Option<Shard>,
 }
 
 /// What a study does with an output folder that holds files but no result of this tool.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum ForeignFiles {
     /// Refuse it, naming a file found (the default: the user's own files are never touched).
+    #[default]
     Refuse,
     /// Write into it all the same, overwriting files of the result's names (`--force`).
     Overwrite,
 }
 
-/// Runs (or resumes) `study` into `out`, doing with a folder of foreign files what `foreign`
-/// says; returns every finished job, sorted by key.
+/// Runs (or resumes) `study` into `out` as `launch` says: the whole study, reported, or one
+/// shard of its jobs, kept for `merge`; returns every finished job (of the shard), sorted by
+/// key.
 pub fn run_with<S: Study>(
     study: &S,
     out: &Path,
-    foreign: ForeignFiles,
+    launch: &Launch,
 ) -> anyhow::Result<Vec<S::Outcome>> {
-    let mut keys = study.jobs();
-    keys.sort();
-    if let Some(twice) = keys.windows(2).find(|w| w[0] == w[1]) {
-        bail!(
-            "{} job {} is listed twice: a list of the config repeats a value",
-            study.name(),
-            twice[0]
-        );
-    }
-    claim(out, &study.resolved_config()?, foreign)?;
+    let keys = distinct_jobs(study)?;
+    claim(out, &study.resolved_config()?, launch.foreign)?;
+    claim_shard(out, study.name(), launch.shard)?;
     let runs_path = out.join("runs.jsonl");
     cut_torn_tail(&runs_path)?;
     let mut outcomes = finished::<S::Outcome>(&runs_path)?;
     let done: BTreeSet<S::Key> = outcomes.iter().map(S::key).collect();
-    let jobs: Vec<S::Key> = study
-        .jobs()
+    let jobs: Vec<S::Key> = keys
         .into_iter()
+        .filter(|k| launch.shard.is_none_or(|s| s.holds(&k.to_string())))
         .filter(|k| !done.contains(k))
         .collect();
     let file = std::fs::OpenOptions::new()
@@ -142,8 +151,32 @@ pub fn run_with<S: Study>(
     }
     outcomes.extend(fresh.context("a study run failed; finished runs are kept in runs.jsonl")?);
     outcomes.sort_by_key(S::key);
-    study.report(out, &outcomes)?;
+    match launch.shard {
+        None => study.report(out, &outcomes)?,
+        Some(shard) => eprintln!(
+            "{}: shard {shard} holds its {} runs in {}; join the shards with `cargo xtask merge \
+             --out DIR SHARD_DIR...`",
+            study.name(),
+            outcomes.len(),
+            out.display()
+        ),
+    }
     Ok(outcomes)
+}
+
+/// The study's jobs in the order to start them, refused if one is listed twice.
+fn distinct_jobs<S: Study>(study: &S) -> anyhow::Result<Vec<S::Key>> {
+    let jobs = study.jobs();
+    let mut keys = jobs.clone();
+    keys.sort();
+    if let Some(twice) = keys.windows(2).find(|w| w[0] == w[1]) {
+        bail!(
+            "{} job {} is listed twice: a list of the config repeats a value",
+            study.name(),
+            twice[0]
+        );
+    }
+    Ok(jobs)
 }
 
 /// Runs `jobs` on the study's threads; every finished one goes to the observers.
@@ -283,7 +316,7 @@ impl<O> RunObserver<O> for Progress {
 
 /// Cuts a record torn by a kill (the bytes after the last newline) off `runs.jsonl`, so that
 /// appended records start on a line of their own; the torn job runs again.
-fn cut_torn_tail(path: &Path) -> anyhow::Result<()> {
+pub(crate) fn cut_torn_tail(path: &Path) -> anyhow::Result<()> {
     let bytes = match std::fs::read(path) {
         Ok(bytes) => bytes,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -319,7 +352,7 @@ fn finished<O: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<O>> {
 }
 
 /// FNV-1a of a resolved config's text: its fingerprint in `config.hash`.
-fn fingerprint(text: &str) -> String {
+pub(crate) fn fingerprint(text: &str) -> String {
     let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
     });
@@ -516,7 +549,11 @@ mod tests {
             n: 2,
             fail_at: None,
         };
-        run_with(&squares, &out, ForeignFiles::Overwrite).unwrap();
+        let launch = Launch {
+            foreign: ForeignFiles::Overwrite,
+            shard: None,
+        };
+        run_with(&squares, &out, &launch).unwrap();
         assert!(out.join("config.toml").exists() && out.join("report.txt").exists());
         assert_eq!(
             std::fs::read_to_string(out.join("notes.txt")).unwrap(),
