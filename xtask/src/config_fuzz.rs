@@ -159,6 +159,14 @@ fn study_b(text: &str) -> Result<Value, String> {
     Value::try_from(&config).map_err(|e| format!("{e:#}"))
 }
 
+/// A search config (`configs/tune/`) over Study A, as `cargo xtask tune` reads it.
+fn tune_study_a(text: &str) -> Result<Value, String> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/tune");
+    let search =
+        crate::tune::Search::parse("study-a", text, &dir, None).map_err(|e| format!("{e:#}"))?;
+    search.resolved_value().map_err(|e| format!("{e:#}"))
+}
+
 /// Asserts the contract on one mutation of one shipped config.
 fn assert_contract(
     name: &str,
@@ -238,5 +246,13 @@ proptest! {
     ) {
         let name = ["study-b", "study-b-paper-code", "study-b-qpu"][which];
         assert_contract(name, study_b, (pick, mutation))?;
+    }
+
+    #[test]
+    fn mutated_search_configs_are_refused_by_name_or_accepted_finite(
+        pick in any::<prop::sample::Index>(),
+        mutation in mutation(),
+    ) {
+        assert_contract("tune/study-a-ferl", tune_study_a, (pick, mutation))?;
     }
 }

@@ -16,6 +16,7 @@ mod source;
 mod study_a;
 mod study_b;
 mod svg;
+mod tune;
 
 use clap::{Parser, Subcommand};
 
@@ -35,6 +36,8 @@ enum Command {
     Experiments,
     /// Run a study: `cargo xtask experiment NAME [--config configs/NAME.toml]`.
     Experiment(experiment::Args),
+    /// Search a study's hyperparameters (TPE): `cargo xtask tune STUDY --config FILE`.
+    Tune(tune::Args),
     /// Join the shard folders of a study run with `--shard I/N` into one result folder.
     Merge(experiment::MergeArgs),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
@@ -52,6 +55,7 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
         Some(Command::Experiment(args)) => experiment::run(&args),
+        Some(Command::Tune(args)) => tune::run(&args),
         Some(Command::Merge(args)) => experiment::merge(&args),
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
         Some(Command::BenchAgents(args)) => bench_agents::run(&args),

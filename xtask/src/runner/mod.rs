@@ -164,6 +164,14 @@ pub fn run_with<S: Study>(
     Ok(outcomes)
 }
 
+/// Runs the jobs `keys` of `study` on its threads, writing nothing (a search's trial), and
+/// returns their outcomes sorted by key; the first error stops them.
+pub fn run_in_memory<S: Study>(study: &S, keys: &[S::Key]) -> anyhow::Result<Vec<S::Outcome>> {
+    let mut outcomes = run_jobs(study, keys, &mut [])?;
+    outcomes.sort_by_key(S::key);
+    Ok(outcomes)
+}
+
 /// The study's jobs in the order to start them, refused if one is listed twice.
 fn distinct_jobs<S: Study>(study: &S) -> anyhow::Result<Vec<S::Key>> {
     let jobs = study.jobs();
@@ -363,6 +371,17 @@ pub(crate) fn fingerprint(text: &str) -> String {
 /// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
 /// hashes and their first differing line, so that a resume never mixes two configs' runs.
 pub fn claim(out: &Path, resolved: &str, foreign: ForeignFiles) -> anyhow::Result<()> {
+    claim_ignoring(out, resolved, foreign, &[])
+}
+
+/// [`claim`], not counting the files named `own` (the caller's, made before the claim) as
+/// foreign.
+pub fn claim_ignoring(
+    out: &Path,
+    resolved: &str,
+    foreign: ForeignFiles,
+    own: &[&str],
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let stored_path = out.join("config.toml");
     match std::fs::read_to_string(&stored_path) {
@@ -397,7 +416,7 @@ pub fn claim(out: &Path, resolved: &str, foreign: ForeignFiles) -> anyhow::Resul
                 .with_context(|| format!("reading {}", out.display()))?
                 .filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
-                .find(|name| name != "config.hash");
+                .find(|name| name != "config.hash" && !own.contains(&name.as_str()));
             if let Some(name) = found.filter(|_| foreign == ForeignFiles::Refuse) {
                 bail!(
                     "{} is not empty ({name}) and is no result folder of this tool (no \

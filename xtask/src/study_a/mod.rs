@@ -182,8 +182,8 @@ fn label(config: &StudyConfig, algorithm: &Algorithm) -> String {
     }
 }
 
-/// Checks a whole config as a run does before anything is written (the config fuzz tests).
-#[cfg(test)]
+/// Checks a whole config as a run does before anything is written (a search's trial points,
+/// the config fuzz tests).
 pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
     check(config).map(|_| ())
 }

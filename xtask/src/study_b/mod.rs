@@ -152,8 +152,8 @@ fn bin(value: f64, (width, bins): (f64, usize)) -> usize {
     ((value / width).floor().max(0.0) as usize).min(bins)
 }
 
-/// Checks a whole config as a run does before anything is written (the config fuzz tests).
-#[cfg(test)]
+/// Checks a whole config as a run does before anything is written (a search's trial points,
+/// the config fuzz tests).
 pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
     check(config)
 }
