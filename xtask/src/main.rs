@@ -12,6 +12,7 @@ mod config_fuzz;
 mod experiment;
 mod runner;
 mod sapi_serve;
+mod slurm;
 mod source;
 mod study_a;
 mod study_b;
@@ -38,6 +39,9 @@ enum Command {
     Experiment(experiment::Args),
     /// Search a study's hyperparameters (TPE): `cargo xtask tune STUDY --config FILE`.
     Tune(tune::Args),
+    /// Write (and with --submit submit) a Slurm job array of a study's shards or a search's
+    /// workers, and a merge job after it.
+    Slurm(slurm::Args),
     /// Join the shard folders of a study run with `--shard I/N` into one result folder.
     Merge(experiment::MergeArgs),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
@@ -56,6 +60,7 @@ fn main() -> anyhow::Result<()> {
         }
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Tune(args)) => tune::run(&args),
+        Some(Command::Slurm(args)) => slurm::run(&args),
         Some(Command::Merge(args)) => experiment::merge(&args),
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
         Some(Command::BenchAgents(args)) => bench_agents::run(&args),
