@@ -345,6 +345,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let worker = worker_name(args.shard);
     let start = Instant::now();
     let done = if args.report {
+        if !out.join("journal.jsonl").exists() {
+            bail!("--report: {} holds no search (no journal.jsonl)", out.display());
+        }
         open(&search, &out, foreign)?;
         0
     } else {
