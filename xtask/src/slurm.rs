@@ -292,6 +292,56 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_array_runs_every_shard_and_the_merge_joins_them_all() {
+        let dir = std::env::temp_dir().join(format!("xtask-slurm-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.ci/slurm/study-a-tiny.toml");
+        let args = Args {
+            what: What::Experiment {
+                name: "study-a".into(),
+                config: Some(config),
+                shards: 3,
+                out: Some(dir.join("my result")),
+            },
+            resources: Resources {
+                cpus: 2,
+                time: "00:10:00".into(),
+                mem: "1G".into(),
+                partition: Some("short".into()),
+                account: None,
+                binary: Some("/opt/x task".into()),
+                submit: false,
+            },
+        };
+        run(&args).unwrap();
+        let array = std::fs::read_to_string(dir.join("my result.slurm/array.sbatch")).unwrap();
+        let merge = std::fs::read_to_string(dir.join("my result.slurm/merge.sbatch")).unwrap();
+        for line in [
+            "#SBATCH --array=0-2",
+            "#SBATCH --cpus-per-task=2",
+            "#SBATCH --time=00:10:00",
+            "#SBATCH --partition=short",
+            "##SBATCH --account=ACCOUNT",
+            "exec '/opt/x task' experiment 'study-a'",
+            "--shard \"$SLURM_ARRAY_TASK_ID/3\"",
+        ] {
+            assert!(array.contains(line), "{line}\n{array}");
+        }
+        for i in 0..3 {
+            assert!(merge.contains(&format!("shard-{i}-of-3'")), "{merge}");
+        }
+        assert!(!merge.contains("shard-3-of-3"));
+        // Both scripts are valid shell.
+        for script in ["array", "merge"] {
+            let path = dir.join(format!("my result.slurm/{script}.sbatch"));
+            let status = Command::new("bash").arg("-n").arg(&path).status().unwrap();
+            assert!(status.success(), "{script}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn words_are_quoted_for_the_shell_and_the_folder_sits_beside_the_result() {
         assert_eq!(quote("a b"), "'a b'");
         assert_eq!(quote("it's"), "'it'\\''s'");

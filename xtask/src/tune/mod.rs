@@ -346,7 +346,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let start = Instant::now();
     let done = if args.report {
         if !out.join("journal.jsonl").exists() {
-            bail!("--report: {} holds no search (no journal.jsonl)", out.display());
+            bail!(
+                "--report: {} holds no search (no journal.jsonl)",
+                out.display()
+            );
         }
         open(&search, &out, foreign)?;
         0
