@@ -19,6 +19,7 @@ pub mod journal;
 mod objective;
 mod report;
 pub mod space;
+mod validation;
 
 use journal::{Event, Journal, Status, Trial};
 use objective::{Objective, TrialPlan};
@@ -322,6 +323,16 @@ pub struct Args {
     /// Write into `--out` even if it holds files and no result of this tool.
     #[arg(long)]
     force: bool,
+    /// After the search, score its top K trials and the defaults again on held-out seeds;
+    /// `best.toml` is then the best there.
+    #[arg(long, value_name = "K")]
+    validate: Option<usize>,
+    /// Runs per validated trial (default: `[tune] runs`).
+    #[arg(long)]
+    validation_runs: Option<usize>,
+    /// The study seed of the validation (default: the base config's seed + 1).
+    #[arg(long)]
+    validation_seed: Option<u64>,
 }
 
 /// Runs `tune`.
@@ -356,6 +367,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         work(&search, &out, foreign, &worker)?
     };
+    if let Some(top) = args.validate {
+        let runs = args.validation_runs.unwrap_or(search.tune.runs);
+        if !(1..=MAX_TRIALS).contains(&runs) {
+            bail!("--validation-runs {runs}: must be in 1..={MAX_TRIALS}");
+        }
+        let base_seed = search.base.get("seed").and_then(toml::Value::as_integer);
+        let seed = match (args.validation_seed, base_seed) {
+            (Some(s), _) => s,
+            (None, Some(s)) => u64::try_from(s).unwrap_or_default().wrapping_add(1),
+            (None, None) => {
+                bail!("--validate: the base config has no seed; give --validation-seed")
+            }
+        };
+        validation::validate(&search, &out, top, runs, seed)?;
+    }
     let summary = report::write(&search, &out)?;
     println!(
         "{summary}\n{worker}: {done} trials run here; search written to {} in {:.0} s",
@@ -790,6 +816,44 @@ mod tests {
             pruned += usize::from(*p);
         }
         assert!(pruned >= 1, "no trial was pruned: {trials:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn validation_rescores_the_top_trials_on_held_out_seeds_and_best_toml_follows_it() {
+        let dir = temp("validate");
+        let s = search(&dir, "", PARAMS).unwrap();
+        let out = dir.join("out");
+        work(&s, &out, refuse(), "w").unwrap();
+        assert_eq!(validation::validate(&s, &out, 2, 3, 99).unwrap(), 3);
+        // Done already: nothing runs again.
+        assert_eq!(validation::validate(&s, &out, 2, 3, 99).unwrap(), 0);
+        let validated = validation::latest(&out).unwrap();
+        assert_eq!(validated.len(), 3);
+        assert!(validated.iter().any(|v| v.trial == 0));
+        let trials = results(&out);
+        for v in &validated {
+            // The same point on seed 99 with 3 runs, computed directly.
+            let mut config = s.trial_config(&trials[v.trial].1).unwrap();
+            config.insert("seed".into(), toml::Value::Integer(99));
+            assert_eq!(s.objective.scores(&config, 0..3).unwrap(), v.scores);
+        }
+        report::write(&s, &out).unwrap();
+        let top = validated
+            .iter()
+            .max_by(|a, b| a.score.total_cmp(&b.score).then(b.trial.cmp(&a.trial)))
+            .unwrap();
+        let best = std::fs::read_to_string(out.join("best.toml")).unwrap();
+        assert!(
+            best.starts_with(&format!("# The best trial ({})", top.trial)),
+            "{best}"
+        );
+        assert!(best.contains("held-out seed 99"), "{best}");
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(
+            summary.contains("## Validation on held-out seeds"),
+            "{summary}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

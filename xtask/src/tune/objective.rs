@@ -19,7 +19,8 @@ pub trait Objective: Sync {
     fn reserved(&self) -> &'static [&'static str];
     /// Checks a trial's config as the study would before a run, naming the offending key.
     fn check(&self, config: &toml::Table) -> anyhow::Result<()>;
-    /// The scores of runs `runs` (by run index) of a trial's config, in run order.
+    /// The scores of runs `runs` (by run index, beyond `[tune] runs` too: a validation) of a
+    /// trial's config, in run order.
     fn scores(&self, config: &toml::Table, runs: Range<usize>) -> anyhow::Result<Vec<f64>>;
 }
 
@@ -77,7 +78,11 @@ fn by_run(runs: &Range<usize>, pairs: impl Iterator<Item = (usize, f64)>) -> Vec
 struct StudyA(TrialPlan);
 
 impl StudyA {
-    fn config(&self, table: &toml::Table) -> anyhow::Result<crate::study_a::StudyConfig> {
+    fn config(
+        &self,
+        table: &toml::Table,
+        runs: usize,
+    ) -> anyhow::Result<crate::study_a::StudyConfig> {
         let mut config: crate::study_a::StudyConfig = toml::Value::Table(table.clone())
             .try_into()
             .context("the study-a config of a trial")?;
@@ -91,7 +96,7 @@ impl StudyA {
         config.replay = vec![plan.replay];
         config.plans.clear();
         config.capacity = None;
-        config.runs = plan.runs;
+        config.runs = runs;
         if let Some(t) = plan.threads {
             config.threads = t;
         }
@@ -128,11 +133,11 @@ impl Objective for StudyA {
     }
 
     fn check(&self, table: &toml::Table) -> anyhow::Result<()> {
-        self.config(table).map(drop)
+        self.config(table, self.0.runs).map(drop)
     }
 
     fn scores(&self, table: &toml::Table, runs: Range<usize>) -> anyhow::Result<Vec<f64>> {
-        let config = self.config(table)?;
+        let config = self.config(table, runs.end.max(1))?;
         let study = crate::study_a::StudyA::new(&config)?;
         let keys: Vec<_> = study
             .jobs()
@@ -150,7 +155,11 @@ impl Objective for StudyA {
 struct StudyB(TrialPlan);
 
 impl StudyB {
-    fn config(&self, table: &toml::Table) -> anyhow::Result<crate::study_b::StudyConfig> {
+    fn config(
+        &self,
+        table: &toml::Table,
+        runs: usize,
+    ) -> anyhow::Result<crate::study_b::StudyConfig> {
         let mut config: crate::study_b::StudyConfig = toml::Value::Table(table.clone())
             .try_into()
             .context("the study-b config of a trial")?;
@@ -162,7 +171,7 @@ impl StudyB {
         ];
         config.interactions = plan.budgets.clone();
         config.real.clear();
-        config.runs = plan.runs;
+        config.runs = runs;
         if let Some(t) = plan.threads {
             config.threads = t;
         }
@@ -197,11 +206,11 @@ impl Objective for StudyB {
     }
 
     fn check(&self, table: &toml::Table) -> anyhow::Result<()> {
-        self.config(table).map(drop)
+        self.config(table, self.0.runs).map(drop)
     }
 
     fn scores(&self, table: &toml::Table, runs: Range<usize>) -> anyhow::Result<Vec<f64>> {
-        let config = self.config(table)?;
+        let config = self.config(table, runs.end.max(1))?;
         let study = crate::study_b::StudyB::new(&config)?;
         let keys: Vec<_> = study
             .jobs()

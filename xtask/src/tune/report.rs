@@ -47,17 +47,45 @@ fn best<'t>(search: &Search, trials: &'t BTreeMap<usize, Trial>) -> Option<(usiz
 }
 
 fn files(search: &Search, out: &Path, trials: &BTreeMap<usize, Trial>) -> anyhow::Result<String> {
-    let head = head(search, trials);
+    let validations = super::validation::latest(out)?;
+    let mut head = head(search, trials);
+    head.push_str(&validation_table(search, trials, &validations));
     let mut md = head.clone();
     md.push_str(&importance_table(search, trials));
     md.push_str(&trials_table(search, trials));
     write_report(&out.join("summary.md"), &md)?;
     write_report(&out.join("trials.csv"), &csv(search, trials))?;
-    if let Some((n, t)) = best(search, trials) {
+    let validated = validations.iter().min_by(|a, b| {
+        search
+            .loss(a.score)
+            .total_cmp(&search.loss(b.score))
+            .then(a.trial.cmp(&b.trial))
+    });
+    let chosen = match validated {
+        Some(v) => trials.get(&v.trial).map(|t| {
+            let why = format!(
+                "{:.4} +- {:.4} on the held-out seed {} ({} runs; {:.4} in the search)",
+                v.score,
+                v.stderr,
+                v.seed,
+                v.scores.len(),
+                complete(t).unwrap_or_default().0
+            );
+            (v.trial, t, why)
+        }),
+        None => best(search, trials).map(|(n, t)| {
+            let (score, stderr) = complete(t).unwrap_or_default();
+            (
+                n,
+                t,
+                format!("{score:.4} +- {stderr:.4} in the search (not validated)"),
+            )
+        }),
+    };
+    if let Some((n, t, why)) = chosen {
         let config = search.trial_config(&t.params)?;
-        let (score, stderr) = complete(t).unwrap_or_default();
         let text = format!(
-            "# The best trial ({n}) of the {} search in {}: {score:.4} +- {stderr:.4}, {}.\n# \
+            "# The best trial ({n}) of the {} search in {}: {why}; the score: {}.\n# \
              cargo xtask experiment {} --config {}\n{}",
             search.study,
             out.display(),
@@ -74,6 +102,50 @@ fn files(search: &Search, out: &Path, trials: &BTreeMap<usize, Trial>) -> anyhow
         &importance_svg(&importance(search, trials))?,
     )?;
     Ok(head)
+}
+
+/// The validated trials: the search's score beside the held-out one.
+fn validation_table(
+    search: &Search,
+    trials: &BTreeMap<usize, Trial>,
+    validations: &[super::validation::Validation],
+) -> String {
+    let Some(first) = validations.first() else {
+        return String::new();
+    };
+    let mut md = format!(
+        "## Validation on held-out seeds\n\nThe top trials and the defaults scored again on study \
+         seed {} with {} runs (`--validate`): the search's own best is biased upward, since every \
+         trial ran on the same seeds and the best is partly the luckiest there. `best.toml` is the \
+         best trial here.\n\n| trial | search score | held-out score | +- |\n|---|---|---|---|\n",
+        first.seed,
+        first.scores.len()
+    );
+    let mut sorted: Vec<&super::validation::Validation> = validations.iter().collect();
+    sorted.sort_by(|a, b| {
+        search
+            .loss(a.score)
+            .total_cmp(&search.loss(b.score))
+            .then(a.trial.cmp(&b.trial))
+    });
+    for v in sorted {
+        let searched = trials
+            .get(&v.trial)
+            .and_then(complete)
+            .map_or_else(|| "-".to_owned(), |(s, e)| format!("{s:.4} +- {e:.4}"));
+        let label = if v.trial == 0 && search.tune.start_from_config {
+            " (defaults)"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            md,
+            "| {}{label} | {searched} | {:.4} | {:.4} |",
+            v.trial, v.score, v.stderr
+        );
+    }
+    md.push('\n');
+    md
 }
 
 /// Counts, the best trial and the defaults.
