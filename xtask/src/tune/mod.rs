@@ -696,7 +696,10 @@ mod tests {
         );
         let summary = std::fs::read_to_string(dir.join("a/summary.md")).unwrap();
         assert!(
-            summary.contains(&format!("Best: trial {}", top.0)),
+            summary.contains(&format!(
+                "Best in the search (on its own seeds): trial {}",
+                top.0
+            )),
             "{summary}"
         );
         // Another search's folder is refused.

@@ -117,10 +117,15 @@ fn validation_table(
         "## Validation on held-out seeds\n\nThe top trials and the defaults scored again on study \
          seed {} with {} runs (`--validate`): the search's own best is biased upward, since every \
          trial ran on the same seeds and the best is partly the luckiest there. `best.toml` is the \
-         best trial here.\n\n| trial | search score | held-out score | +- |\n|---|---|---|---|\n",
+         best trial here. Against the defaults: the mean of the per-run differences (the runs share \
+         their seeds, so the difference is paired) and its standard error.\n\n| trial | search score \
+         | held-out score | +- | against the defaults |\n|---|---|---|---|---|\n",
         first.seed,
         first.scores.len()
     );
+    let defaults = validations
+        .iter()
+        .find(|v| v.trial == 0 && search.tune.start_from_config);
     let mut sorted: Vec<&super::validation::Validation> = validations.iter().collect();
     sorted.sort_by(|a, b| {
         search
@@ -138,9 +143,20 @@ fn validation_table(
         } else {
             ""
         };
+        let paired = defaults
+            .filter(|d| d.trial != v.trial && d.scores.len() == v.scores.len())
+            .map_or_else(
+                || "-".to_owned(),
+                |d| {
+                    let diff: Vec<f64> =
+                        v.scores.iter().zip(&d.scores).map(|(a, b)| a - b).collect();
+                    let (m, e) = super::mean_and_stderr(&diff);
+                    format!("{m:+.4} +- {e:.4}")
+                },
+            );
         let _ = writeln!(
             md,
-            "| {}{label} | {searched} | {:.4} | {:.4} |",
+            "| {}{label} | {searched} | {:.4} | {:.4} | {paired} |",
             v.trial, v.score, v.stderr
         );
     }
@@ -175,7 +191,10 @@ fn head(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
         return md;
     };
     let (score, stderr) = complete(best_trial).unwrap_or_default();
-    let _ = writeln!(md, "Best: trial {n}, {score:.4} +- {stderr:.4}.");
+    let _ = writeln!(
+        md,
+        "Best in the search (on its own seeds): trial {n}, {score:.4} +- {stderr:.4}."
+    );
     let defaults = trials
         .get(&0)
         .filter(|_| search.tune.start_from_config)
@@ -186,7 +205,7 @@ fn head(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
             "Defaults (trial 0, the base config's values): {s:.4} +- {e:.4}."
         );
     }
-    md.push_str("\n| parameter | range | defaults | best |\n|---|---|---|---|\n");
+    md.push_str("\n| parameter | range | defaults | best in the search |\n|---|---|---|---|\n");
     for (name, param) in &search.tune.params {
         let default = defaults.map_or_else(|| "-".to_owned(), |(t, _)| show(&t.params[name]));
         let _ = writeln!(
