@@ -52,6 +52,9 @@ enum What {
         /// The search folder (default `results/` and the config file's name).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The merge job also validates the top K trials on held-out seeds (`tune --validate`).
+        #[arg(long, value_name = "K")]
+        validate: Option<usize>,
     },
 }
 
@@ -163,6 +166,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             config,
             workers,
             out,
+            validate,
         } => {
             std::fs::metadata(config).with_context(|| format!("--config {}", config.display()))?;
             let out = absolute(
@@ -182,7 +186,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     "{common} --threads {} --shard \"$SLURM_ARRAY_TASK_ID/{workers}\"",
                     r.cpus
                 ),
-                merge: format!("{common} --report"),
+                merge: match validate {
+                    Some(k) => format!("{common} --threads {} --report --validate {k}", r.cpus),
+                    None => format!("{common} --report"),
+                },
                 dir: slurm_dir(&out),
             }
         }
