@@ -545,7 +545,7 @@ fn grouped(results: &[RunResult]) -> HashMap<(Algorithm, usize), Vec<&RunResult>
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use std::path::PathBuf;
 
@@ -555,7 +555,7 @@ mod tests {
 
     /// The paper-code study shrunk: small networks, a 1 x 1-cell critic, short anneals, two
     /// budgets, two instances, 20 evaluation episodes.
-    fn tiny() -> StudyConfig {
+    pub(crate) fn tiny() -> StudyConfig {
         let mut config = load(&config_path("study-b-paper-code")).unwrap();
         config.runs = 2;
         config.interactions = vec![6, 12];
