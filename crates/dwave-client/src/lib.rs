@@ -35,6 +35,7 @@ mod sampler;
 #[cfg(feature = "server")]
 pub mod server;
 mod solver;
+pub mod timing;
 
 pub use client::{Client, Job, ProblemStatus, Region, decode_answer, resolve_region};
 pub use config::{

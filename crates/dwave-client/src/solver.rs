@@ -139,6 +139,20 @@ impl SolverDescription {
             .any(|t| t == problem_type.as_str())
     }
 
+    /// The published timing model (`problem_timing_data`), if the solver has one (hardware
+    /// solvers and the local server's do); a malformed one is a `Config` error naming it.
+    pub fn problem_timing_data(&self) -> Result<Option<crate::timing::ProblemTimingData>> {
+        match self.properties.other.get("problem_timing_data") {
+            None => Ok(None),
+            Some(value) => serde_json::from_value(value.clone())
+                .map(Some)
+                .map_err(|e| ClientError::Config {
+                    field: format!("solver {} problem_timing_data", self.name()),
+                    detail: e.to_string(),
+                }),
+        }
+    }
+
     /// Number of working qubits.
     pub fn num_active_qubits(&self) -> usize {
         self.properties.qubits.len()

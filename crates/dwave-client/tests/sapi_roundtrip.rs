@@ -92,6 +92,50 @@ async fn raw_and_histogram_answers_decode_to_the_ground_state() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn answers_carry_the_published_timing_model_and_the_extended_j_range_is_honoured() {
+    use dwave_client::timing::{ProblemTimingData, TimingRequest};
+    let server = common::server().await;
+    let client = common::client(&server);
+    let solver = client.solver("sim_chimera_2").await.unwrap();
+    let model = solver.problem_timing_data().unwrap().unwrap();
+    assert_eq!(model, ProblemTimingData::advantage_4_1());
+    let job = Job::new(cell_problem())
+        .param("num_reads", 10)
+        .param("annealing_time", 50.0)
+        .param("readout_thermalization", 5.0)
+        .param("answer_mode", "raw");
+    let answers = client.sample(&solver, &[job], None).await.unwrap();
+    let request = TimingRequest {
+        annealing_time: Some(50.0),
+        readout_thermalization: Some(5.0),
+        ..TimingRequest::new(8, 10)
+    };
+    assert_eq!(
+        answers[0].as_ref().unwrap().timing,
+        model.estimate(&request).unwrap().to_map()
+    );
+    // Without auto_scale, J down to -2 (extended_j_range [-2, 1]) is taken; -2.5 and 1.5 not.
+    let with_j = |j: f64| {
+        let problem = StructuredProblem::new(ProblemType::Ising, [(0, 0.1)], [(0, 4, j)], 0.0);
+        Job::new(problem.unwrap())
+            .param("auto_scale", false)
+            .param("num_reads", 5)
+    };
+    let jobs = [with_j(-1.5), with_j(-2.5), with_j(1.5)];
+    let answers = client.sample(&solver, &jobs, None).await.unwrap();
+    assert!(answers[0].is_ok(), "{:?}", answers[0]);
+    for (k, answer) in answers[1..].iter().enumerate() {
+        let err = format!("{}", answer.as_ref().unwrap_err());
+        assert!(
+            err.contains("extended_j_range [-2, 1]"),
+            "job {}: {err}",
+            k + 1
+        );
+    }
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn local_checks_and_server_errors_are_typed() {
     let server = common::server().await;
     let client = common::client(&server);

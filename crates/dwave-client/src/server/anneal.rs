@@ -9,10 +9,12 @@
 //! replica stacks the annealer would give it directly.
 
 use std::collections::BTreeMap;
-use std::time::Instant;
 
 use ising_model::Ising;
-use sqa::{AnnealParameters, Annealer};
+use sqa::Annealer;
+
+use super::SimulatedSolver;
+use crate::timing::TimingRequest;
 
 use crate::codec::{Answer, ProblemType, StructuredProblem};
 use ising_model::Qubo;
@@ -25,18 +27,20 @@ pub(crate) struct Sampling {
     pub auto_scale: bool,
     pub seed: u64,
     pub annealing_time_us: f64,
+    pub programming_thermalization_us: Option<f64>,
+    pub readout_thermalization_us: Option<f64>,
+    pub reduce_intersample_correlation: bool,
 }
 
-/// Anneals `problem` and builds the answer over its active qubits.
+/// Anneals `problem` on `solver` and builds the answer over its active qubits, its `timing`
+/// from the solver's published model.
 pub(crate) fn solve(
     problem: &StructuredProblem,
-    base: &AnnealParameters,
+    solver: &SimulatedSolver,
     sampling: &Sampling,
-    h_max: f64,
-    j_max: f64,
     num_variables: usize,
 ) -> Result<Answer, String> {
-    let started = Instant::now();
+    let (base, h_max, j_max) = (&solver.anneal, solver.h_max, solver.j_max);
     let active: Vec<usize> = problem.active().into_iter().collect();
     let index = |q: usize| active.binary_search(&q).unwrap_or(0);
     let h: Vec<f64> = active
@@ -102,19 +106,18 @@ pub(crate) fn solve(
         ProblemType::Ising => rows.concat(),
         ProblemType::Qubo => rows.concat().into_iter().map(|s| (s + 1) / 2).collect(),
     };
-    let micros = started.elapsed().as_secs_f64() * 1e6;
-    let timing = BTreeMap::from([
-        (
-            "qpu_anneal_time_per_sample".to_string(),
-            sampling.annealing_time_us,
-        ),
-        (
-            "qpu_sampling_time".to_string(),
-            sampling.annealing_time_us * sampling.num_reads as f64,
-        ),
-        ("qpu_access_time".to_string(), micros),
-        ("run_time".to_string(), micros),
-    ]);
+    let timing = solver
+        .timing
+        .estimate(&TimingRequest {
+            num_qubits: n,
+            num_reads: sampling.num_reads,
+            annealing_time: Some(sampling.annealing_time_us),
+            programming_thermalization: sampling.programming_thermalization_us,
+            readout_thermalization: sampling.readout_thermalization_us,
+            reduce_intersample_correlation: sampling.reduce_intersample_correlation,
+        })
+        .map_err(|e| e.to_string())?
+        .to_map();
     debug_assert_eq!(values.len(), energies.len() * n);
     Ok(Answer {
         num_variables,
@@ -127,7 +130,8 @@ pub(crate) fn solve(
     })
 }
 
-/// Without `auto_scale`, hardware refuses biases outside its ranges.
+/// Without `auto_scale`, hardware refuses biases outside `h_range` and couplings outside
+/// `extended_j_range` (`[-2 j_max, j_max]`).
 fn check_ranges(ising: &Ising, active: &[usize], h_max: f64, j_max: f64) -> Result<(), String> {
     if let Some((i, h)) = ising.h().iter().enumerate().find(|(_, h)| h.abs() > h_max) {
         return Err(format!(
@@ -135,9 +139,14 @@ fn check_ranges(ising: &Ising, active: &[usize], h_max: f64, j_max: f64) -> Resu
             active[i]
         ));
     }
-    if let Some(c) = ising.couplings().iter().find(|c| c.value.abs() > j_max) {
+    let j_low = -2.0 * j_max;
+    if let Some(c) = ising
+        .couplings()
+        .iter()
+        .find(|c| !(j_low..=j_max).contains(&c.value))
+    {
         return Err(format!(
-            "J[{}, {}] = {} is outside j_range [-{j_max}, {j_max}] and auto_scale is off",
+            "J[{}, {}] = {} is outside extended_j_range [{j_low}, {j_max}] and auto_scale is off",
             active[c.i], active[c.j], c.value
         ));
     }

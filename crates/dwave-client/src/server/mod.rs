@@ -70,8 +70,10 @@ pub struct SimulatedSolver {
     pub anneal: AnnealParameters,
     /// `h_range` (symmetric bound).
     pub h_max: f64,
-    /// `j_range` (symmetric bound).
+    /// `j_range` (symmetric bound); `extended_j_range` is `[-2 j_max, j_max]`.
     pub j_max: f64,
+    /// The published timing model (`problem_timing_data`), which also fills answers' `timing`.
+    pub timing: crate::timing::ProblemTimingData,
 }
 
 impl SimulatedSolver {
@@ -96,6 +98,7 @@ impl SimulatedSolver {
             anneal: AnnealParameters::paper_ferl_simulated_annealing(),
             h_max: 4.0,
             j_max: 1.0,
+            timing: crate::timing::ProblemTimingData::advantage_4_1(),
         }
     }
 
@@ -166,8 +169,9 @@ impl SimulatedSolver {
                     "answer_mode": parameter("raw or histogram."),
                     "auto_scale": parameter("Scale h and J into h_range and j_range."),
                     "label": parameter("Problem label."),
-                    "programming_thermalization": parameter("Accepted, ignored."),
-                    "readout_thermalization": parameter("Accepted, ignored."),
+                    "programming_thermalization": parameter("Programming thermalization in microseconds (timing only)."),
+                    "readout_thermalization": parameter("Readout thermalization in microseconds (timing only)."),
+                    "reduce_intersample_correlation": parameter("Decorrelation delay between reads (timing only)."),
                     "x_seed": parameter("Seed of the simulated annealer (local server only)."),
                 },
                 "h_range": [-self.h_max, self.h_max],
@@ -179,6 +183,7 @@ impl SimulatedSolver {
                 "default_programming_thermalization": 1000.0,
                 "default_readout_thermalization": 0.0,
                 "problem_run_duration_range": [0.0, 1_000_000.0],
+                "problem_timing_data": self.timing,
                 "tags": [],
             }
         });

@@ -328,11 +328,27 @@ fn sampling(
             .ok_or_else(|| format!("x_seed = {v} is not an unsigned integer"))?,
     };
     let annealing_time_us = match params.get("annealing_time") {
-        None => 20.0,
+        None => served.solver.timing.default_annealing_time,
         Some(v) => v
             .as_f64()
             .filter(|t| (0.5..=2000.0).contains(t))
             .ok_or_else(|| format!("annealing_time = {v} is outside [0.5, 2000]"))?,
+    };
+    let microseconds = |name: &str| -> Result<Option<f64>, String> {
+        match params.get(name) {
+            None => Ok(None),
+            Some(v) => v
+                .as_f64()
+                .filter(|t| (0.0..=10_000.0).contains(t))
+                .map(Some)
+                .ok_or_else(|| format!("{name} = {v} is outside [0, 10000]")),
+        }
+    };
+    let reduce_intersample_correlation = match params.get("reduce_intersample_correlation") {
+        None => false,
+        Some(v) => v
+            .as_bool()
+            .ok_or_else(|| format!("reduce_intersample_correlation = {v} is not a boolean"))?,
     };
     Ok(Sampling {
         num_reads,
@@ -340,6 +356,9 @@ fn sampling(
         auto_scale,
         seed,
         annealing_time_us,
+        programming_thermalization_us: microseconds("programming_thermalization")?,
+        readout_thermalization_us: microseconds("readout_thermalization")?,
+        reduce_intersample_correlation,
     })
 }
 
@@ -503,15 +522,8 @@ pub(crate) async fn work(shared: Arc<Shared>, jobs: Arc<Mutex<mpsc::UnboundedRec
                 let num_variables = served.description.properties.num_qubits.unwrap_or(0);
                 let (problem, sampling) = (record.problem.clone(), record.sampling.clone());
                 tokio::task::spawn_blocking(move || {
-                    solve(
-                        &problem,
-                        &solver.anneal,
-                        &sampling,
-                        solver.h_max,
-                        solver.j_max,
-                        num_variables,
-                    )
-                    .and_then(|a| a.encode(problem.problem_type).map_err(|e| e.to_string()))
+                    solve(&problem, &solver, &sampling, num_variables)
+                        .and_then(|a| a.encode(problem.problem_type).map_err(|e| e.to_string()))
                 })
                 .await
                 .unwrap_or_else(|e| Err(format!("annealer task failed: {e}")))

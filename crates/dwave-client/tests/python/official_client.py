@@ -1,8 +1,10 @@
 """The official D-Wave client (dwave-cloud-client) against the local SAPI server.
 
-Run by .ci/run: `python official_client.py ENDPOINT TOKEN`. Lists the solvers, samples an
+Run by .ci/run (with numpy, which the client needs for estimate_qpu_access_time):
+`python official_client.py ENDPOINT TOKEN`. Lists the solvers, samples an
 Ising problem in raw and histogram mode and checks the answers against brute force, sends a
-batch of five, and expects the official exceptions for an unknown solver and a wrong token.
+batch of five, checks the answers' timing against the client's estimate_qpu_access_time, and
+expects the official exceptions for an unknown solver and a wrong token.
 Exits non-zero on any failure.
 """
 
@@ -51,6 +53,14 @@ with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
             assert abs(energy(spins) - e) < 1e-9, (energy(spins), e)
         assert abs(min(energies) - ground) < 1e-9, (min(energies), ground)
         print(f"{mode}: {len(samples)} rows, lowest energy {min(energies):.4f} (exact ground {ground:.4f})")
+
+    # The published timing model: the client's own estimate is what the answer reports.
+    future = solver.sample_ising(h, J, num_reads=25, annealing_time=40, answer_mode="raw")
+    reported = future.timing["qpu_access_time"]
+    estimated = solver.estimate_qpu_access_time(
+        num_qubits=len(future.variables), num_reads=25, annealing_time=40)
+    assert abs(reported - estimated) <= 1e-9 * estimated, (reported, estimated)
+    print(f"timing: qpu_access_time {reported:.1f} us, as estimate_qpu_access_time says")
 
     # Five concurrent problems go out as one batch and all come back.
     futures = [solver.sample_ising(h, J, num_reads=5, answer_mode="raw") for _ in range(5)]
