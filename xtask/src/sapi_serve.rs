@@ -27,6 +27,19 @@ pub struct Args {
     /// Write the endpoint to this file once the server listens.
     #[arg(long)]
     endpoint_file: Option<std::path::PathBuf>,
+    /// Arm a fault (repeatable): `route=ROUTE,kind=KIND,count=N` and the kind's fields, e.g.
+    /// `route=submit,kind=server-error,status=503,retry_after_s=2,count=3`. Routes: submit,
+    /// poll, answer, list, solvers, cancel; kinds: rate-limited (retry_after_s),
+    /// server-error (status, retry_after_s), client-error (status), truncated-body,
+    /// malformed-body, drop-after-accept, fail-problem (message), slow-anneal (delay_s),
+    /// never-complete. At run time: `POST /control/faults` with the JSON form, `GET` lists
+    /// them with their counts left, `DELETE` clears; `GET /control/requests` is the request log.
+    #[arg(long = "fault", value_name = "FAULT", value_parser = parse_fault)]
+    faults: Vec<dwave_client::server::ArmedFault>,
+}
+
+fn parse_fault(text: &str) -> Result<dwave_client::server::ArmedFault, String> {
+    dwave_client::server::ArmedFault::parse(text)
 }
 
 /// Serves until the process is stopped.
@@ -60,6 +73,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     config.port = args.port;
     config.token = args.token.clone();
     let server = BackgroundSapi::start(config)?;
+    for fault in &args.faults {
+        server.arm(fault.clone());
+    }
     println!("SAPI endpoint: {}", server.endpoint());
     std::io::stdout().flush()?;
     if let Some(path) = &args.endpoint_file {

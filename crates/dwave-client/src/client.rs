@@ -653,6 +653,8 @@ impl Client {
             request = request.query(query);
         }
         if let Some(body) = body {
+            // Every body is JSON (problems, ids to cancel), as SAPI requires it to say.
+            request = request.header("Content-Type", "application/json");
             if *method == Method::POST && self.config.compress {
                 request = request.header("Content-Encoding", "deflate");
             }

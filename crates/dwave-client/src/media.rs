@@ -19,6 +19,14 @@ pub const SOLVER: MediaType = v3("application/vnd.dwave.sapi.solver-definition+j
 pub const PROBLEMS: MediaType = v3("application/vnd.dwave.sapi.problems+json");
 /// `GET problems/{id}/`.
 pub const PROBLEM: MediaType = v3("application/vnd.dwave.sapi.problem+json");
+/// `GET problems/{id}/info`.
+pub const PROBLEM_INFO: MediaType = v3("application/vnd.dwave.sapi.problem-data+json");
+/// `GET problems/{id}/messages`.
+pub const PROBLEM_MESSAGES: MediaType = MediaType {
+    essence: "application/vnd.dwave.sapi.problem-message+json",
+    min: (2, 1),
+    below_major: 4,
+};
 /// `GET problems/{id}/answer`.
 pub const ANSWER: MediaType = MediaType {
     essence: "application/vnd.dwave.sapi.problem-answer+json",

@@ -88,11 +88,25 @@ async fn faults_that_the_client_rides_out() {
         ),
         (
             "poll 503 x2 (no Retry-After)",
-            vec![armed(Route::Poll, Fault::ServerError { status: 503 }, 2)],
+            vec![armed(
+                Route::Poll,
+                Fault::ServerError {
+                    status: 503,
+                    retry_after_s: None,
+                },
+                2,
+            )],
         ),
         (
             "poll 500",
-            vec![armed(Route::Poll, Fault::ServerError { status: 500 }, 1)],
+            vec![armed(
+                Route::Poll,
+                Fault::ServerError {
+                    status: 500,
+                    retry_after_s: None,
+                },
+                1,
+            )],
         ),
         (
             "slow anneal past poll timeout",
@@ -174,14 +188,28 @@ async fn faults_that_fail_with_a_typed_error() {
         ),
         (
             "submit 500",
-            vec![armed(Route::Submit, Fault::ServerError { status: 500 }, 1)],
+            vec![armed(
+                Route::Submit,
+                Fault::ServerError {
+                    status: 500,
+                    retry_after_s: None,
+                },
+                1,
+            )],
             None,
             |e| matches!(e, ClientError::Api { status: 500, .. }),
             0,
         ),
         (
             "answer 500",
-            vec![armed(Route::Answer, Fault::ServerError { status: 500 }, 1)],
+            vec![armed(
+                Route::Answer,
+                Fault::ServerError {
+                    status: 500,
+                    retry_after_s: None,
+                },
+                1,
+            )],
             None,
             |e| matches!(e, ClientError::Api { status: 500, .. }),
             1,

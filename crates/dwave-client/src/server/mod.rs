@@ -34,7 +34,7 @@ use tokio::sync::{mpsc, oneshot};
 use crate::solver::{SolverDescription, SolverIdentity, SolverVersion};
 
 pub use faults::{ArmedFault, Fault, Route};
-pub use state::Lifecycle;
+pub use state::{Lifecycle, LoggedRequest};
 
 /// What can go wrong starting a server.
 #[derive(Debug, Error)]
@@ -253,9 +253,18 @@ pub(crate) struct Shared {
     pub received: Mutex<HashMap<String, u32>>,
     /// Problem-submission POSTs whose body parsed (each may carry several problems).
     pub submissions: AtomicU64,
+    /// Every request answered, oldest first (at most `state::LOG_CAPACITY`).
+    pub log: Mutex<std::collections::VecDeque<state::LoggedRequest>>,
 }
 
 impl Shared {
+    fn requests(&self) -> Vec<state::LoggedRequest> {
+        self.log
+            .lock()
+            .map(|l| l.iter().cloned().collect())
+            .unwrap_or_default()
+    }
+
     fn received(&self) -> HashMap<String, u32> {
         self.received.lock().map(|r| r.clone()).unwrap_or_default()
     }
@@ -301,6 +310,7 @@ impl LocalSapi {
             next_seed: AtomicU64::new(config.seed),
             received: Mutex::new(HashMap::new()),
             submissions: AtomicU64::new(0),
+            log: Mutex::new(std::collections::VecDeque::new()),
         });
         let jobs = Arc::new(tokio::sync::Mutex::new(jobs));
         for _ in 0..workers {
@@ -342,6 +352,11 @@ impl LocalSapi {
     /// Arms a fault.
     pub fn arm(&self, fault: ArmedFault) {
         self.shared.faults.arm(fault);
+    }
+
+    /// Every request answered so far, oldest first (what `GET /control/requests` serves).
+    pub fn requests(&self) -> Vec<LoggedRequest> {
+        self.shared.requests()
     }
 
     /// How many problems were accepted, by label (problems without a label under `""`).

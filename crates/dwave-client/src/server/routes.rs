@@ -38,8 +38,177 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
         .route("/sapi/v2/problems/{id}/", get(get_problem))
         .route("/sapi/v2/problems/{id}", get(get_problem))
         .route("/sapi/v2/problems/{id}/answer", get(get_answer))
+        .route("/sapi/v2/problems/{id}/answer/", get(get_answer))
+        .route("/sapi/v2/problems/{id}/info", get(get_info))
+        .route("/sapi/v2/problems/{id}/info/", get(get_info))
+        .route("/sapi/v2/problems/{id}/messages", get(get_messages))
+        .route("/sapi/v2/problems/{id}/messages/", get(get_messages))
         .route("/metadata/v1/regions/", get(regions))
+        .route(
+            "/control/faults",
+            get(list_faults).post(arm_faults).delete(clear_faults),
+        )
+        .route("/control/requests", get(list_requests))
+        .fallback(|| async { error(StatusCode::NOT_FOUND, "No such route") })
+        .method_not_allowed_fallback(|| async {
+            error(
+                StatusCode::METHOD_NOT_ALLOWED,
+                "Method not allowed on this route",
+            )
+        })
+        .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
+        .layer(axum::middleware::from_fn_with_state(
+            Arc::clone(&shared),
+            log_request,
+        ))
         .with_state(shared)
+}
+
+/// The most bytes a request body may have as sent (compressed or not): 64 MiB. SAPI's own limit
+/// is documented nowhere we found (its spec, dwave-cloud-client 0.14.8); this is several times
+/// the official client's largest batch (20 full Advantage problems, about 0.5 MB each).
+pub(crate) const MAX_BODY: usize = 64 << 20;
+
+/// Keeps every answered request in the log: method, path with query, status, time (never a
+/// header, so never the token).
+async fn log_request(
+    State(shared): App,
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let method = request.method().to_string();
+    let path = request.uri().path_and_query().map_or_else(
+        || request.uri().path().to_owned(),
+        |p| p.as_str().to_owned(),
+    );
+    let response = next.run(request).await;
+    let entry = super::state::LoggedRequest {
+        method,
+        path,
+        status: response.status().as_u16(),
+        at: now_iso8601(),
+    };
+    if let Ok(mut log) = shared.log.lock() {
+        if log.len() == super::state::LOG_CAPACITY {
+            log.pop_front();
+        }
+        log.push_back(entry);
+    }
+    response
+}
+
+/// The request body, or SAPI's JSON error for one too large (413) or unreadable (400).
+fn body_or_error(
+    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
+) -> Result<Bytes, Response> {
+    body.map_err(|e| {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            error(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                &format!("request body larger than {} MiB", MAX_BODY >> 20),
+            )
+        } else {
+            error(e.status(), &format!("request body: {}", e.body_text()))
+        }
+    })
+}
+
+/// A body's `Content-Type`, where it has one, must be JSON (`application/json`, parameters
+/// allowed); 415 otherwise. A missing one is taken as JSON: D-Wave's own client (0.14.8) sends
+/// its problem submissions without one, so SAPI must accept that.
+fn json_content_type(headers: &HeaderMap) -> Result<(), Response> {
+    let Some(value) = headers.get(header::CONTENT_TYPE) else {
+        return Ok(());
+    };
+    let content_type = value.to_str().unwrap_or("(not text)");
+    let essence = content_type.split(';').next().unwrap_or("").trim();
+    if essence.eq_ignore_ascii_case("application/json") {
+        Ok(())
+    } else {
+        Err(error(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            &format!("Content-Type {content_type}: expected application/json"),
+        ))
+    }
+}
+
+/// A control answer: plain `application/json`.
+fn plain_json(value: &Value) -> Response {
+    (
+        StatusCode::OK,
+        [(header::CONTENT_TYPE, "application/json")],
+        value.to_string(),
+    )
+        .into_response()
+}
+
+/// `GET /control/faults`: what is armed, with the requests each has left.
+async fn list_faults(State(shared): App, headers: HeaderMap) -> Response {
+    if let Err(r) = authorised(&shared, &headers) {
+        return r;
+    }
+    plain_json(&json!(shared.faults.armed()))
+}
+
+/// `POST /control/faults`: arms one fault (`{"route", "fault": {"kind", ...}, "count"}`) or a
+/// list of them; answers what is armed then.
+async fn arm_faults(
+    State(shared): App,
+    headers: HeaderMap,
+    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
+    if let Err(r) = authorised(&shared, &headers).and_then(|()| json_content_type(&headers)) {
+        return r;
+    }
+    let body = match body_or_error(body) {
+        Ok(b) => b,
+        Err(r) => return r,
+    };
+    let value: Value = match serde_json::from_slice(&body) {
+        Ok(v) => v,
+        Err(e) => return error(StatusCode::BAD_REQUEST, &format!("body is not JSON: {e}")),
+    };
+    let list = match value {
+        Value::Array(items) => items,
+        one => vec![one],
+    };
+    let mut armed = Vec::with_capacity(list.len());
+    for item in list {
+        match super::ArmedFault::from_json(item) {
+            Ok(fault) => armed.push(fault),
+            Err(e) => return error(StatusCode::BAD_REQUEST, &format!("not a fault: {e}")),
+        }
+    }
+    for fault in armed {
+        shared.faults.arm(fault);
+    }
+    plain_json(&json!(shared.faults.armed()))
+}
+
+/// `DELETE /control/faults`: disarms everything.
+async fn clear_faults(State(shared): App, headers: HeaderMap) -> Response {
+    if let Err(r) = authorised(&shared, &headers) {
+        return r;
+    }
+    shared.faults.clear();
+    plain_json(&json!([]))
+}
+
+/// `GET /control/requests[?since=N]`: the request log from entry N (0: all).
+async fn list_requests(
+    State(shared): App,
+    headers: HeaderMap,
+    Query(query): Query<HashMap<String, String>>,
+) -> Response {
+    if let Err(r) = authorised(&shared, &headers) {
+        return r;
+    }
+    let since = query
+        .get("since")
+        .and_then(|s| s.parse::<usize>().ok())
+        .unwrap_or(0);
+    let log: Vec<_> = shared.requests().into_iter().skip(since).collect();
+    plain_json(&json!(log))
 }
 
 /// SAPI's error body.
@@ -76,9 +245,22 @@ fn refuse(fault: &Option<Fault>) -> Option<Response> {
             }
             Some(response)
         }
-        Some(Fault::ServerError { status }) => Some(error(
-            StatusCode::from_u16(*status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR),
-            "Internal server error (injected)",
+        Some(Fault::ServerError {
+            status,
+            retry_after_s,
+        }) => {
+            let mut response = error(
+                StatusCode::from_u16(*status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR),
+                "Internal server error (injected)",
+            );
+            if let Some(value) = retry_after_s.and_then(|s| s.to_string().parse().ok()) {
+                response.headers_mut().insert(header::RETRY_AFTER, value);
+            }
+            Some(response)
+        }
+        Some(Fault::ClientError { status }) => Some(error(
+            StatusCode::from_u16(*status).unwrap_or(StatusCode::BAD_REQUEST),
+            "Bad request (injected)",
         )),
         _ => None,
     }
@@ -194,9 +376,17 @@ fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, Response> {
     }
 }
 
-async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
+async fn post_problems(
+    State(shared): App,
+    headers: HeaderMap,
+    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
     let fault = match guarded(&shared, &headers, Route::Submit) {
         Ok(f) => f,
+        Err(r) => return r,
+    };
+    let body = match json_content_type(&headers).and_then(|()| body_or_error(body)) {
+        Ok(b) => b,
         Err(r) => return r,
     };
     let jobs: Vec<Value> = match inflate(&headers, &body).and_then(|b| {
@@ -247,10 +437,16 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
         .iter()
         .find(|s| s.description.name() == name)
         .ok_or_else(|| format!("Solver {name:?} not found"))?;
+    let label = match &job["label"] {
+        Value::Null => None,
+        Value::String(l) => Some(l.clone()),
+        other => return Err(format!("label {other}: not a string")),
+    };
     let problem_type = match job["type"].as_str() {
         Some("ising") => ProblemType::Ising,
         Some("qubo") => ProblemType::Qubo,
-        other => return Err(format!("unsupported problem type {other:?}")),
+        Some(other) => return Err(format!("unsupported problem type {other:?}")),
+        None => return Err(format!("problem type {}: not a string", job["type"])),
     };
     let data: QpData = serde_json::from_value(job["data"].clone())
         .map_err(|e| format!("data is not a qp problem: {e}"))?;
@@ -272,6 +468,7 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
         Some(Fault::SlowAnneal { delay }) => (None, *delay),
         _ => (None, Duration::ZERO),
     };
+    let never_complete = matches!(fault, Some(Fault::NeverComplete));
     Ok(Record {
         id: format!(
             "{:08x}-sim-{:012x}",
@@ -280,7 +477,7 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
         ),
         solver: served.description.identity.clone(),
         problem_type,
-        label: job["label"].as_str().map(str::to_string),
+        label,
         submitted_on: now_iso8601(),
         solved_on: None,
         lifecycle: Lifecycle::Pending,
@@ -290,6 +487,8 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
         sampling,
         fail_with,
         delay,
+        never_complete,
+        params,
     })
 }
 
@@ -310,10 +509,11 @@ fn sampling(
             .ok_or_else(|| format!("num_reads = {v} is outside [1, 10000]"))?
             as usize,
     };
-    let histogram = match params.get("answer_mode").map(|v| v.as_str()) {
-        None | Some(Some("histogram")) => true,
-        Some(Some("raw")) => false,
-        Some(other) => return Err(format!("answer_mode {other:?} is not raw or histogram")),
+    let histogram = match params.get("answer_mode") {
+        None => true,
+        Some(Value::String(m)) if m == "histogram" => true,
+        Some(Value::String(m)) if m == "raw" => false,
+        Some(other) => return Err(format!("answer_mode {other} is not raw or histogram")),
     };
     let auto_scale = match params.get("auto_scale") {
         None => true,
@@ -409,11 +609,12 @@ async fn get_problems(
             let changed = shared.store.changed.notified();
             tokio::pin!(changed);
             changed.as_mut().enable();
+            // An unknown id is answered at once (its error), as a finished one is.
             let any_done = ids.iter().any(|id| {
                 shared
                     .store
                     .get(id)
-                    .is_some_and(|r| r.lifecycle.is_terminal())
+                    .is_none_or(|r| r.lifecycle.is_terminal())
             });
             if any_done || tokio::time::timeout_at(until, changed).await.is_err() {
                 break;
@@ -430,10 +631,19 @@ async fn get_problems(
     reply(media::PROBLEMS, &json!(statuses), &fault)
 }
 
-async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
-    if let Err(r) = authorised(&shared, &headers) {
-        return r;
-    }
+async fn delete_problems(
+    State(shared): App,
+    headers: HeaderMap,
+    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Cancel) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    let body = match body_or_error(body) {
+        Ok(b) => b,
+        Err(r) => return r,
+    };
     let ids: Vec<String> = match inflate(&headers, &body).and_then(|b| {
         serde_json::from_slice(&b).map_err(|e| {
             error(
@@ -459,7 +669,53 @@ async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) ->
             }
         })
         .collect();
-    reply(media::PROBLEMS, &json!(items), &None)
+    reply(media::PROBLEMS, &json!(items), &fault)
+}
+
+/// `GET problems/{id}/info`: the problem as submitted (its `qp` data, type, parameters) and its
+/// metadata, with the answer once there is one.
+async fn get_info(State(shared): App, headers: HeaderMap, Path(id): Path<String>) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Answer) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    let Some(record) = shared.store.get(&id) else {
+        return error(StatusCode::NOT_FOUND, &format!("Problem {id} not found"));
+    };
+    let served = shared
+        .solvers
+        .iter()
+        .find(|s| s.description.identity == record.solver);
+    let data = served.and_then(|s| {
+        let p = &s.description.properties;
+        crate::codec::encode_problem(&record.problem, &p.qubits, &p.couplers).ok()
+    });
+    let mut metadata = record.status(false);
+    if let Value::Object(m) = &mut metadata {
+        m.remove("id");
+        m.insert("submitted_by".into(), json!("local-user"));
+        m.insert("messages".into(), json!([]));
+    }
+    let info = json!({
+        "id": record.id,
+        "data": data,
+        "params": record.params,
+        "metadata": metadata,
+        "answer": record.answer,
+    });
+    reply(media::PROBLEM_INFO, &info, &fault)
+}
+
+/// `GET problems/{id}/messages`: the problem's messages (none are ever raised here).
+async fn get_messages(State(shared): App, headers: HeaderMap, Path(id): Path<String>) -> Response {
+    let fault = match guarded(&shared, &headers, Route::Answer) {
+        Ok(f) => f,
+        Err(r) => return r,
+    };
+    match shared.store.get(&id) {
+        Some(_) => reply(media::PROBLEM_MESSAGES, &json!([]), &fault),
+        None => error(StatusCode::NOT_FOUND, &format!("Problem {id} not found")),
+    }
 }
 
 async fn get_problem(State(shared): App, headers: HeaderMap, Path(id): Path<String>) -> Response {
@@ -485,6 +741,26 @@ async fn get_answer(State(shared): App, headers: HeaderMap, Path(id): Path<Strin
     }
 }
 
+/// Waits `delay`, or less if the problem is cancelled (or gone) meanwhile; true if it was not.
+async fn wait_unless_cancelled(shared: &Shared, id: &str, delay: Duration) -> bool {
+    let until = tokio::time::Instant::now() + delay;
+    loop {
+        let changed = shared.store.changed.notified();
+        tokio::pin!(changed);
+        changed.as_mut().enable();
+        if shared
+            .store
+            .get(id)
+            .is_none_or(|r| r.lifecycle == Lifecycle::Cancelled)
+        {
+            return false;
+        }
+        if tokio::time::timeout_at(until, changed).await.is_err() {
+            return true;
+        }
+    }
+}
+
 /// A worker of the job queue: problems are taken in submission order; with one worker (the
 /// default, like a QPU) they are annealed one at a time.
 pub(crate) async fn work(shared: Arc<Shared>, jobs: Arc<Mutex<mpsc::UnboundedReceiver<String>>>) {
@@ -497,8 +773,16 @@ pub(crate) async fn work(shared: Arc<Shared>, jobs: Arc<Mutex<mpsc::UnboundedRec
         let Some(record) = shared.store.get(&id) else {
             continue;
         };
-        if !record.delay.is_zero() {
-            tokio::time::sleep(record.delay).await;
+        if !record.delay.is_zero() && !wait_unless_cancelled(&shared, &id, record.delay).await {
+            continue; // cancelled meanwhile: the worker is free at once
+        }
+        if record.never_complete {
+            shared.store.update(&id, |r| {
+                if r.lifecycle == Lifecycle::Pending {
+                    r.lifecycle = Lifecycle::InProgress;
+                }
+            });
+            continue;
         }
         let started = shared.store.update(&id, |r| {
             if r.lifecycle == Lifecycle::Pending {

@@ -64,7 +64,27 @@ pub(crate) struct Record {
     pub sampling: Sampling,
     pub fail_with: Option<String>,
     pub delay: Duration,
+    /// Goes IN_PROGRESS and stays there until cancelled (the `NeverComplete` fault).
+    pub never_complete: bool,
+    /// The sampling parameters as submitted.
+    pub params: std::collections::BTreeMap<String, Value>,
 }
+
+/// One request as the server's log keeps it (`GET /control/requests`): no header, so no token.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LoggedRequest {
+    /// `GET`, `POST`, ...
+    pub method: String,
+    /// The path and query.
+    pub path: String,
+    /// The answer's status.
+    pub status: u16,
+    /// When it was answered (ISO 8601).
+    pub at: String,
+}
+
+/// The most requests the log keeps (the oldest go first).
+pub(crate) const LOG_CAPACITY: usize = 100_000;
 
 impl Record {
     /// The status object; with the answer when asked and COMPLETED.

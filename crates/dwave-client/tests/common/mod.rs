@@ -24,3 +24,12 @@ pub fn client(server: &LocalSapi) -> Client {
     config.poll_wait = std::time::Duration::from_secs(1);
     Client::new(config).unwrap()
 }
+
+/// A client of the server at `base` (`http://127.0.0.1:PORT`) with short timeouts.
+pub fn client_of(base: &str) -> Client {
+    let mut config =
+        ClientConfig::with_endpoint(&format!("{base}/sapi/v2/"), ApiToken::new(TOKEN)).unwrap();
+    config.request_timeout = std::time::Duration::from_secs(5);
+    config.poll_wait = std::time::Duration::from_secs(1);
+    Client::new(config).unwrap()
+}
