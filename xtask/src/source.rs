@@ -111,3 +111,62 @@ impl SampleSource {
         })
     }
 }
+
+/// The summary's QPU-time section from every run's `(algorithm, training s, evaluation s)` of
+/// reported QPU access time: per algorithm the total and the mean per run; empty when no run
+/// reported any (the built-in annealer reports none).
+pub fn qpu_time_section(runs: impl Iterator<Item = (String, f64, f64)>) -> String {
+    let mut by_algorithm: std::collections::BTreeMap<String, (usize, f64, f64)> =
+        std::collections::BTreeMap::new();
+    for (algorithm, training, evaluation) in runs {
+        let entry = by_algorithm.entry(algorithm).or_default();
+        entry.0 += 1;
+        entry.1 += training;
+        entry.2 += evaluation;
+    }
+    let (training, evaluation): (f64, f64) = by_algorithm
+        .values()
+        .fold((0.0, 0.0), |(t, e), v| (t + v.1, e + v.2));
+    if training + evaluation == 0.0 {
+        return String::new();
+    }
+    let mut text = format!(
+        "\n## QPU access time\n\nAs the sampler reported it (SAPI's `qpu_access_time`: a QPU's \
+         bill, or the local server's timing model): {:.1} s in all, {:.1} s in training and {:.1} s \
+         in evaluations.\n\n| algorithm | runs | training, s | evaluation, s | per run, s |\n|---|---:|---:|---:|---:|\n",
+        training + evaluation,
+        training,
+        evaluation
+    );
+    for (algorithm, (runs, t, e)) in by_algorithm.iter().filter(|(_, v)| v.1 + v.2 > 0.0) {
+        text.push_str(&format!(
+            "| {algorithm} | {runs} | {t:.2} | {e:.2} | {:.3} |\n",
+            (t + e) / *runs as f64
+        ));
+    }
+    text
+}
+
+#[cfg(test)]
+mod qpu_tests {
+    #[test]
+    fn the_qpu_section_totals_by_algorithm_and_is_absent_without_qpu_time() {
+        let none = [("ferl".to_owned(), 0.0, 0.0), ("dqn".to_owned(), 0.0, 0.0)];
+        assert_eq!(super::qpu_time_section(none.into_iter()), "");
+        let runs = [
+            ("ferl".to_owned(), 1.5, 0.5),
+            ("ferl".to_owned(), 2.5, 0.5),
+            ("dqn".to_owned(), 0.0, 0.0),
+        ];
+        let text = super::qpu_time_section(runs.into_iter());
+        assert!(
+            text.contains("5.0 s in all, 4.0 s in training and 1.0 s in evaluations"),
+            "{text}"
+        );
+        assert!(
+            text.contains("| ferl | 2 | 4.00 | 1.00 | 2.500 |"),
+            "{text}"
+        );
+        assert!(!text.contains("| dqn |"), "{text}");
+    }
+}

@@ -17,6 +17,8 @@ pub struct CountingSampler<'a> {
     inner: &'a dyn Sampler,
     calls: AtomicUsize,
     nanos: AtomicU64,
+    /// The `qpu_access_time` the sample sets reported, us.
+    qpu_us: std::sync::Mutex<f64>,
 }
 
 impl<'a> CountingSampler<'a> {
@@ -26,6 +28,25 @@ impl<'a> CountingSampler<'a> {
             inner,
             calls: AtomicUsize::new(0),
             nanos: AtomicU64::new(0),
+            qpu_us: std::sync::Mutex::new(0.0),
+        }
+    }
+
+    /// The QPU access time the sampler reported so far (SAPI's `qpu_access_time` of every
+    /// sample set; 0 for samplers that report none), s.
+    pub fn qpu_access_seconds(&self) -> f64 {
+        self.qpu_us.lock().map_or(0.0, |us| *us * 1e-6)
+    }
+
+    /// Adds the QPU access time of `sets`.
+    fn account<'s>(&self, sets: impl Iterator<Item = &'s SampleSet>) {
+        let us: f64 = sets
+            .filter_map(|set| set.info().timing_us.get("qpu_access_time"))
+            .sum();
+        if us != 0.0
+            && let Ok(mut total) = self.qpu_us.lock()
+        {
+            *total += us;
         }
     }
 
@@ -51,14 +72,18 @@ impl<'a> CountingSampler<'a> {
 
 impl Sampler for CountingSampler<'_> {
     fn sample(&self, problem: &Ising, seed: u64) -> std::result::Result<SampleSet, SamplerError> {
-        self.timed(1, || self.inner.sample(problem, seed))
+        let set = self.timed(1, || self.inner.sample(problem, seed))?;
+        self.account(std::iter::once(&set));
+        Ok(set)
     }
 
     fn sample_batch(
         &self,
         problems: &[(&Ising, u64)],
     ) -> std::result::Result<Vec<SampleSet>, SamplerError> {
-        self.timed(problems.len(), || self.inner.sample_batch(problems))
+        let sets = self.timed(problems.len(), || self.inner.sample_batch(problems))?;
+        self.account(sets.iter());
+        Ok(sets)
     }
 }
 
@@ -73,6 +98,9 @@ pub struct TrainingLog {
     pub anneals: usize,
     /// Wall time spent in the sampler by training, s.
     pub sampler_seconds: f64,
+    /// QPU access time reported for training's sample sets (a QPU, or the local SAPI server's
+    /// timing model; 0 for the built-in annealer), s.
+    pub qpu_access_seconds: f64,
 }
 
 /// The training loop of every agent: one environment step at a time, a reset whenever an
@@ -133,6 +161,7 @@ impl<'a> Trainer<'a> {
         if let Some(s) = &self.training {
             log.anneals = s.calls();
             log.sampler_seconds = s.seconds();
+            log.qpu_access_seconds = s.qpu_access_seconds();
         }
         log
     }
@@ -140,6 +169,13 @@ impl<'a> Trainer<'a> {
     /// Anneals made by evaluations (through [`policy`](Self::policy)) so far.
     pub fn evaluation_anneals(&self) -> usize {
         self.evaluation.as_ref().map_or(0, CountingSampler::calls)
+    }
+
+    /// QPU access time reported for evaluations' sample sets so far, s.
+    pub fn evaluation_qpu_access_seconds(&self) -> f64 {
+        self.evaluation
+            .as_ref()
+            .map_or(0.0, CountingSampler::qpu_access_seconds)
     }
 
     /// Trains until `until` steps have been taken in all (a no-op if already there); `until`

@@ -339,6 +339,13 @@ pub struct RunResult {
     /// Wall time in the sampler during training, s.
     #[serde(default)]
     pub sampler_seconds: f64,
+    /// QPU access time the sampler reported during training (a QPU, or the local SAPI
+    /// server's timing model; 0 for the built-in annealer), s.
+    #[serde(default)]
+    pub qpu_training_seconds: f64,
+    /// The same during the optimality evaluation, s.
+    #[serde(default)]
+    pub qpu_evaluation_seconds: f64,
     /// Wall time of training and evaluation, s.
     pub seconds: f64,
 }
@@ -418,7 +425,7 @@ impl<'c> StudyA<'c> {
         key: &RunKey,
         run: &FerlRun,
         rng: &mut rand_xoshiro::Xoshiro256PlusPlus,
-    ) -> anyhow::Result<((f64, f64), TrainingLog)> {
+    ) -> anyhow::Result<((f64, f64), TrainingLog, f64)> {
         let FerlRun { setup, source } = run;
         let sampler = source.sampler()?;
         let sampler = sampler.as_ref();
@@ -438,7 +445,7 @@ impl<'c> StudyA<'c> {
         let mut policy = trainer.policy(&mut agent, rng);
         let point = (setup.ferl.discount, terminals);
         let metrics = optimality(self.config, &setup.tt24, point, |s| Ok(policy.discrete(s)?))?;
-        Ok((metrics, log))
+        Ok((metrics, log, trainer.evaluation_qpu_access_seconds()))
     }
 
     /// Trains and scores one DQN agent.
@@ -514,10 +521,14 @@ impl crate::runner::Study for StudyA<'_> {
     fn run(&self, key: &RunKey, seed: u64) -> anyhow::Result<RunResult> {
         let start = Instant::now();
         let mut rng = agent_rng(seed, 0);
-        let ((optimality, return_optimality), log) = match self.ferl.get(&key.algorithm) {
-            Some(ferl) => self.ferl_run(key, ferl, &mut rng)?,
-            None => self.dqn_run(key, &mut rng)?,
-        };
+        let ((optimality, return_optimality), log, qpu_evaluation_seconds) =
+            match self.ferl.get(&key.algorithm) {
+                Some(ferl) => self.ferl_run(key, ferl, &mut rng)?,
+                None => {
+                    let (metrics, log) = self.dqn_run(key, &mut rng)?;
+                    (metrics, log, 0.0)
+                }
+            };
         Ok(RunResult {
             key: key.clone(),
             optimality,
@@ -525,6 +536,8 @@ impl crate::runner::Study for StudyA<'_> {
             episodes: log.episodes,
             anneals: log.anneals,
             sampler_seconds: log.sampler_seconds,
+            qpu_training_seconds: log.qpu_access_seconds,
+            qpu_evaluation_seconds,
             seconds: start.elapsed().as_secs_f64(),
         })
     }
@@ -540,7 +553,15 @@ impl crate::runner::Study for StudyA<'_> {
     fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
         let config = self.config;
         let summary = summarise(config, results);
-        crate::runner::write_report(&out.join("summary.md"), &summary.markdown(config))?;
+        let qpu = results.iter().map(|r| {
+            (
+                r.key.algorithm.to_string(),
+                r.qpu_training_seconds,
+                r.qpu_evaluation_seconds,
+            )
+        });
+        let markdown = summary.markdown(config) + &crate::source::qpu_time_section(qpu);
+        crate::runner::write_report(&out.join("summary.md"), &markdown)?;
         crate::runner::write_report(
             &out.join("summary.json"),
             &serde_json::to_string_pretty(&summary)?,
@@ -894,6 +915,26 @@ mod tests {
             (b.optimality, b.episodes, b.anneals)
         );
         assert!(a.anneals > 0);
+        // QPU time: none from the annealer; through SAPI, what the server's timing model bills
+        // every anneal: its programming time (15.07 ms) plus num_reads reads, each at most
+        // 20 us annealing + the longest readout (10^2.3716 us) + 20.54 us delay.
+        assert_eq!(
+            (a.qpu_training_seconds, a.qpu_evaluation_seconds),
+            (0.0, 0.0)
+        );
+        let model = dwave_client::timing::ProblemTimingData::advantage_4_1();
+        let programming =
+            (model.typical_programming_time + model.default_programming_thermalization) * 1e-6;
+        let reads = (config.annealer.num_reads * config.annealer.replicas) as f64;
+        let per_read_max = (20.0 + 10f64.powf(2.371_622) + 20.54) * 1e-6;
+        let n = b.anneals as f64;
+        assert!(
+            b.qpu_training_seconds >= n * programming
+                && b.qpu_training_seconds <= n * (programming + reads * per_read_max),
+            "{} s for {n} anneals",
+            b.qpu_training_seconds
+        );
+        assert!(b.qpu_evaluation_seconds >= programming);
         // One line of config switches a study over.
         let text = std::fs::read_to_string(
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),

@@ -137,6 +137,10 @@ pub struct RunResult {
     pub sampler_calls: usize,
     /// Wall time in the sampler during training, s.
     pub sampler_seconds: f64,
+    /// QPU access time the critic's sampler reported during training (a QPU, or the local
+    /// SAPI server's timing model; 0 for the built-in annealer; evaluations anneal nothing), s.
+    #[serde(default)]
+    pub qpu_access_seconds: f64,
     /// Wall time of training and evaluation, s.
     pub seconds: f64,
     /// The same actor on each `[[real]]` line, in order.
@@ -464,6 +468,7 @@ impl crate::runner::Study for StudyB<'_> {
             updates,
             sampler_calls: log.anneals,
             sampler_seconds: log.sampler_seconds,
+            qpu_access_seconds: log.qpu_access_seconds,
             seconds: start.elapsed().as_secs_f64(),
         })
     }
@@ -485,7 +490,11 @@ impl crate::runner::Study for StudyB<'_> {
     fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
         let svd = self.svd_reference()?;
         let summary = summary::summarise(self.config, results, svd);
-        crate::runner::write_report(&out.join("summary.md"), &summary.markdown(self.config))?;
+        let qpu = results
+            .iter()
+            .map(|r| (r.key.algorithm.to_string(), r.qpu_access_seconds, 0.0));
+        let markdown = summary.markdown(self.config) + &crate::source::qpu_time_section(qpu);
+        crate::runner::write_report(&out.join("summary.md"), &markdown)?;
         crate::runner::write_report(
             &out.join("summary.json"),
             &serde_json::to_string_pretty(&summary)?,
@@ -702,6 +711,13 @@ pub(crate) mod tests {
             (&b.evaluation, b.sampler_calls, b.updates)
         );
         assert!(a.sampler_calls > 0);
+        // QPU time: none from the annealer; through SAPI at least the timing model's
+        // programming time (15.07 ms) per anneal.
+        assert_eq!(a.qpu_access_seconds, 0.0);
+        let model = dwave_client::timing::ProblemTimingData::advantage_4_1();
+        let programming =
+            (model.typical_programming_time + model.default_programming_thermalization) * 1e-6;
+        assert!(b.qpu_access_seconds >= b.sampler_calls as f64 * programming);
     }
 
     #[test]
