@@ -3,13 +3,17 @@
 Run by .ci/run (with numpy, which the client needs for estimate_qpu_access_time):
 `python official_client.py ENDPOINT TOKEN`. Lists the solvers, samples an
 Ising problem in raw and histogram mode and checks the answers against brute force, sends a
-batch of five, checks the answers' timing against the client's estimate_qpu_access_time, and
-expects the official exceptions for an unknown solver and a wrong token.
+batch of five, checks the answers' timing against the client's estimate_qpu_access_time, drives
+the client through four faults armed at run time (/control/faults), and expects the official
+exceptions for an unknown solver and a wrong token.
 Exits non-zero on any failure.
 """
 
 import itertools
+import json
 import sys
+import time
+import urllib.request
 
 from dwave.cloud import Client
 from dwave.cloud.exceptions import SolverAuthenticationError, SolverNotFoundError
@@ -27,6 +31,62 @@ def energy(sample):
 
 
 ground = min(energy(dict(zip(range(8), s))) for s in itertools.product((-1, 1), repeat=8))
+
+def control(method, path, body=None):
+    """The local server's control endpoint (faults, request log), with the token."""
+    base = endpoint.split("/sapi/v2/")[0]
+    data = None if body is None else json.dumps(body).encode()
+    request = urllib.request.Request(base + path, data=data, method=method,
+                                     headers={"X-Auth-Token": token, "Content-Type": "application/json"})
+    with urllib.request.urlopen(request, timeout=10) as answer:
+        return json.loads(answer.read())
+
+
+def faults_checked(client, solver):
+    """The official client through faults armed at run time."""
+    start = len(control("GET", "/control/requests"))
+    # 1. Two 503s with Retry-After on the solver list: urllib3 waits and retries; the third works.
+    control("POST", "/control/faults", {"route": "solvers", "count": 2,
+                                        "fault": {"kind": "server-error", "status": 503, "retry_after_s": 1}})
+    assert client.get_solvers(refresh=True), "no solvers after the retries"
+    statuses = [r["status"] for r in control("GET", "/control/requests")[start:]
+                if r["path"].startswith("/sapi/v2/solvers/remote/")]
+    assert statuses[:3] == [503, 503, 200], statuses
+    print("fault 1, 503 + Retry-After twice on solvers: retried, then answered")
+    # 2. A problem that fails on the QPU: the official client raises its failure.
+    control("POST", "/control/faults", {"route": "submit", "count": 1,
+                                        "fault": {"kind": "fail-problem", "message": "injected QPU failure"}})
+    try:
+        solver.sample_ising(h, J, num_reads=5).result()
+        raise AssertionError("a failed problem gave a result")
+    except AssertionError:
+        raise
+    except Exception as e:
+        assert "injected QPU failure" in str(e), repr(e)
+        print(f"fault 2, a failing problem: {type(e).__name__}")
+    # 3. A 429 with Retry-After on a status poll: retried.
+    control("POST", "/control/faults", {"route": "poll", "count": 1,
+                                        "fault": {"kind": "rate-limited", "retry_after_s": 1}})
+    assert len(solver.sample_ising(h, J, num_reads=5, answer_mode="raw").samples) == 5
+    print("fault 3, 429 + Retry-After on a poll: retried, then answered")
+    # 4. A problem that never completes, cancelled by the client: CANCELLED on the server.
+    control("POST", "/control/faults", {"route": "submit", "count": 1, "fault": {"kind": "never-complete"}})
+    future = solver.sample_ising(h, J, num_reads=5, label="ci-stuck")
+    for _ in range(100):
+        if future.id is not None:
+            break
+        time.sleep(0.05)
+    future.cancel()
+    status = None
+    for _ in range(100):
+        status = control("GET", f"/sapi/v2/problems/?id={future.id}")[0]["status"]
+        if status == "CANCELLED":
+            break
+        time.sleep(0.05)
+    assert status == "CANCELLED", status
+    print("fault 4, a problem that never completes: cancelled")
+    assert control("GET", "/control/faults") == [], "faults left armed"
+
 
 with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
     names = sorted(s.name for s in client.get_solvers())
@@ -66,6 +126,8 @@ with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
     futures = [solver.sample_ising(h, J, num_reads=5, answer_mode="raw") for _ in range(5)]
     assert all(len(f.samples) == 5 for f in futures)
     print("batch of 5: ok")
+
+    faults_checked(client, solver)
 
     try:
         client.get_solver(name="no_such_solver")
