@@ -7,7 +7,7 @@ use std::ops::Range;
 
 use anyhow::{Context, bail};
 
-use crate::runner::{Study as _, run_in_memory};
+use crate::runner::run_in_memory;
 
 /// A study as a search sees it.
 pub trait Objective: Sync {
@@ -61,6 +61,24 @@ fn run_means(per_run: Vec<Vec<f64>>, budgets: usize) -> anyhow::Result<Vec<f64>>
             Ok(scores.iter().sum::<f64>() / budgets as f64)
         })
         .collect()
+}
+
+/// Runs the jobs of `study` whose run index (`run_of`) is in `runs`, in memory, and gives each
+/// run its mean `score` over the budgets.
+fn study_scores<S: crate::runner::Study>(
+    study: &S,
+    runs: &Range<usize>,
+    run_of: impl Fn(&S::Key) -> usize,
+    score: impl Fn(&S::Outcome) -> (usize, f64),
+    budgets: usize,
+) -> anyhow::Result<Vec<f64>> {
+    let keys: Vec<S::Key> = study
+        .jobs()
+        .into_iter()
+        .filter(|k| runs.contains(&run_of(k)))
+        .collect();
+    let outcomes = run_in_memory(study, &keys)?;
+    run_means(by_run(runs, outcomes.iter().map(score)), budgets)
 }
 
 /// Groups `(run, score)` pairs by run into `runs`' order.
@@ -139,14 +157,8 @@ impl Objective for StudyA {
     fn scores(&self, table: &toml::Table, runs: Range<usize>) -> anyhow::Result<Vec<f64>> {
         let config = self.config(table, runs.end.max(1))?;
         let study = crate::study_a::StudyA::new(&config)?;
-        let keys: Vec<_> = study
-            .jobs()
-            .into_iter()
-            .filter(|k| runs.contains(&k.run))
-            .collect();
-        let outcomes = run_in_memory(&study, &keys)?;
-        let per_run = by_run(&runs, outcomes.iter().map(|o| (o.key.run, o.optimality)));
-        run_means(per_run, self.0.budgets.len())
+        let score = |o: &crate::study_a::RunResult| (o.key.run, o.optimality);
+        study_scores(&study, &runs, |k| k.run, score, self.0.budgets.len())
     }
 }
 
@@ -212,15 +224,7 @@ impl Objective for StudyB {
     fn scores(&self, table: &toml::Table, runs: Range<usize>) -> anyhow::Result<Vec<f64>> {
         let config = self.config(table, runs.end.max(1))?;
         let study = crate::study_b::StudyB::new(&config)?;
-        let keys: Vec<_> = study
-            .jobs()
-            .into_iter()
-            .filter(|k| runs.contains(&k.run))
-            .collect();
-        let outcomes = run_in_memory(&study, &keys)?;
-        let steps = outcomes
-            .iter()
-            .map(|o| (o.key.run, o.evaluation.mean_steps));
-        run_means(by_run(&runs, steps), self.0.budgets.len())
+        let score = |o: &crate::study_b::RunResult| (o.key.run, o.evaluation.mean_steps);
+        study_scores(&study, &runs, |k| k.run, score, self.0.budgets.len())
     }
 }

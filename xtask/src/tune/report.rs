@@ -247,16 +247,21 @@ fn show(value: &toml::Value) -> String {
     }
 }
 
+/// The parameter names joined by `separator`.
+fn joined(names: &[&String], separator: &str) -> String {
+    names
+        .iter()
+        .map(|s| s.as_str())
+        .collect::<Vec<_>>()
+        .join(separator)
+}
+
 /// Every trial, in number order.
 fn trials_table(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
     let names: Vec<&String> = search.tune.params.keys().collect();
     let mut md = format!(
         "## Trials\n\n| trial | status | score | +- | {} |\n|---|---|---|---|{}\n",
-        names
-            .iter()
-            .map(|s| s.as_str())
-            .collect::<Vec<_>>()
-            .join(" | "),
+        joined(&names, " | "),
         "---|".repeat(names.len())
     );
     for (n, t) in trials {
@@ -302,14 +307,7 @@ fn status_columns(t: &Trial) -> (String, String, String) {
 /// `trials.csv`: trial, status, score, stderr, runs, then the parameters.
 fn csv(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
     let names: Vec<&String> = search.tune.params.keys().collect();
-    let mut text = format!(
-        "trial,status,score,stderr,runs,{}\n",
-        names
-            .iter()
-            .map(|s| s.as_str())
-            .collect::<Vec<_>>()
-            .join(",")
-    );
+    let mut text = format!("trial,status,score,stderr,runs,{}\n", joined(&names, ","));
     for (n, t) in trials {
         let (status, score, stderr, runs) = match &t.status {
             Status::Finished {
