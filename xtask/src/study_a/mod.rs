@@ -419,6 +419,16 @@ impl<'c> StudyA<'c> {
         })
     }
 
+    /// The study checked but without its samplers started: enough to list its jobs and report
+    /// them (`merge`), with no connection to a QPU; a FERL job fails.
+    pub fn unstarted(config: &'c StudyConfig) -> anyhow::Result<Self> {
+        check(config)?;
+        Ok(StudyA {
+            ferl: HashMap::new(),
+            config,
+        })
+    }
+
     /// Trains and scores one FERL agent.
     fn ferl_run(
         &self,
@@ -524,6 +534,10 @@ impl crate::runner::Study for StudyA<'_> {
         let ((optimality, return_optimality), log, qpu_evaluation_seconds) =
             match self.ferl.get(&key.algorithm) {
                 Some(ferl) => self.ferl_run(key, ferl, &mut rng)?,
+                None if key.algorithm.is_ferl() => bail!(
+                    "{}: its sampler was not started (a study built for its report only)",
+                    key.algorithm
+                ),
                 None => {
                     let (metrics, log) = self.dqn_run(key, &mut rng)?;
                     (metrics, log, 0.0)
@@ -599,7 +613,7 @@ pub fn merge(
     out: &Path,
     foreign: crate::runner::ForeignFiles,
 ) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::merge(&StudyA::new(config)?, shards, out, foreign)
+    crate::runner::merge(&StudyA::unstarted(config)?, shards, out, foreign)
 }
 
 /// Loads a config file, naming it in errors.
@@ -716,6 +730,23 @@ mod tests {
             "{err}"
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_study_built_for_its_report_starts_no_sampler_and_runs_no_ferl_job() {
+        // A QPU config is merged without a token: nothing connects.
+        let mut config = tiny();
+        config.sampler = SamplerChoice::Dwave;
+        let study = StudyA::unstarted(&config).unwrap();
+        let ferl = crate::runner::Study::jobs(&study)
+            .into_iter()
+            .find(|k| k.algorithm.is_ferl())
+            .unwrap();
+        let err = format!(
+            "{:#}",
+            crate::runner::Study::run(&study, &ferl, 1).unwrap_err()
+        );
+        assert!(err.contains("its sampler was not started"), "{err}");
     }
 
     #[test]

@@ -241,22 +241,27 @@ pub struct StudyB<'c> {
 impl<'c> StudyB<'c> {
     /// Checks the config and starts the critic's sampler.
     pub fn new(config: &'c StudyConfig) -> anyhow::Result<Self> {
-        check(config)?;
-        let source = if config.algorithms.contains(&Algorithm::Hybrid) {
-            Some(
+        let mut study = Self::unstarted(config)?;
+        if config.algorithms.contains(&Algorithm::Hybrid) {
+            study.source = Some(
                 SampleSource::start(config.sampler, &config.annealer, config.dwave.as_ref())
                     .context("starting the critic's sampler")?,
-            )
-        } else {
-            None
-        };
+            );
+        }
+        Ok(study)
+    }
+
+    /// The study checked but without its sampler started: enough to list its jobs and report
+    /// them (`merge`), with no connection to a QPU; a hybrid job fails.
+    pub fn unstarted(config: &'c StudyConfig) -> anyhow::Result<Self> {
+        check(config)?;
         // One seed per evaluation episode, from the study seed alone.
         let starts = (0..config.evaluation_episodes)
             .map(|i| crate::runner::job_seed(config.seed, &format!("evaluation|{i}")))
             .collect();
         Ok(StudyB {
             config,
-            source,
+            source: None,
             starts,
         })
     }
@@ -533,7 +538,7 @@ pub fn merge(
     out: &Path,
     foreign: crate::runner::ForeignFiles,
 ) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::merge(&StudyB::new(config)?, shards, out, foreign)
+    crate::runner::merge(&StudyB::unstarted(config)?, shards, out, foreign)
 }
 
 /// Loads a config file, naming it in errors.
