@@ -81,10 +81,30 @@ async fn log_request(
         || request.uri().path().to_owned(),
         |p| p.as_str().to_owned(),
     );
-    let response = next.run(request).await;
+    // The body is read here (at most MAX_BODY), so that its size is logged whatever its
+    // framing (the official client's compressed batches come chunked, without a length).
+    let (parts, body) = request.into_parts();
+    let (response, bytes) = match axum::body::to_bytes(body, MAX_BODY).await {
+        Ok(body) => {
+            let size = body.len() as u64;
+            let request = axum::extract::Request::from_parts(parts, Body::from(body));
+            (next.run(request).await, Some(size))
+        }
+        Err(_) => (
+            error(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                &format!(
+                    "request body larger than {} MiB (or cut short)",
+                    MAX_BODY >> 20
+                ),
+            ),
+            None,
+        ),
+    };
     let entry = super::state::LoggedRequest {
         method,
         path,
+        bytes,
         status: response.status().as_u16(),
         at: now_iso8601(),
     };

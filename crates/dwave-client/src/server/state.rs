@@ -77,6 +77,9 @@ pub struct LoggedRequest {
     pub method: String,
     /// The path and query.
     pub path: String,
+    /// The request body's size as received (compressed if it was), bytes; `None` for one
+    /// refused as too large.
+    pub bytes: Option<u64>,
     /// The answer's status.
     pub status: u16,
     /// When it was answered (ISO 8601).

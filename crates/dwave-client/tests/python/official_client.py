@@ -4,18 +4,21 @@ Run by .ci/run (with numpy, which the client needs for estimate_qpu_access_time)
 `python official_client.py ENDPOINT TOKEN`. Lists the solvers, samples an
 Ising problem in raw and histogram mode and checks the answers against brute force, sends a
 batch of five, checks the answers' timing against the client's estimate_qpu_access_time, drives
-the client through four faults armed at run time (/control/faults), and expects the official
-exceptions for an unknown solver and a wrong token.
+the client through four faults armed at run time (/control/faults), sends twenty full
+Pegasus-16 problems in one POST of about 10 MB, and expects the official exceptions for an unknown solver and a wrong token.
 Exits non-zero on any failure.
 """
 
 import itertools
 import json
+import random
 import sys
 import time
 import urllib.request
 
 from dwave.cloud import Client
+from dwave.cloud.api import Problems, models
+from dwave.cloud.coders import encode_problem_as_qp
 from dwave.cloud.exceptions import SolverAuthenticationError, SolverNotFoundError
 
 endpoint, token = sys.argv[1], sys.argv[2]
@@ -88,6 +91,40 @@ def faults_checked(client, solver):
     assert control("GET", "/control/faults") == [], "faults left armed"
 
 
+def large_batch_checked(client):
+    """Twenty full random Pegasus-16 problems in one POST, through the official client's own
+    multi-problem submit (dwave.cloud.api.Problems.submit_problems, the request its submission
+    thread sends when problems pile up): about 10 MB, beyond the 2 MiB a default web server
+    takes; all accepted and answered."""
+    big = client.get_solver(name="sim_pegasus_16")
+    rng = random.Random(7)
+    identity = models.SolverIdentity.model_validate(big.data["identity"])
+    jobs = []
+    for _ in range(20):
+        h_big = {q: rng.uniform(-1, 1) for q in big.nodes}
+        J_big = {(a, b): rng.uniform(-1, 1) for a, b in big.edges if a < b}
+        data = models.ProblemData.model_validate(encode_problem_as_qp(big, h_big, J_big))
+        jobs.append(models.ProblemJob(data=data, params={"num_reads": 1}, solver=identity,
+                                      type="ising", label="ci-large-batch"))
+    start = len(control("GET", "/control/requests"))
+    statuses = Problems.from_config(endpoint=endpoint, token=token).submit_problems(jobs)
+    ids = [s.id for s in statuses]
+    assert len(ids) == 20 and all(ids), statuses
+    posts = [r for r in control("GET", "/control/requests")[start:] if r["method"] == "POST"]
+    assert len(posts) == 1 and posts[0]["status"] == 200, posts
+    size = posts[0]["bytes"] or 0
+    assert size > 2 << 20, f"the batch was {size} bytes: {posts}"
+    for problem_id in ids:
+        for _ in range(600):
+            status = control("GET", f"/sapi/v2/problems/?id={problem_id}")[0]["status"]
+            if status == "COMPLETED":
+                break
+            time.sleep(0.05)
+        assert status == "COMPLETED", (problem_id, status)
+    print(f"20 full Pegasus-16 problems ({len(big.nodes)} qubits) in one POST of "
+          f"{size / 2**20:.1f} MiB: accepted and answered")
+
+
 with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
     names = sorted(s.name for s in client.get_solvers())
     print("solvers:", names)
@@ -128,6 +165,7 @@ with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
     print("batch of 5: ok")
 
     faults_checked(client, solver)
+    large_batch_checked(client)
 
     try:
         client.get_solver(name="no_such_solver")
