@@ -48,6 +48,17 @@ pub trait Study: Sync {
     fn describe(outcome: &Self::Outcome) -> String;
     /// Writes the study's report (summary, figures) from every finished job, sorted by key.
     fn report(&self, out: &Path, outcomes: &[Self::Outcome]) -> anyhow::Result<()>;
+    /// The QPU access time a finished job reported, s (0: none, as from the built-in annealer).
+    fn qpu_seconds(outcome: &Self::Outcome) -> f64 {
+        let _ = outcome;
+        0.0
+    }
+    /// The QPU time the study may spend in all, s (`None`: no limit); once the finished jobs
+    /// (those of earlier runs included) have spent it, no job is started, and a later run with a
+    /// larger budget goes on.
+    fn qpu_budget(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Watches a running study. Called from the worker threads, one call at a time.
@@ -145,12 +156,26 @@ pub fn run_with<S: Study>(
     for o in &mut observers {
         o.started(done.len(), jobs.len());
     }
-    let fresh = run_jobs(study, &jobs, &mut observers);
+    let budget = study
+        .qpu_budget()
+        .map(|limit| (outcomes.iter().map(S::qpu_seconds).sum::<f64>(), limit));
+    let fresh = run_jobs(study, &jobs, &mut observers, budget);
     for o in &mut observers {
         o.stopped();
     }
     outcomes.extend(fresh.context("a study run failed; finished runs are kept in runs.jsonl")?);
     outcomes.sort_by_key(S::key);
+    let left = done.len() + jobs.len() - outcomes.len();
+    if let Some((_, limit)) = budget.filter(|_| left > 0) {
+        let spent: f64 = outcomes.iter().map(S::qpu_seconds).sum();
+        eprintln!(
+            "{}: stopped at the QPU time budget ({spent:.1} of {limit:.1} s spent), {left} runs \
+             left and kept for later: raise qpu_time_budget_s (it is not part of the resolved \
+             config) and run again to go on",
+            study.name()
+        );
+        return Ok(outcomes);
+    }
     match launch.shard {
         None => study.report(out, &outcomes)?,
         Some(shard) => eprintln!(
@@ -167,7 +192,7 @@ pub fn run_with<S: Study>(
 /// Runs the jobs `keys` of `study` on its threads, writing nothing (a search's trial), and
 /// returns their outcomes sorted by key; the first error stops them.
 pub fn run_in_memory<S: Study>(study: &S, keys: &[S::Key]) -> anyhow::Result<Vec<S::Outcome>> {
-    let mut outcomes = run_jobs(study, keys, &mut [])?;
+    let mut outcomes = run_jobs(study, keys, &mut [], None)?;
     outcomes.sort_by_key(S::key);
     Ok(outcomes)
 }
@@ -188,10 +213,13 @@ fn distinct_jobs<S: Study>(study: &S) -> anyhow::Result<Vec<S::Key>> {
 }
 
 /// Runs `jobs` on the study's threads; every finished one goes to the observers.
+/// With `budget` (QPU seconds spent before, the limit), no job starts once the spent time
+/// reaches the limit (jobs running then finish).
 fn run_jobs<S: Study>(
     study: &S,
     jobs: &[S::Key],
     observers: &mut [Box<dyn RunObserver<S::Outcome>>],
+    budget: Option<(f64, f64)>,
 ) -> anyhow::Result<Vec<S::Outcome>> {
     let threads = match study.threads() {
         0 => std::thread::available_parallelism().map_or(1, usize::from),
@@ -201,7 +229,10 @@ fn run_jobs<S: Study>(
     let observers = Mutex::new(observers);
     let fresh = Mutex::new(Vec::new());
     let failure = Mutex::new(None);
-    let stop = || failure.lock().map_or(true, |f| f.is_some());
+    let spent = Mutex::new(budget.map_or(0.0, |(before, _)| before));
+    let over_budget =
+        || budget.is_some_and(|(_, limit)| spent.lock().map_or(true, |s| *s >= limit));
+    let stop = || failure.lock().map_or(true, |f| f.is_some()) || over_budget();
     std::thread::scope(|scope| {
         for _ in 0..threads.min(jobs.len().max(1)) {
             scope.spawn(|| {
@@ -227,6 +258,9 @@ fn run_jobs<S: Study>(
                         });
                     match outcome {
                         Ok(outcome) => {
+                            if let Ok(mut s) = spent.lock() {
+                                *s += S::qpu_seconds(&outcome);
+                            }
                             if let Ok(mut v) = fresh.lock() {
                                 v.push(outcome);
                             }

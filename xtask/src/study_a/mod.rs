@@ -66,6 +66,11 @@ pub struct StudyConfig {
     /// `local-sapi` (`[annealer]` behind a local SAPI server) or `dwave` (a QPU).
     #[serde(default)]
     pub sampler: SamplerChoice,
+    /// The QPU time the study may spend, s: once its finished runs (earlier runs' included)
+    /// have spent it, no run is started; a later run with a larger budget (or none) goes on,
+    /// nothing lost or repeated. Not part of the resolved config, so that it can change.
+    #[serde(default, skip_serializing)]
+    pub qpu_time_budget_s: Option<f64>,
     /// `DWaveSampler` settings for `local-sapi` and `dwave` (default: `[annealer]`'s reads and
     /// replicas, raw answers).
     #[serde(default)]
@@ -191,6 +196,11 @@ pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
 /// Checks every algorithm name and resolves every FERL setup, before anything is written; returns
 /// the FERL setups by algorithm name.
 fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> {
+    if let Some(b) = config.qpu_time_budget_s
+        && !(b.is_finite() && b > 0.0)
+    {
+        bail!("qpu_time_budget_s = {b}: must be a positive number of seconds");
+    }
     for (field, empty) in [
         ("algorithms", config.algorithms.is_empty()),
         ("replay", config.replay.is_empty()),
@@ -502,6 +512,14 @@ impl crate::runner::Study for StudyA<'_> {
         Ok(toml::to_string(self.config)?)
     }
 
+    fn qpu_seconds(o: &RunResult) -> f64 {
+        o.qpu_training_seconds + o.qpu_evaluation_seconds
+    }
+
+    fn qpu_budget(&self) -> Option<f64> {
+        self.config.qpu_time_budget_s
+    }
+
     fn jobs(&self) -> Vec<RunKey> {
         let mut jobs = Vec::new();
         for plan in algorithms(self.config) {
@@ -747,6 +765,70 @@ mod tests {
             crate::runner::Study::run(&study, &ferl, 1).unwrap_err()
         );
         assert!(err.contains("its sampler was not started"), "{err}");
+    }
+
+    #[test]
+    fn a_qpu_time_budget_stops_the_study_and_a_resume_completes_it_as_an_unbudgeted_run() {
+        let dir =
+            std::env::temp_dir().join(format!("qbm-rl-study-a-budget-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut config = tiny();
+        config.algorithms = vec![Algorithm::Ferl];
+        config.plans.clear();
+        config.replay = vec![true];
+        config.training_steps = vec![2, 4];
+        config.runs = 2;
+        config.sampler = SamplerChoice::LocalSapi;
+        let whole = run(&config, &dir.join("whole")).unwrap();
+        assert_eq!(whole.len(), 4);
+        let cheapest = whole
+            .iter()
+            .map(|r| r.qpu_training_seconds + r.qpu_evaluation_seconds)
+            .fold(f64::INFINITY, f64::min);
+        assert!(cheapest > 0.0);
+        // A budget below one run's cost: the runs started before it is spent (at most one per
+        // thread) finish, no other starts, and no report is written.
+        let budgeted = StudyConfig {
+            qpu_time_budget_s: Some(cheapest / 2.0),
+            ..config.clone()
+        };
+        let out = dir.join("budgeted");
+        let first = run(&budgeted, &out).unwrap();
+        assert!(
+            (1..=config.threads).contains(&first.len()),
+            "{}",
+            first.len()
+        );
+        assert!(!out.join("summary.md").exists());
+        // The same budget again: spent already, nothing runs.
+        assert_eq!(run(&budgeted, &out).unwrap().len(), first.len());
+        // Without the budget (the same resolved config) the rest runs, nothing repeated, and
+        // every number is the unbudgeted run's.
+        let all = run(&config, &out).unwrap();
+        let numbers = |r: &RunResult| {
+            (
+                r.key.clone(),
+                r.optimality.to_bits(),
+                r.anneals,
+                r.qpu_training_seconds.to_bits(),
+            )
+        };
+        assert_eq!(
+            all.iter().map(numbers).collect::<Vec<_>>(),
+            whole.iter().map(numbers).collect::<Vec<_>>()
+        );
+        let lines = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+        assert_eq!(lines.lines().count(), 4);
+        assert!(out.join("summary.md").exists());
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(summary.contains("## QPU access time"), "{summary}");
+        let bad = StudyConfig {
+            qpu_time_budget_s: Some(-1.0),
+            ..config.clone()
+        };
+        let err = format!("{:#}", run(&bad, &dir.join("bad")).unwrap_err());
+        assert!(err.contains("qpu_time_budget_s = -1"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

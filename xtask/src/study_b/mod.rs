@@ -67,6 +67,11 @@ pub struct StudyConfig {
     /// Where the critic's samples come from: `sqa`, `local-sapi` or `dwave`.
     #[serde(default)]
     pub sampler: SamplerChoice,
+    /// The QPU time the study may spend, s: once its finished runs (earlier runs' included)
+    /// have spent it, no run is started; a later run with a larger budget (or none) goes on,
+    /// nothing lost or repeated. Not part of the resolved config, so that it can change.
+    #[serde(default, skip_serializing)]
+    pub qpu_time_budget_s: Option<f64>,
     /// `DWaveSampler` settings for `local-sapi` and `dwave`.
     #[serde(default)]
     pub dwave: Option<dwave_client::DWaveSamplerConfig>,
@@ -164,6 +169,11 @@ pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
 
 /// Checks the whole config before anything is written.
 fn check(config: &StudyConfig) -> anyhow::Result<()> {
+    if let Some(b) = config.qpu_time_budget_s
+        && !(b.is_finite() && b > 0.0)
+    {
+        bail!("qpu_time_budget_s = {b}: must be a positive number of seconds");
+    }
     for (field, empty) in [
         ("algorithms", config.algorithms.is_empty()),
         ("interactions", config.interactions.is_empty()),
@@ -436,6 +446,14 @@ impl crate::runner::Study for StudyB<'_> {
 
     fn resolved_config(&self) -> anyhow::Result<String> {
         Ok(toml::to_string(self.config)?)
+    }
+
+    fn qpu_seconds(o: &RunResult) -> f64 {
+        o.qpu_access_seconds
+    }
+
+    fn qpu_budget(&self) -> Option<f64> {
+        self.config.qpu_time_budget_s
     }
 
     fn jobs(&self) -> Vec<RunKey> {
