@@ -17,6 +17,8 @@ struct Experiment {
     run: fn(&Path, &Path, &Launch) -> anyhow::Result<()>,
     /// Joins its shard folders (the config file, the shards, the result folder).
     merge: fn(&Path, &[PathBuf], &Path, ForeignFiles) -> anyhow::Result<()>,
+    /// The QPU time it would use (`--estimate`).
+    estimate: fn(&Path) -> anyhow::Result<String>,
 }
 
 const EXPERIMENTS: &[Experiment] = &[
@@ -33,6 +35,7 @@ const EXPERIMENTS: &[Experiment] = &[
                 crate::study_a::merge(&load_toml(config)?, shards, out, foreign).map(drop)
             })
         },
+        estimate: |config| crate::study_a::estimate(&load_toml(config)?),
     },
     Experiment {
         name: "study-b",
@@ -47,6 +50,7 @@ const EXPERIMENTS: &[Experiment] = &[
                 crate::study_b::merge(&load_toml(config)?, shards, out, foreign).map(drop)
             })
         },
+        estimate: |config| crate::study_b::estimate(&load_toml(config)?),
     },
 ];
 
@@ -113,6 +117,11 @@ pub struct Args {
     /// (default: the study's with `-shard-I-of-N`); `cargo xtask merge` joins the N folders.
     #[arg(long)]
     shard: Option<Shard>,
+    /// Print the QPU access time the study would use (run 0 of every setting through the
+    /// local SAPI server and its timing model, times `runs`) and stop: nothing is written or
+    /// submitted.
+    #[arg(long)]
+    estimate: bool,
 }
 
 /// Arguments of `merge`.
@@ -165,6 +174,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Some(s) => format!("{}-shard-{}-of-{}", out.display(), s.index, s.count).into(),
         }
     });
+    if args.estimate {
+        let text = (experiment.estimate)(&config_path).with_context(|| {
+            format!(
+                "estimating {} with --config {}",
+                args.name,
+                config_path.display()
+            )
+        })?;
+        println!("{text}");
+        return Ok(());
+    }
     let launch = Launch {
         foreign: foreign(args.force),
         shard: args.shard,

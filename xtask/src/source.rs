@@ -147,6 +147,41 @@ pub fn qpu_time_section(runs: impl Iterator<Item = (String, f64, f64)>) -> Strin
     text
 }
 
+/// `experiment --estimate`'s table from run 0 of every setting, each row `(algorithm, anneals
+/// in training, QPU s in training, QPU s in evaluation)`: per algorithm the settings, run 0's QPU
+/// time and that times `runs` (every run of a setting anneals about as much as run 0).
+pub fn estimate_table(
+    runs: usize,
+    rows: impl Iterator<Item = (String, usize, f64, f64)>,
+) -> String {
+    let mut by_algorithm: std::collections::BTreeMap<String, (usize, usize, f64)> =
+        std::collections::BTreeMap::new();
+    for (algorithm, anneals, training, evaluation) in rows {
+        let entry = by_algorithm.entry(algorithm).or_default();
+        entry.0 += 1;
+        entry.1 += anneals;
+        entry.2 += training + evaluation;
+    }
+    let mut text = format!(
+        "QPU access time estimate: run 0 of every setting through the local SAPI server (the QPU \
+         code path, its timing model: Advantage_system4.1's), times {runs} runs.\n\n| algorithm \
+         | settings | training anneals, run 0 | QPU s, run 0 | QPU s, all runs |\n|---|---:|---:|---:|---:|\n"
+    );
+    let mut total = 0.0;
+    for (algorithm, (settings, anneals, seconds)) in &by_algorithm {
+        let all = seconds * runs as f64;
+        total += all;
+        text.push_str(&format!(
+            "| {algorithm} | {settings} | {anneals} | {seconds:.1} | {all:.1} |\n"
+        ));
+    }
+    text.push_str(&format!(
+        "\nIn all about {total:.0} s ({:.2} h) of QPU access time.\n",
+        total / 3600.0
+    ));
+    text
+}
+
 #[cfg(test)]
 mod qpu_tests {
     #[test]

@@ -634,6 +634,31 @@ pub fn merge(
     crate::runner::merge(&StudyA::unstarted(config)?, shards, out, foreign)
 }
 
+/// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI
+/// server with its timing model), in memory, and the QPU time the whole study would use.
+pub fn estimate(config: &StudyConfig) -> anyhow::Result<String> {
+    let config = StudyConfig {
+        sampler: SamplerChoice::LocalSapi,
+        qpu_time_budget_s: None,
+        ..config.clone()
+    };
+    let study = StudyA::new(&config)?;
+    let keys: Vec<RunKey> = crate::runner::Study::jobs(&study)
+        .into_iter()
+        .filter(|k| k.run == 0)
+        .collect();
+    let outcomes = crate::runner::run_in_memory(&study, &keys)?;
+    let rows = outcomes.iter().map(|o| {
+        (
+            o.key.algorithm.to_string(),
+            o.anneals,
+            o.qpu_training_seconds,
+            o.qpu_evaluation_seconds,
+        )
+    });
+    Ok(crate::source::estimate_table(config.runs, rows))
+}
+
 /// Loads a config file, naming it in errors.
 #[cfg(test)]
 pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
@@ -786,6 +811,24 @@ mod tests {
             .map(|r| r.qpu_training_seconds + r.qpu_evaluation_seconds)
             .fold(f64::INFINITY, f64::min);
         assert!(cheapest > 0.0);
+        // --estimate: run 0 of each setting on the QPU code path, times the runs; from a config
+        // on the built-in annealer too.
+        let run0: Vec<&RunResult> = whole.iter().filter(|r| r.key.run == 0).collect();
+        let seconds: f64 = run0
+            .iter()
+            .map(|r| r.qpu_training_seconds + r.qpu_evaluation_seconds)
+            .sum();
+        let anneals: usize = run0.iter().map(|r| r.anneals).sum();
+        let on_sqa = StudyConfig {
+            sampler: SamplerChoice::Sqa,
+            ..config.clone()
+        };
+        let text = estimate(&on_sqa).unwrap();
+        let row = format!(
+            "| ferl | 2 | {anneals} | {seconds:.1} | {:.1} |",
+            2.0 * seconds
+        );
+        assert!(text.contains(&row), "{row}\n{text}");
         // A budget below one run's cost: the runs started before it is spent (at most one per
         // thread) finish, no other starts, and no report is written.
         let budgeted = StudyConfig {

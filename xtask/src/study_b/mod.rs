@@ -559,6 +559,31 @@ pub fn merge(
     crate::runner::merge(&StudyB::unstarted(config)?, shards, out, foreign)
 }
 
+/// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI
+/// server with its timing model), in memory, and the QPU time the whole study would use.
+pub fn estimate(config: &StudyConfig) -> anyhow::Result<String> {
+    let config = StudyConfig {
+        sampler: SamplerChoice::LocalSapi,
+        qpu_time_budget_s: None,
+        ..config.clone()
+    };
+    let study = StudyB::new(&config)?;
+    let keys: Vec<RunKey> = crate::runner::Study::jobs(&study)
+        .into_iter()
+        .filter(|k| k.run == 0)
+        .collect();
+    let outcomes = crate::runner::run_in_memory(&study, &keys)?;
+    let rows = outcomes.iter().map(|o| {
+        (
+            o.key.algorithm.to_string(),
+            o.sampler_calls,
+            o.qpu_access_seconds,
+            0.0,
+        )
+    });
+    Ok(crate::source::estimate_table(config.runs, rows))
+}
+
 /// Loads a config file, naming it in errors.
 pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
     crate::runner::load_toml(path)
