@@ -147,6 +147,23 @@ pub fn qpu_time_section(runs: impl Iterator<Item = (String, f64, f64)>) -> Strin
     text
 }
 
+/// Runs run 0 of every setting of `study` (its run index: `run_of`) in memory and gives
+/// [`estimate_table`] of their `row`s.
+pub fn estimate<S: crate::runner::Study>(
+    study: &S,
+    run_of: impl Fn(&S::Key) -> usize,
+    row: impl Fn(&S::Outcome) -> (String, usize, f64, f64),
+    runs: usize,
+) -> anyhow::Result<String> {
+    let keys: Vec<S::Key> = study
+        .jobs()
+        .into_iter()
+        .filter(|k| run_of(k) == 0)
+        .collect();
+    let outcomes = crate::runner::run_in_memory(study, &keys)?;
+    Ok(estimate_table(runs, outcomes.iter().map(row)))
+}
+
 /// `experiment --estimate`'s table from run 0 of every setting, each row `(algorithm, anneals
 /// in training, QPU s in training, QPU s in evaluation)`: per algorithm the settings, run 0's QPU
 /// time and that times `runs` (every run of a setting anneals about as much as run 0).

@@ -567,21 +567,15 @@ pub fn estimate(config: &StudyConfig) -> anyhow::Result<String> {
         qpu_time_budget_s: None,
         ..config.clone()
     };
-    let study = StudyB::new(&config)?;
-    let keys: Vec<RunKey> = crate::runner::Study::jobs(&study)
-        .into_iter()
-        .filter(|k| k.run == 0)
-        .collect();
-    let outcomes = crate::runner::run_in_memory(&study, &keys)?;
-    let rows = outcomes.iter().map(|o| {
+    let row = |o: &RunResult| {
         (
             o.key.algorithm.to_string(),
             o.sampler_calls,
             o.qpu_access_seconds,
             0.0,
         )
-    });
-    Ok(crate::source::estimate_table(config.runs, rows))
+    };
+    crate::source::estimate(&StudyB::new(&config)?, |k| k.run, row, config.runs)
 }
 
 /// Loads a config file, naming it in errors.
