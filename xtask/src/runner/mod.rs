@@ -163,9 +163,10 @@ pub fn run_with<S: Study>(
     for o in &mut observers {
         o.stopped();
     }
-    outcomes.extend(fresh.context("a study run failed; finished runs are kept in runs.jsonl")?);
+    let fresh = fresh.context("a study run failed; finished runs are kept in runs.jsonl")?;
+    let left = jobs.len() - fresh.len();
+    outcomes.extend(fresh);
     outcomes.sort_by_key(S::key);
-    let left = done.len() + jobs.len() - outcomes.len();
     if let Some((_, limit)) = budget.filter(|_| left > 0) {
         let spent: f64 = outcomes.iter().map(S::qpu_seconds).sum();
         eprintln!(

@@ -14,7 +14,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
-use super::{ForeignFiles, Study, claim, distinct_jobs, fingerprint, finished, write_report};
+use super::{
+    ForeignFiles, Study, claim, distinct_jobs, fingerprint, finished, job_seed, write_report,
+};
 
 /// One of `count` shards of a study's jobs: `index/count` on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -67,7 +69,8 @@ impl Shard {
 /// The shard of a key text among `count`: FNV-1a of the text, finished with splitmix64's mixer
 /// so that the low bits (keys differ mostly in their last characters) spread evenly.
 fn shard_of(key: &str, count: usize) -> usize {
-    let mut h = u64::from_str_radix(&fingerprint(key), 16).unwrap_or_default();
+    // FNV-1a from its offset basis is `job_seed` with seed 0.
+    let mut h = job_seed(0, key);
     h ^= h >> 30;
     h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
     h ^= h >> 27;
@@ -153,7 +156,7 @@ pub fn merge<S: Study>(
 ) -> anyhow::Result<Vec<S::Outcome>> {
     let resolved = study.resolved_config()?;
     let found = shard_folders(study.name(), &resolved, shards)?;
-    let count = found.keys().next().map_or(0, |s: &usize| found[s].0.count);
+    let count = found.values().next().map_or(0, |(s, _)| s.count);
     let mut by_key: BTreeMap<S::Key, S::Outcome> = BTreeMap::new();
     for (shard, dir) in found.values() {
         for outcome in finished::<S::Outcome>(&dir.join("runs.jsonl"))? {
@@ -181,13 +184,13 @@ pub fn merge<S: Study>(
             found[&shard].1.display()
         );
     }
-    claim(out, &resolved, foreign)?;
     if read_shard_file(out)?.is_some() {
         bail!(
             "{} is a shard folder: merge into a folder of its own",
             out.display()
         );
     }
+    claim(out, &resolved, foreign)?;
     let mut text = String::new();
     for outcome in by_key.values() {
         text.push_str(&serde_json::to_string(outcome)?);

@@ -239,11 +239,10 @@ impl Search {
     fn base_point(&self) -> anyhow::Result<Point> {
         let mut point = Point::new();
         for (name, param) in &self.tune.params {
-            let mut value = Some(&toml::Value::Table(self.base.clone())).cloned();
-            for part in name.split('.') {
-                value = value.and_then(|v| v.get(part).cloned());
-            }
-            let value = value.with_context(|| {
+            let mut parts = name.split('.');
+            let first = parts.next().and_then(|p| self.base.get(p));
+            let value = parts.fold(first, |v, part| v.and_then(|v| v.get(part)));
+            let value = value.cloned().with_context(|| {
                 format!(
                     "[tune.params] {name}: the base config sets no value to start from; set it \
                      there or start_from_config = false"
@@ -573,8 +572,8 @@ fn run_trial(
     };
     let first = prune.after_runs;
     let mut scores = search.objective.scores(&config, 0..first)?;
-    let events = journal.transact(|events| Ok((Vec::new(), events.to_vec())))?;
-    let mut peers: Vec<f64> = journal::replay(&events)
+    let trials = journal.transact(|events| Ok((Vec::new(), journal::replay(events))))?;
+    let mut peers: Vec<f64> = trials
         .values()
         .filter_map(|t| match &t.status {
             Status::Finished {
@@ -619,11 +618,24 @@ mod tests {
     /// A search config over the Slurm check's tiny Study A, with `extra` lines in `[tune]`.
     fn search(dir: &Path, extra: &str, params: &str) -> anyhow::Result<Search> {
         let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.ci/slurm/study-a-tiny.toml");
-        let text = format!(
-            "[tune]\nbase = {:?}\nalgorithm = \"ferl\"\nbudgets = [3]\nruns = 2\ntrials = 6\n\
-             startup_trials = 3\nseed = 5\n{extra}\n[tune.params]\n{params}\n",
-            base.display().to_string()
-        );
+        // The fixture's `[tune]` lines, each replaced by a line of `extra` with its key.
+        let given: Vec<&str> = extra.lines().filter(|l| !l.trim().is_empty()).collect();
+        let key = |line: &str| line.split('=').next().unwrap_or_default().trim().to_owned();
+        let defaults = [
+            format!("base = {:?}", base.display().to_string()),
+            "algorithm = \"ferl\"".into(),
+            "budgets = [3]".into(),
+            "runs = 2".into(),
+            "trials = 6".into(),
+            "startup_trials = 3".into(),
+            "seed = 5".into(),
+        ];
+        let mut lines: Vec<String> = defaults
+            .into_iter()
+            .filter(|d| !given.iter().any(|g| key(g) == key(d)))
+            .collect();
+        lines.extend(given.iter().map(|g| g.to_string()));
+        let text = format!("[tune]\n{}\n[tune.params]\n{params}\n", lines.join("\n"));
         std::fs::create_dir_all(dir)?;
         let path = dir.join("search.toml");
         std::fs::write(&path, text)?;
@@ -829,7 +841,11 @@ mod tests {
         let out = dir.join("out");
         work(&s, &out, refuse(), "w").unwrap();
         assert_eq!(validation::validate(&s, &out, 2, 3, 99).unwrap(), 3);
-        // Done already: nothing runs again.
+        // Done already: nothing runs again, even after a kill tore a last line.
+        let path = out.join("validation.jsonl");
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("{\"trial\": 7, \"se");
+        std::fs::write(&path, text).unwrap();
         assert_eq!(validation::validate(&s, &out, 2, 3, 99).unwrap(), 0);
         let validated = validation::latest(&out).unwrap();
         assert_eq!(validated.len(), 3);
@@ -935,22 +951,18 @@ mod tests {
             ),
             ("", "\"ferl.tau\" = { type = \"gaussian\" }", "gaussian"),
             ("trails = 5", PARAMS, "trails"),
-            ("budgets = []", PARAMS, "budgets"),
+            ("budgets = []", PARAMS, "budgets = []"),
+            ("budgets = [3, 0]", PARAMS, "budgets = [3, 0]"),
+            ("runs = 0", PARAMS, "runs = 0"),
+            ("trial_timeout_s = nan", PARAMS, "trial_timeout_s = NaN"),
             ("prune = { after_runs = 2 }", PARAMS, "after_runs = 2"),
             ("algorithm = \"ferl-nope\"", PARAMS, "ferl-nope"),
         ] {
-            // A later `budgets`/`algorithm` line overrides the fixture's: TOML refuses a
-            // duplicate key, so those cases read the duplicate as the error instead.
             let err = match search(&dir, extra, params) {
                 Ok(_) => panic!("{extra} {params}: accepted"),
                 Err(e) => format!("{e:#}"),
             };
-            assert!(
-                err.contains(text)
-                    || (extra.starts_with("budgets") || extra.starts_with("algorithm"))
-                        && err.contains("duplicate"),
-                "{extra} {params}: {err}"
-            );
+            assert!(err.contains(text), "{extra} {params}: {err}");
         }
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -82,8 +82,9 @@ pub fn validate(
     {
         chosen.push(0);
     }
-    let done = read(out)?;
+    // A line torn by a kill is cut first (its trial is validated again), then the rest read.
     crate::runner::cut_torn_tail(&path(out))?;
+    let done = read(out)?;
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)

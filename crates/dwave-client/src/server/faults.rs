@@ -121,18 +121,16 @@ impl ArmedFault {
             match key {
                 "route" => route = Some(serde_json::Value::String(value.into())),
                 "count" => count = Some(value.to_owned()),
+                // A message stays text even when it looks like a number.
+                "message" => {
+                    fault.insert(key.to_owned(), serde_json::Value::String(value.into()));
+                }
                 _ => {
                     let json = value
                         .parse::<u64>()
                         .map(serde_json::Value::from)
                         .or_else(|_| value.parse::<f64>().map(serde_json::Value::from))
                         .unwrap_or_else(|_| serde_json::Value::String(value.into()));
-                    // Messages stay text even when they look like numbers.
-                    let json = if key == "message" {
-                        serde_json::Value::String(value.into())
-                    } else {
-                        json
-                    };
                     fault.insert(key.to_owned(), json);
                 }
             }

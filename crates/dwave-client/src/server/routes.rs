@@ -56,6 +56,8 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
                 "Method not allowed on this route",
             )
         })
+        // The logging layer has read (and bounded) every body already; the extractor's own
+        // limit (2 MiB by default) must not cut it again.
         .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
         .layer(axum::middleware::from_fn_with_state(
             Arc::clone(&shared),
@@ -117,22 +119,6 @@ async fn log_request(
     response
 }
 
-/// The request body, or SAPI's JSON error for one too large (413) or unreadable (400).
-fn body_or_error(
-    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
-) -> Result<Bytes, Response> {
-    body.map_err(|e| {
-        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            error(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                &format!("request body larger than {} MiB", MAX_BODY >> 20),
-            )
-        } else {
-            error(e.status(), &format!("request body: {}", e.body_text()))
-        }
-    })
-}
-
 /// A body's `Content-Type`, where it has one, must be JSON (`application/json`, parameters
 /// allowed); 415 otherwise. A missing one is taken as JSON: D-Wave's own client (0.14.8) sends
 /// its problem submissions without one, so SAPI must accept that.
@@ -172,18 +158,10 @@ async fn list_faults(State(shared): App, headers: HeaderMap) -> Response {
 
 /// `POST /control/faults`: arms one fault (`{"route", "fault": {"kind", ...}, "count"}`) or a
 /// list of them; answers what is armed then.
-async fn arm_faults(
-    State(shared): App,
-    headers: HeaderMap,
-    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
-) -> Response {
+async fn arm_faults(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
     if let Err(r) = authorised(&shared, &headers).and_then(|()| json_content_type(&headers)) {
         return r;
     }
-    let body = match body_or_error(body) {
-        Ok(b) => b,
-        Err(r) => return r,
-    };
     let value: Value = match serde_json::from_slice(&body) {
         Ok(v) => v,
         Err(e) => return error(StatusCode::BAD_REQUEST, &format!("body is not JSON: {e}")),
@@ -396,19 +374,14 @@ fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, Response> {
     }
 }
 
-async fn post_problems(
-    State(shared): App,
-    headers: HeaderMap,
-    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
-) -> Response {
+async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
     let fault = match guarded(&shared, &headers, Route::Submit) {
         Ok(f) => f,
         Err(r) => return r,
     };
-    let body = match json_content_type(&headers).and_then(|()| body_or_error(body)) {
-        Ok(b) => b,
-        Err(r) => return r,
-    };
+    if let Err(r) = json_content_type(&headers) {
+        return r;
+    }
     let jobs: Vec<Value> = match inflate(&headers, &body).and_then(|b| {
         serde_json::from_slice(&b).map_err(|e| {
             error(
@@ -651,17 +624,9 @@ async fn get_problems(
     reply(media::PROBLEMS, &json!(statuses), &fault)
 }
 
-async fn delete_problems(
-    State(shared): App,
-    headers: HeaderMap,
-    body: Result<Bytes, axum::extract::rejection::BytesRejection>,
-) -> Response {
+async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> Response {
     let fault = match guarded(&shared, &headers, Route::Cancel) {
         Ok(f) => f,
-        Err(r) => return r,
-    };
-    let body = match body_or_error(body) {
-        Ok(b) => b,
         Err(r) => return r,
     };
     let ids: Vec<String> = match inflate(&headers, &body).and_then(|b| {
