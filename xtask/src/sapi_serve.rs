@@ -21,6 +21,9 @@ pub struct Args {
     /// A Pegasus solver `pegasus(M)` named `sim_pegasus_M` (repeatable).
     #[arg(long = "pegasus", value_name = "M")]
     pegasus: Vec<usize>,
+    /// A Zephyr solver `zephyr(M, 4)` named `sim_zephyr_M` (repeatable; Advantage2 is M = 12).
+    #[arg(long = "zephyr", value_name = "M")]
+    zephyr: Vec<usize>,
     /// Qubits reported broken on every solver (comma-separated).
     #[arg(long, value_delimiter = ',')]
     broken_qubits: Vec<usize>,
@@ -44,7 +47,8 @@ fn parse_fault(text: &str) -> Result<dwave_client::server::ArmedFault, String> {
 
 /// Serves until the process is stopped.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let (chimera, pegasus) = if args.chimera.is_empty() && args.pegasus.is_empty() {
+    let none_asked = args.chimera.is_empty() && args.pegasus.is_empty() && args.zephyr.is_empty();
+    let (chimera, pegasus) = if none_asked {
         (vec![16], vec![16])
     } else {
         (args.chimera.clone(), args.pegasus.clone())
@@ -55,6 +59,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     for m in pegasus {
         solvers.push(SimulatedSolver::pegasus(&format!("sim_pegasus_{m}"), m)?);
+    }
+    for &m in &args.zephyr {
+        solvers.push(SimulatedSolver::zephyr(&format!("sim_zephyr_{m}"), m)?);
     }
     let solvers = solvers
         .into_iter()

@@ -206,7 +206,7 @@ impl DWaveSampler {
     fn job(&self, problem: &Ising, seed: u64) -> Result<(EmbeddedProblem, Job)> {
         let embedded = EmbeddedProblem::new(
             problem,
-            self.embedding_for(problem)?,
+            self.embedding(problem)?,
             &self.graph,
             match self.config.chain_strength {
                 Some(s) => ChainStrength::Fixed(s),
@@ -245,7 +245,10 @@ impl DWaveSampler {
         Ok((embedded, job))
     }
 
-    fn embedding_for(&self, problem: &Ising) -> Result<Embedding> {
+    /// The embedding this sampler uses for `problem`'s graph (cached per graph): the identity
+    /// on Chimera hardware, a native Chimera placement in Pegasus or Zephyr where the problem
+    /// is numbered as Chimera and the working graph allows, otherwise the seeded heuristic.
+    pub fn embedding(&self, problem: &Ising) -> Result<Embedding> {
         let key = (
             problem.num_spins(),
             problem
@@ -268,6 +271,9 @@ impl DWaveSampler {
                 // layouts are: their numbering does not depend on the number of columns).
                 Topology::Pegasus(p) => {
                     Embedding::chimera_in_pegasus(problem, &p.nice_chimera(), &p, &self.graph)
+                }
+                Topology::Zephyr(z) => {
+                    Embedding::chimera_in_zephyr(problem, &z.chimera(), &z, &self.graph)
                 }
                 Topology::Chimera(_) => Embedding::identity(problem, &self.graph),
             })

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use ising_model::topology::{Chimera, HardwareGraph, Pegasus};
+use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
 use serde::{Deserialize, Serialize};
 
 use crate::codec::{
@@ -43,7 +43,7 @@ pub struct TopologyDescription {
     /// `"chimera"`, `"pegasus"` or `"zephyr"`.
     #[serde(rename = "type")]
     pub kind: String,
-    /// `[m, n, t]` for Chimera, `[m]` for Pegasus.
+    /// `[m, n, t]` for Chimera, `[m]` for Pegasus, `[m, t]` for Zephyr.
     pub shape: Vec<usize>,
 }
 
@@ -158,8 +158,8 @@ impl SolverDescription {
         self.properties.qubits.len()
     }
 
-    /// The working graph, as a [`HardwareGraph`] of the solver's topology when it is Chimera or
-    /// Pegasus (with its missing qubits and couplers removed).
+    /// The working graph, as a [`HardwareGraph`] of the solver's topology when it is Chimera,
+    /// Pegasus or Zephyr (with its missing qubits and couplers removed).
     pub fn working_graph(&self) -> Result<HardwareGraph> {
         let topology = self
             .properties
@@ -170,6 +170,8 @@ impl SolverDescription {
             ("chimera", [m, n, t]) => Chimera::new(*m, *n, *t)?.graph(),
             ("chimera", [m]) => Chimera::new(*m, *m, 4)?.graph(),
             ("pegasus", [m]) => Pegasus::new(*m)?.graph(),
+            ("zephyr", [m, t]) => Zephyr::new(*m, *t)?.graph(),
+            ("zephyr", [m]) => Zephyr::new(*m, 4)?.graph(),
             (kind, shape) => {
                 return Err(self.property_error(
                     "topology",

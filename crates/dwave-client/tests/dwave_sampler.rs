@@ -180,3 +180,43 @@ fn a_batch_is_one_submission_with_the_numbers_of_single_calls() {
     assert_eq!(server.submissions(), before + 4);
     assert!(dwave.sample_batch(&[]).unwrap().is_empty());
 }
+
+#[test]
+fn a_chimera_qbm_sits_natively_in_zephyr_around_a_dead_qubit() {
+    use ising_model::topology::{Chimera, ChimeraOffset, Zephyr};
+    let zephyr = Zephyr::new(2, 4).unwrap();
+    let block = Chimera::new(1, 2, 4).unwrap();
+    let first = ChimeraOffset {
+        y: 0,
+        x: 0,
+        k0: 0,
+        k1: 0,
+    };
+    let dead = zephyr.chimera_embedding(&block, first).unwrap()[3];
+    let solver = SimulatedSolver::zephyr("sim", 2)
+        .unwrap()
+        .with_defects(vec![dead], Vec::new());
+    let server = BackgroundSapi::start(ServerConfig::new(vec![solver])).unwrap();
+    let sampler = sampler(&server, 1, AnswerMode::Raw);
+    let problem = clamped_qbm();
+    let embedding = sampler.embedding(&problem).unwrap();
+    // Chains of one qubit, none on the dead one (the image of vertical qubit 3, tile index 3
+    // at w = 0): every shift k0 < 4 keeps some vertical qubit on it, so the first offset in
+    // dwave-networkx's order (k1 innermost) that works is k0 = 4, the column moved to w = 1.
+    assert_eq!(embedding.max_chain_length(), 1);
+    let next = ChimeraOffset { k0: 4, ..first };
+    let expected = zephyr.chimera_embedding(&block, next).unwrap();
+    let placed: Vec<usize> = embedding.chains().iter().map(|c| c[0]).collect();
+    assert_eq!(placed, expected);
+    assert!(!placed.contains(&dead));
+    let set = sampler.sample(&problem, 5).unwrap();
+    assert_eq!(set.info().chain_break_fraction, vec![0.0; 12]);
+    for (read, &energy) in set.energies().iter().enumerate() {
+        let spins = &set.spins()[read * 16..(read + 1) * 16];
+        assert!(
+            (problem.energy(spins).unwrap() - energy).abs() < 1e-9,
+            "read {read}"
+        );
+    }
+    assert_eq!(sampler.solver().name(), "sim");
+}

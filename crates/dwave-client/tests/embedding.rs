@@ -7,7 +7,7 @@ use dwave_client::codec::{Answer, StructuredProblem};
 use dwave_client::embedding::{
     ChainStrength, EmbedParameters, EmbeddedProblem, Embedding, EmbeddingError, find_embedding,
 };
-use ising_model::topology::{Chimera, HardwareGraph, Pegasus};
+use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
 use ising_model::{Ising, exact};
 use proptest::prelude::*;
 
@@ -202,6 +202,31 @@ fn native_embeddings_respect_the_working_graph() {
         Embedding::chimera_in_pegasus(&problem, &chimera, &pegasus, &hopeless),
         Err(EmbeddingError::NotNative(_))
     ));
+    // The same chimera(2, 2, 4) problem in zephyr(2, 4), which holds chimera(4, 4, 4): a dead
+    // qubit under the first offset moves it; with every vertical qubit of shift j = 0 dead
+    // (two Chimera rows y, y + 1 always use both shifts) no offset works and the error says
+    // how many were tried.
+    let zephyr = Zephyr::new(2, 4).unwrap();
+    let offsets = zephyr.chimera_offsets(&chimera).unwrap();
+    let first = zephyr.chimera_embedding(&chimera, offsets[0]).unwrap();
+    let working = zephyr.graph().without(&[first[5]], &[]).unwrap();
+    let native = Embedding::chimera_in_zephyr(&problem, &chimera, &zephyr, &working).unwrap();
+    assert_eq!(native.max_chain_length(), 1);
+    assert!(native.chains().iter().all(|c| c[0] != first[5]));
+    assert_minor(&native, &problem, &working);
+    let verticals: Vec<usize> = (0..zephyr.num_qubits())
+        .filter(|&q| {
+            let c = zephyr.coordinate(q).unwrap();
+            c.u == 0 && c.j == 0
+        })
+        .collect();
+    let hopeless = zephyr.graph().without(&verticals, &[]).unwrap();
+    let err = Embedding::chimera_in_zephyr(&problem, &chimera, &zephyr, &hopeless).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains(&format!("none of the {} offsets", offsets.len())),
+        "{text}"
+    );
 }
 
 #[test]

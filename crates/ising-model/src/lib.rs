@@ -5,8 +5,9 @@
 //!
 //! * [`Ising`] and [`Qubo`]: classical problems in D-Wave's sign convention,
 //!   `E(s) = sum h_i s_i + sum J_ij s_i s_j`, with an exact conversion between the two forms.
-//! * [`topology`]: the Chimera and Pegasus hardware graphs with D-Wave's own qubit numbering,
-//!   coordinates, the native Chimera-in-Pegasus embedding, and defective (working) subgraphs.
+//! * [`topology`]: the Chimera, Pegasus and Zephyr hardware graphs with D-Wave's own qubit
+//!   numbering, coordinates, the native Chimera-in-Pegasus and Chimera-in-Zephyr embeddings, and
+//!   defective (working) subgraphs.
 //! * [`TrotterHamiltonian`]: the transverse-field model in its Suzuki-Trotter replica form, the
 //!   Hamiltonian a simulated quantum annealer samples and a QBM's free energy is made of.
 //! * [`Sampler`] and [`SampleSet`]: the seam between models and annealers (simulated or D-Wave).

@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use ising_model::topology::{Chimera, HardwareGraph, Pegasus};
+use ising_model::topology::{Chimera, ChimeraOffset, HardwareGraph, Pegasus, Zephyr};
 
 fn data(name: &str) -> String {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -56,7 +56,7 @@ fn every_reference_graph_matches_exactly() {
         })
         .collect();
     stems.sort();
-    assert_eq!(stems.len(), 8, "{stems:?}");
+    assert_eq!(stems.len(), 13, "{stems:?}");
     for stem in &stems {
         let parts: Vec<usize> = stem
             .split(['_', 'x'])
@@ -65,6 +65,8 @@ fn every_reference_graph_matches_exactly() {
             .collect();
         let graph = if stem.starts_with("chimera") {
             Chimera::new(parts[0], parts[1], parts[2]).unwrap().graph()
+        } else if stem.starts_with("zephyr") {
+            Zephyr::new(parts[0], parts[1]).unwrap().graph()
         } else {
             assert!(stem.starts_with("pegasus"), "{stem}");
             Pegasus::new(parts[0]).unwrap().graph()
@@ -79,6 +81,9 @@ fn degrees_match_the_readme() {
         (Chimera::new(16, 16, 4).unwrap().graph(), 5, 6),
         (Pegasus::new(16).unwrap().graph(), 6, 15),
         (Pegasus::new(2).unwrap().graph(), 5, 13),
+        (Zephyr::new(12, 4).unwrap().graph(), 10, 20),
+        (Zephyr::new(1, 4).unwrap().graph(), 9, 17),
+        (Zephyr::new(3, 2).unwrap().graph(), 6, 12),
     ] {
         let mut degree = std::collections::BTreeMap::new();
         for &(a, b) in graph.edges() {
@@ -87,5 +92,34 @@ fn degrees_match_the_readme() {
         }
         assert_eq!(*degree.values().min().unwrap(), min, "{}", graph.topology());
         assert_eq!(*degree.values().max().unwrap(), max, "{}", graph.topology());
+    }
+}
+
+/// Every sublattice mapping dwave-networkx yields for chimera(2, 3, 4) in zephyr(2, 4), offset
+/// by offset and qubit by qubit (`chimera_2x3x4_in_zephyr_2x4.mappings`).
+#[test]
+fn chimera_in_zephyr_mappings_match_dwave_networkx() {
+    let zephyr = Zephyr::new(2, 4).unwrap();
+    let chimera = Chimera::new(2, 3, 4).unwrap();
+    let offsets = zephyr.chimera_offsets(&chimera).unwrap();
+    let text = data("chimera_2x3x4_in_zephyr_2x4.mappings");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), offsets.len());
+    for (line, offset) in lines.iter().zip(&offsets) {
+        let (head, image) = line.split_once(": ").unwrap();
+        let head: Vec<usize> = head.split(' ').map(|v| v.parse().unwrap()).collect();
+        let theirs = ChimeraOffset {
+            y: head[0],
+            x: head[1],
+            k0: head[2],
+            k1: head[3],
+        };
+        assert_eq!(&theirs, offset, "offsets in another order");
+        let image: Vec<usize> = image.split(' ').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(
+            zephyr.chimera_embedding(&chimera, *offset).unwrap(),
+            image,
+            "{offset:?}"
+        );
     }
 }

@@ -2,9 +2,10 @@
 //!
 //! * [`Embedding`]: one chain per logical variable, checked to be a valid minor of the target
 //!   graph (chains non-empty, disjoint, connected; every logical edge covered by a coupler).
-//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]) and a
-//!   Chimera problem in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]), both
-//!   checked against the solver's working graph.
+//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]), a Chimera
+//!   problem in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]) and in Zephyr
+//!   through a sublattice mapping ([`Embedding::chimera_in_zephyr`]), all checked against the
+//!   solver's working graph.
 //! * [`find_embedding`]: a Cai-Macready-Roy heuristic for any logical graph.
 //! * [`EmbeddedProblem`]: an Ising problem spread over chains (`h / L` per chain qubit, `J`
 //!   split over the couplers between chains, `-chain_strength` on every coupler inside a
@@ -28,7 +29,7 @@ mod problem;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
-use ising_model::topology::{Chimera, HardwareGraph, NiceCoord, Pegasus};
+use ising_model::topology::{Chimera, HardwareGraph, NiceCoord, Pegasus, Zephyr};
 use ising_model::{Ising, IsingError};
 use thiserror::Error;
 
@@ -138,6 +139,61 @@ impl Embedding {
     }
 
     /// Chains of one qubit each: `qubits[i]` for variable `i`.
+    /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering, the tile of
+    /// `zephyr`, at most `2m x 2m` cells) placed in Zephyr `zephyr` at the first sublattice
+    /// offset whose qubits and couplers the problem needs all work, in dwave-networkx's order
+    /// of offsets (see [`Zephyr::chimera_embedding`]).
+    ///
+    /// Only the cells the problem uses count: a problem in the first row of `chimera` moves
+    /// as a one-row block (its numbering does not depend on the number of columns), one in the
+    /// first `r` rows as an `r`-row block, so a defect is avoided by moving the block.
+    pub fn chimera_in_zephyr(
+        problem: &Ising,
+        chimera: &Chimera,
+        zephyr: &Zephyr,
+        target: &HardwareGraph,
+    ) -> Result<Self, EmbeddingError> {
+        if problem.num_spins() > chimera.num_qubits() {
+            return Err(EmbeddingError::NotNative(format!(
+                "{} variables, {chimera} has {} qubits",
+                problem.num_spins(),
+                chimera.num_qubits()
+            )));
+        }
+        let footprint = Self::footprint(problem.num_spins(), chimera)?;
+        let offsets = zephyr
+            .chimera_offsets(&footprint)
+            .map_err(|e| EmbeddingError::NotNative(e.to_string()))?;
+        let mut first_reason = None;
+        for offset in &offsets {
+            let map = zephyr.chimera_embedding(&footprint, *offset)?;
+            match Self::native(map[..problem.num_spins()].to_vec(), problem, target) {
+                Ok(embedding) => return Ok(embedding),
+                Err(e) => {
+                    first_reason.get_or_insert_with(|| format!("offset {offset:?}: {e}"));
+                }
+            }
+        }
+        Err(EmbeddingError::NotNative(format!(
+            "none of the {} offsets of {footprint} in {zephyr} works; the first: {}",
+            offsets.len(),
+            first_reason.unwrap_or_default()
+        )))
+    }
+
+    /// The smallest block of `chimera` numbered as `chimera` is that holds variables
+    /// `0..num_spins`: one row of as many cells as needed, or as many full rows.
+    fn footprint(num_spins: usize, chimera: &Chimera) -> Result<Chimera, EmbeddingError> {
+        let per_cell = 2 * chimera.shore_size();
+        let per_row = per_cell * chimera.columns();
+        let (rows, columns) = if num_spins <= per_row {
+            (1, num_spins.div_ceil(per_cell).max(1))
+        } else {
+            (num_spins.div_ceil(per_row), chimera.columns())
+        };
+        Ok(Chimera::new(rows, columns, chimera.shore_size())?)
+    }
+
     fn native(
         qubits: Vec<usize>,
         problem: &Ising,

@@ -25,7 +25,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Topology};
+use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Topology, Zephyr};
 use serde_json::json;
 use sqa::AnnealParameters;
 use thiserror::Error;
@@ -89,6 +89,13 @@ impl SimulatedSolver {
         Ok(Self::with_topology(name, Topology::Pegasus(pegasus)))
     }
 
+    /// A defect-free zephyr(m, 4) solver (Advantage2's tile) with the paper's simulated
+    /// annealing.
+    pub fn zephyr(name: &str, m: usize) -> Result<Self, ServerError> {
+        let zephyr = Zephyr::new(m, 4).map_err(|e| solver_error(name, e))?;
+        Ok(Self::with_topology(name, Topology::Zephyr(zephyr)))
+    }
+
     fn with_topology(name: &str, topology: Topology) -> Self {
         SimulatedSolver {
             name: name.into(),
@@ -126,6 +133,7 @@ impl SimulatedSolver {
         match &self.topology {
             Topology::Chimera(c) => c.num_qubits(),
             Topology::Pegasus(p) => p.index_range(),
+            Topology::Zephyr(z) => z.num_qubits(),
         }
     }
 
@@ -135,6 +143,7 @@ impl SimulatedSolver {
         let (kind, shape) = match &self.topology {
             Topology::Chimera(c) => ("chimera", vec![c.rows(), c.columns(), c.shore_size()]),
             Topology::Pegasus(p) => ("pegasus", vec![p.size()]),
+            Topology::Zephyr(z) => ("zephyr", vec![z.size(), z.tile()]),
         };
         let graph_id = format!(
             "{:010x}",

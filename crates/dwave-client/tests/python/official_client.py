@@ -5,7 +5,8 @@ Run by .ci/run (with numpy, which the client needs for estimate_qpu_access_time)
 Ising problem in raw and histogram mode and checks the answers against brute force, sends a
 batch of five, checks the answers' timing against the client's estimate_qpu_access_time, drives
 the client through four faults armed at run time (/control/faults), sends twenty full
-Pegasus-16 problems in one POST of about 10 MB, and expects the official exceptions for an unknown solver and a wrong token.
+Pegasus-16 problems in one POST of about 10 MB, checks the Zephyr solver's graph against
+dwave-networkx's zephyr_graph and samples on it, and expects the official exceptions for an unknown solver and a wrong token.
 Exits non-zero on any failure.
 """
 
@@ -16,6 +17,7 @@ import sys
 import time
 import urllib.request
 
+import dwave_networkx as dnx
 from dwave.cloud import Client
 from dwave.cloud.api import Problems, models
 from dwave.cloud.coders import encode_problem_as_qp
@@ -125,6 +127,35 @@ def large_batch_checked(client):
           f"{size / 2**20:.1f} MiB: accepted and answered")
 
 
+def zephyr_checked(client):
+    """The served Zephyr solver is dwave-networkx's zephyr_graph(4), qubit for qubit and
+    coupler for coupler, and answers a frustrated problem on one of its tiles exactly."""
+    solver = client.get_solver(name="sim_zephyr_4")
+    assert solver.properties["topology"] == {"type": "zephyr", "shape": [4, 4]}, \
+        solver.properties["topology"]
+    reference = dnx.zephyr_graph(4, 4)
+    assert set(solver.nodes) == set(reference.nodes), "zephyr qubits differ"
+    served = {tuple(sorted(e)) for e in solver.edges}
+    theirs = {tuple(sorted(e)) for e in reference.edges}
+    assert served == theirs, (len(served - theirs), len(theirs - served))
+    # Qubits 0..3 (vertical, w = 0) and the horizontal qubits they cross: a K(4, 4) of couplers.
+    rows = [0, 1, 2, 3]
+    coords = dnx.zephyr_coordinates(4, 4)
+    cols = sorted({b for a in rows for b in reference.neighbors(a)
+                   if coords.linear_to_zephyr(b)[0] == 1})[:4]
+    zh = {q: 0.1 * (i - 3) for i, q in enumerate(rows + cols)}
+    zJ = {(a, b): (0.7 if (a + b) % 3 else -0.9) for a in rows for b in cols if reference.has_edge(a, b)}
+    assert len(zJ) >= 4, zJ
+    qubits = rows + cols
+    def zenergy(s):
+        return sum(zh[q] * s[q] for q in qubits) + sum(v * s[a] * s[b] for (a, b), v in zJ.items())
+    zground = min(zenergy(dict(zip(qubits, spins)))
+                  for spins in itertools.product((-1, 1), repeat=len(qubits)))
+    future = solver.sample_ising(zh, zJ, num_reads=40, answer_mode="raw")
+    assert abs(min(future.energies) - zground) < 1e-9, (min(future.energies), zground)
+    print(f"zephyr(4, 4): {len(served)} couplers as dwave-networkx's; ground {zground:.4f} found")
+
+
 with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
     names = sorted(s.name for s in client.get_solvers())
     print("solvers:", names)
@@ -166,6 +197,7 @@ with Client(endpoint=endpoint, token=token, cache_enabled=False) as client:
 
     faults_checked(client, solver)
     large_batch_checked(client)
+    zephyr_checked(client)
 
     try:
         client.get_solver(name="no_such_solver")

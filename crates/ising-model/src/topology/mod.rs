@@ -7,10 +7,12 @@
 mod chimera;
 mod graph;
 mod pegasus;
+mod zephyr;
 
 pub use chimera::{Chimera, ChimeraCoord};
 pub use graph::HardwareGraph;
 pub use pegasus::{NiceCoord, Pegasus, PegasusCoord};
+pub use zephyr::{ChimeraOffset, Zephyr, ZephyrCoord};
 
 /// The family and shape of a hardware graph, as a SAPI solver's `topology` property names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -19,6 +21,8 @@ pub enum Topology {
     Chimera(Chimera),
     /// A Pegasus lattice (fabric qubits only), `shape = [m]`.
     Pegasus(Pegasus),
+    /// A Zephyr lattice, `shape = [m, t]`.
+    Zephyr(Zephyr),
 }
 
 impl Topology {
@@ -27,6 +31,7 @@ impl Topology {
         match self {
             Topology::Chimera(c) => c.graph(),
             Topology::Pegasus(p) => p.graph(),
+            Topology::Zephyr(z) => z.graph(),
         }
     }
 }
@@ -36,6 +41,7 @@ impl std::fmt::Display for Topology {
         match self {
             Topology::Chimera(c) => c.fmt(f),
             Topology::Pegasus(p) => p.fmt(f),
+            Topology::Zephyr(z) => z.fmt(f),
         }
     }
 }
