@@ -101,6 +101,8 @@ fn sampler_call(c: &mut Criterion) {
         chain_strength: None,
         embedding_seed: 0,
         deadline_s: None,
+        problem_chimera: None,
+        stack_by_energy: false,
     };
     let through_sapi =
         DWaveSampler::connect(Client::new(client_config).expect("client"), sampler_config)

@@ -59,6 +59,8 @@ impl SampleSource {
             chain_strength: None,
             embedding_seed: 0,
             deadline_s: None,
+            problem_chimera: None,
+            stack_by_energy: false,
         };
         Ok(match choice {
             SamplerChoice::Sqa => SampleSource::Sqa(AnnealParameters {

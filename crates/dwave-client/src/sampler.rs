@@ -2,28 +2,31 @@
 //! study can run on a QPU (or on the local server) instead of the built-in annealer.
 //!
 //! Each call embeds the logical problem (the identity when it already lies on the solver's
-//! graph, a native Chimera-in-Pegasus layer when it lies on a Chimera graph the solver can
-//! host, otherwise the heuristic; embeddings are cached per logical graph), submits it,
-//! waits, and unembeds by majority vote. Energies are recomputed on the logical problem.
+//! graph, a native placement with chains of one qubit when it is numbered on a Chimera lattice
+//! the solver's Chimera, Pegasus or Zephyr graph can host, otherwise the heuristic; embeddings
+//! are cached per logical graph), submits it, waits, and unembeds by majority vote. Energies
+//! are recomputed on the logical problem.
 //!
 //! **Replicas.** A QPU returns one classical state per read. For a QBM that asks for `N_r`
 //! replicas per read, `N_r` *consecutive independent reads* (raw answer mode) are stacked as
 //! the replicas of one read, as the paper's code did on hardware: they are not Trotter slices of
 //! one path, and their mutual coupling is unknown. The energy of a stacked read is the mean of
-//! its replica energies (the classical part of `H_eff`).
+//! its replica energies (the classical part of `H_eff`). With `stack_by_energy` the reads are
+//! sorted by energy first, so that a stack holds reads of neighbouring energy rank, as dimod's
+//! `samples()` handed them to the paper's code.
 
 use std::collections::HashMap;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use ising_model::topology::{HardwareGraph, Topology};
+use ising_model::topology::{Chimera, HardwareGraph, Topology};
 use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError};
 use serde::{Deserialize, Serialize};
 
 use crate::client::{Client, Job, decode_answer};
 use crate::codec::{Answer, ProblemType};
 use crate::embedding::{
-    ChainStrength, EmbedParameters, EmbeddedProblem, Embedding, find_embedding,
+    ChainStrength, EmbedParameters, EmbeddedProblem, Embedding, EmbeddingError, find_embedding,
 };
 use crate::error::{ClientError, Result};
 use crate::solver::{SolverDescription, SolverFilter};
@@ -60,6 +63,16 @@ pub struct DWaveSamplerConfig {
     /// Overall deadline of one call in seconds; absent: the client's `polling_timeout`.
     #[serde(default)]
     pub deadline_s: Option<f64>,
+    /// The Chimera lattice `[m, n, t]` the problems' variables are numbered on (a QBM's hidden
+    /// units are: the studies set it from their layout). With it a problem is placed natively
+    /// (chains of one qubit) on Chimera, Pegasus and Zephyr solvers alike; without it only
+    /// problems numbered as the solver's own Chimera, or as a one-row block, are.
+    #[serde(default)]
+    pub problem_chimera: Option<[usize; 3]>,
+    /// Sort each call's reads by energy, lowest first, before stacking them as replicas, as
+    /// the paper's code did on hardware (dimod's `samples()` order); default: read order.
+    #[serde(default)]
+    pub stack_by_energy: bool,
 }
 
 fn one() -> usize {
@@ -142,6 +155,9 @@ impl DWaveSampler {
                 "answer_mode",
                 "histogram answers cannot be stacked as replicas; use raw with replicas > 1",
             ));
+        }
+        if let Some([m, n, t]) = config.problem_chimera {
+            Chimera::new(m, n, t).map_err(|e| invalid("problem_chimera", &e.to_string()))?;
         }
         let graph = solver.working_graph()?;
         Ok(DWaveSampler {
@@ -266,17 +282,7 @@ impl DWaveSampler {
             return Ok(found);
         }
         let embedding = Embedding::identity(problem, &self.graph)
-            .or_else(|_| match self.graph.topology() {
-                // A problem numbered as a nice layer's Chimera (the paper's one-row QBM
-                // layouts are: their numbering does not depend on the number of columns).
-                Topology::Pegasus(p) => {
-                    Embedding::chimera_in_pegasus(problem, &p.nice_chimera(), &p, &self.graph)
-                }
-                Topology::Zephyr(z) => {
-                    Embedding::chimera_in_zephyr(problem, &z.chimera(), &z, &self.graph)
-                }
-                Topology::Chimera(_) => Embedding::identity(problem, &self.graph),
-            })
+            .or_else(|_| self.native_embedding(problem))
             .or_else(|_| {
                 let params = EmbedParameters {
                     seed: self.config.embedding_seed,
@@ -291,6 +297,30 @@ impl DWaveSampler {
         Ok(embedding)
     }
 
+    /// A Chimera-numbered problem placed on the solver's lattice with chains of one qubit.
+    fn native_embedding(&self, problem: &Ising) -> std::result::Result<Embedding, EmbeddingError> {
+        let topology = self.graph.topology();
+        let source = match self.config.problem_chimera {
+            Some([m, n, t]) => Chimera::new(m, n, t)?,
+            // The paper's one-row QBM layouts are numbered alike in every Chimera with as many
+            // columns, so the lattice's own numbering serves them.
+            None => match topology {
+                Topology::Chimera(c) => c,
+                Topology::Pegasus(p) => p.nice_chimera(),
+                Topology::Zephyr(z) => z.chimera(),
+            },
+        };
+        match topology {
+            Topology::Chimera(c) => {
+                Embedding::chimera_in_chimera(problem, &source, &c, &self.graph)
+            }
+            Topology::Pegasus(p) => {
+                Embedding::chimera_in_pegasus(problem, &source, &p, &self.graph)
+            }
+            Topology::Zephyr(z) => Embedding::chimera_in_zephyr(problem, &source, &z, &self.graph),
+        }
+    }
+
     fn sample_set(
         &self,
         problem: &Ising,
@@ -302,12 +332,19 @@ impl DWaveSampler {
         let replicas = self.config.replicas;
         let rows = answer.num_solutions();
         let stacks = if replicas > 1 { rows / replicas } else { rows };
-        let spins = logical.spins[..stacks * replicas * n].to_vec();
-        let replica_energies = spins
+        let mut reads: Vec<(f64, &[i8])> = logical
+            .spins
             .chunks(n.max(1))
-            .take(stacks * replicas)
-            .map(|s| problem.energy(s))
-            .collect::<std::result::Result<Vec<f64>, _>>()?;
+            .take(rows)
+            .map(|s| problem.energy(s).map(|e| (e, s)))
+            .collect::<std::result::Result<_, _>>()?;
+        if self.config.stack_by_energy {
+            // Stable: equal energies keep their read order.
+            reads.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        reads.truncate(stacks * replicas);
+        let spins: Vec<i8> = reads.iter().flat_map(|(_, s)| s.iter().copied()).collect();
+        let replica_energies: Vec<f64> = reads.iter().map(|(e, _)| *e).collect();
         let energies: Vec<f64> = replica_energies
             .chunks(replicas)
             .map(|e| e.iter().sum::<f64>() / replicas as f64)

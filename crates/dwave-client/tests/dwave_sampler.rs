@@ -2,8 +2,10 @@
 //! `DWaveSampler` against the local server: a clamped QBM sampled through SAPI gives the same
 //! samples as the same seeded `sqa` annealer called directly.
 
+use dwave_client::embedding::Embedding;
 use dwave_client::server::{BackgroundSapi, ServerConfig, SimulatedSolver};
 use dwave_client::{AnswerMode, ApiToken, Client, ClientConfig, DWaveSampler, DWaveSamplerConfig};
+use ising_model::topology::Chimera;
 use ising_model::{Ising, Sampler};
 use qbm_rl::{ClampedQbm, CouplingPattern, QbmLayout};
 use rand::SeedableRng;
@@ -13,7 +15,12 @@ use sqa::{AnnealParameters, Annealer, Annealing, Schedule};
 /// The paper's QBM shape on two Chimera cells (16 hidden units on qubits 0..16 of any
 /// chimera(m, 2, 4), numbered alike), clamped to one state-action input.
 fn clamped_qbm() -> Ising {
-    let layout = QbmLayout::chimera(1, 2, 2, 1, CouplingPattern::Shores).unwrap();
+    clamped_qbm_on(1, 2)
+}
+
+/// The same kind of QBM on `rows x cols` cells, numbered on chimera(rows, cols, 4).
+fn clamped_qbm_on(rows: usize, cols: usize) -> Ising {
+    let layout = QbmLayout::chimera(rows, cols, 2, 1, CouplingPattern::Shores).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
     let qbm = ClampedQbm::random(layout, 0.2, &mut rng).unwrap();
     qbm.clamp(&[0.3, -0.7, 1.0]).unwrap()
@@ -32,6 +39,8 @@ fn sampler(server: &BackgroundSapi, replicas: usize, mode: AnswerMode) -> DWaveS
         chain_strength: None,
         embedding_seed: 0,
         deadline_s: Some(60.0),
+        problem_chimera: None,
+        stack_by_energy: false,
     };
     DWaveSampler::connect(client, config).unwrap()
 }
@@ -219,4 +228,77 @@ fn a_chimera_qbm_sits_natively_in_zephyr_around_a_dead_qubit() {
         );
     }
     assert_eq!(sampler.solver().name(), "sim");
+}
+
+/// The paper's QPU critic, 2 x 3 cells (48 hidden units numbered on chimera(2, 3, 4)), which
+/// is no one-row block: with `problem_chimera` it is placed with chains of one qubit on a
+/// Chimera solver (order kept, so the local server gives exactly the direct annealer's
+/// samples) and on a Pegasus one (a nice layer), and stacked reads can be energy-sorted.
+#[test]
+fn a_two_row_qbm_is_placed_natively_when_its_lattice_is_known() {
+    let problem = clamped_qbm_on(2, 3);
+    assert_eq!(problem.num_spins(), 48);
+    let anneal = AnnealParameters::paper_ferl_simulated_annealing();
+    let pegasus = BackgroundSapi::start(ServerConfig::new(vec![
+        SimulatedSolver::pegasus("sim", 4)
+            .unwrap()
+            .with_annealer(anneal.clone()),
+    ]))
+    .unwrap();
+    let wide = BackgroundSapi::start(ServerConfig::new(vec![
+        SimulatedSolver::chimera("sim", 4)
+            .unwrap()
+            .with_annealer(anneal.clone()),
+    ]))
+    .unwrap();
+    let known = |server: &BackgroundSapi, replicas: usize, stack_by_energy: bool| {
+        let config = ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("t")).unwrap();
+        let mut settings = toml::from_str::<DWaveSamplerConfig>(
+            "solver = \"sim\"\nnum_reads = 4\nauto_scale = false\nproblem_chimera = [2, 3, 4]",
+        )
+        .unwrap();
+        settings.replicas = replicas;
+        settings.stack_by_energy = stack_by_energy;
+        DWaveSampler::connect(Client::new(config).unwrap(), settings).unwrap()
+    };
+    // chimera(2, 2, 4) cannot hold three columns: no native placement, the heuristic's chains.
+    let err = Embedding::chimera_in_chimera(
+        &problem,
+        &Chimera::new(2, 3, 4).unwrap(),
+        &Chimera::new(2, 2, 4).unwrap(),
+        &Chimera::new(2, 2, 4).unwrap().graph(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("does not fit"), "{err}");
+    // chimera(4, 4, 4): the block at the origin, qubit order kept.
+    let on_chimera = known(&wide, 1, false);
+    let embedding = on_chimera.embedding(&problem).unwrap();
+    assert_eq!(embedding.max_chain_length(), 1);
+    let placed: Vec<usize> = embedding.chains().iter().map(|c| c[0]).collect();
+    assert!(placed.windows(2).all(|w| w[0] < w[1]), "{placed:?}");
+    assert_eq!(
+        placed[24], 32,
+        "row 1 of chimera(2, 3, 4) is row 1 of chimera(4, 4, 4)"
+    );
+    let through_sapi = on_chimera.sample(&problem, 9).unwrap();
+    let direct = Annealer::new(AnnealParameters {
+        num_reads: 4,
+        ..anneal
+    })
+    .unwrap()
+    .sample(&problem, 9)
+    .unwrap();
+    assert_eq!(through_sapi.spins(), direct.spins());
+    assert_eq!(through_sapi.energies(), direct.energies());
+    // Pegasus(4): a nice layer holds chimera(3, 3, 4); chains of one qubit, a valid minor.
+    let on_pegasus = known(&pegasus, 3, true);
+    let embedding = on_pegasus.embedding(&problem).unwrap();
+    assert_eq!(embedding.max_chain_length(), 1);
+    embedding
+        .check(&problem, &on_pegasus.solver().working_graph().unwrap())
+        .unwrap();
+    let sorted = on_pegasus.sample(&problem, 9).unwrap();
+    let energies = sorted.replica_energies().unwrap();
+    assert_eq!(energies.len(), 12);
+    assert!(energies.windows(2).all(|w| w[0] <= w[1]), "{energies:?}");
 }

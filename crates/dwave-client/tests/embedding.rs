@@ -224,7 +224,7 @@ fn native_embeddings_respect_the_working_graph() {
     let err = Embedding::chimera_in_zephyr(&problem, &chimera, &zephyr, &hopeless).unwrap_err();
     let text = err.to_string();
     assert!(
-        text.contains(&format!("none of the {} offsets", offsets.len())),
+        text.contains(&format!("none of the {} placements", offsets.len())),
         "{text}"
     );
 }

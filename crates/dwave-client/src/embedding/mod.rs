@@ -2,10 +2,11 @@
 //!
 //! * [`Embedding`]: one chain per logical variable, checked to be a valid minor of the target
 //!   graph (chains non-empty, disjoint, connected; every logical edge covered by a coupler).
-//! * Native embeddings: the identity on Chimera hardware ([`Embedding::identity`]), a Chimera
-//!   problem in Pegasus through a nice layer ([`Embedding::chimera_in_pegasus`]) and in Zephyr
-//!   through a sublattice mapping ([`Embedding::chimera_in_zephyr`]), all checked against the
-//!   solver's working graph.
+//! * Native embeddings, chains of one qubit: the identity ([`Embedding::identity`]), a Chimera
+//!   problem shifted in a larger Chimera ([`Embedding::chimera_in_chimera`]), in Pegasus through
+//!   a nice layer ([`Embedding::chimera_in_pegasus`]) and in Zephyr through a sublattice mapping
+//!   ([`Embedding::chimera_in_zephyr`]); each tries its placements in a fixed order and takes
+//!   the first that the solver's working graph allows.
 //! * [`find_embedding`]: a Cai-Macready-Roy heuristic for any logical graph.
 //! * [`EmbeddedProblem`]: an Ising problem spread over chains (`h / L` per chain qubit, `J`
 //!   split over the couplers between chains, `-chain_strength` on every coupler inside a
@@ -29,7 +30,7 @@ mod problem;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
-use ising_model::topology::{Chimera, HardwareGraph, NiceCoord, Pegasus, Zephyr};
+use ising_model::topology::{Chimera, ChimeraCoord, HardwareGraph, NiceCoord, Pegasus, Zephyr};
 use ising_model::{Ising, IsingError};
 use thiserror::Error;
 
@@ -93,10 +94,43 @@ impl Embedding {
         Self::native((0..problem.num_spins()).collect(), problem, target)
     }
 
-    /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering, shore size 4,
-    /// at most `m - 1` cells a side) placed in Pegasus `pegasus` through the first nice layer
-    /// `t` (0, 1, 2) whose qubits and couplers the problem needs all work: Chimera qubit
-    /// `(row, col, u, k)` goes to nice coordinate `(t, row, col, u, k)`.
+    /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering) placed in the
+    /// Chimera lattice `lattice` of the same shore size, shifted by whole cells to the first
+    /// position (rows, then columns) whose qubits and couplers the problem needs all work.
+    /// Qubit order is kept, so the solver sees the problem's own variable order.
+    ///
+    /// As for every native placement, only the block of cells the problem uses moves (see
+    /// [`Embedding::chimera_in_zephyr`]).
+    pub fn chimera_in_chimera(
+        problem: &Ising,
+        chimera: &Chimera,
+        lattice: &Chimera,
+        target: &HardwareGraph,
+    ) -> Result<Self, EmbeddingError> {
+        let block = Self::footprint(problem.num_spins(), chimera)?;
+        if block.shore_size() != lattice.shore_size()
+            || block.rows() > lattice.rows()
+            || block.columns() > lattice.columns()
+        {
+            return Err(EmbeddingError::NotNative(format!(
+                "{block} (the cells the problem uses) does not fit {lattice}"
+            )));
+        }
+        let positions = Self::cell_shifts(&block, lattice.rows(), lattice.columns());
+        Self::first_working(problem, &block, &positions, target, |c, (dy, dx)| {
+            lattice.linear(ChimeraCoord {
+                row: c.row + dy,
+                col: c.col + dx,
+                ..c
+            })
+        })
+    }
+
+    /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering, shore size 4)
+    /// placed in Pegasus `pegasus` through a nice layer `t` (0, 1, 2), Chimera qubit
+    /// `(row, col, u, k)` going to nice coordinate `(t, row + dy, col + dx, u, k)`: the first
+    /// shift (rows, then columns; layers innermost, so an intact lattice gets layer 0 at the
+    /// origin) whose qubits and couplers the problem needs all work.
     pub fn chimera_in_pegasus(
         problem: &Ising,
         chimera: &Chimera,
@@ -104,41 +138,64 @@ impl Embedding {
         target: &HardwareGraph,
     ) -> Result<Self, EmbeddingError> {
         let side = pegasus.size() - 1;
-        if chimera.shore_size() != 4 || chimera.rows() > side || chimera.columns() > side {
+        let block = Self::footprint(problem.num_spins(), chimera)?;
+        if block.shore_size() != 4 || block.rows() > side || block.columns() > side {
             return Err(EmbeddingError::NotNative(format!(
-                "{chimera} does not fit a nice layer of {pegasus}, chimera({side}, {side}, 4)"
+                "{block} (the cells the problem uses) does not fit a nice layer of {pegasus}, \
+                 chimera({side}, {side}, 4)"
             )));
         }
-        if problem.num_spins() > chimera.num_qubits() {
-            return Err(EmbeddingError::NotNative(format!(
-                "{} variables, {chimera} has {} qubits",
-                problem.num_spins(),
-                chimera.num_qubits()
-            )));
-        }
-        let mut reasons = Vec::new();
-        for t in 0..3 {
+        let positions: Vec<(usize, usize, usize)> = Self::cell_shifts(&block, side, side)
+            .into_iter()
+            .flat_map(|(dy, dx)| (0..3).map(move |t| (dy, dx, t)))
+            .collect();
+        Self::first_working(problem, &block, &positions, target, |c, (dy, dx, t)| {
+            pegasus.nice_to_linear(NiceCoord {
+                t,
+                y: c.row + dy,
+                x: c.col + dx,
+                u: c.u,
+                k: c.k,
+            })
+        })
+    }
+
+    /// Every shift `(dy, dx)` by whole cells that keeps `block` inside `rows x columns` cells.
+    fn cell_shifts(block: &Chimera, rows: usize, columns: usize) -> Vec<(usize, usize)> {
+        (0..=rows - block.rows())
+            .flat_map(|dy| (0..=columns - block.columns()).map(move |dx| (dy, dx)))
+            .collect()
+    }
+
+    /// The first of `positions` at which `place` puts every variable of `problem` (numbered
+    /// on `block`) on a working qubit with every coupler it needs; the error names how many
+    /// were tried and why the first failed.
+    fn first_working<P: Copy + std::fmt::Debug>(
+        problem: &Ising,
+        block: &Chimera,
+        positions: &[P],
+        target: &HardwareGraph,
+        place: impl Fn(ChimeraCoord, P) -> Result<usize, IsingError>,
+    ) -> Result<Self, EmbeddingError> {
+        let mut first_reason = None;
+        for &position in positions {
             let qubits = (0..problem.num_spins())
-                .map(|v| {
-                    let c = chimera.coordinate(v)?;
-                    pegasus.nice_to_linear(NiceCoord {
-                        t,
-                        y: c.row,
-                        x: c.col,
-                        u: c.u,
-                        k: c.k,
-                    })
-                })
+                .map(|v| place(block.coordinate(v)?, position))
                 .collect::<Result<Vec<usize>, IsingError>>()?;
             match Self::native(qubits, problem, target) {
                 Ok(embedding) => return Ok(embedding),
-                Err(e) => reasons.push(format!("layer {t}: {e}")),
+                Err(e) => {
+                    first_reason.get_or_insert_with(|| format!("at {position:?}: {e}"));
+                }
             }
         }
-        Err(EmbeddingError::NotNative(reasons.join("; ")))
+        Err(EmbeddingError::NotNative(format!(
+            "none of the {} placements of {block} works; the first: {}",
+            positions.len(),
+            first_reason.unwrap_or_default()
+        )))
     }
 
-    /// Chains of one qubit each: `qubits[i]` for variable `i`.
     /// A problem written on the qubits of `chimera` (D-Wave's Chimera numbering, the tile of
     /// `zephyr`, at most `2m x 2m` cells) placed in Zephyr `zephyr` at the first sublattice
     /// offset whose qubits and couplers the problem needs all work, in dwave-networkx's order
@@ -153,37 +210,30 @@ impl Embedding {
         zephyr: &Zephyr,
         target: &HardwareGraph,
     ) -> Result<Self, EmbeddingError> {
-        if problem.num_spins() > chimera.num_qubits() {
+        let block = Self::footprint(problem.num_spins(), chimera)?;
+        let offsets = zephyr
+            .chimera_offsets(&block)
+            .map_err(|e| EmbeddingError::NotNative(e.to_string()))?;
+        let maps = offsets
+            .iter()
+            .map(|&offset| zephyr.chimera_embedding(&block, offset))
+            .collect::<Result<Vec<Vec<usize>>, IsingError>>()?;
+        let positions: Vec<usize> = (0..maps.len()).collect();
+        Self::first_working(problem, &block, &positions, target, |c, i| {
+            block.linear(c).map(|q| maps[i][q])
+        })
+    }
+
+    /// The smallest block of cells numbered as `chimera` is that holds variables
+    /// `0..num_spins`: one row of as many cells as needed, or as many full rows. An error when
+    /// `chimera` has fewer qubits than the problem has variables.
+    fn footprint(num_spins: usize, chimera: &Chimera) -> Result<Chimera, EmbeddingError> {
+        if num_spins > chimera.num_qubits() {
             return Err(EmbeddingError::NotNative(format!(
-                "{} variables, {chimera} has {} qubits",
-                problem.num_spins(),
+                "{num_spins} variables, {chimera} has {} qubits",
                 chimera.num_qubits()
             )));
         }
-        let footprint = Self::footprint(problem.num_spins(), chimera)?;
-        let offsets = zephyr
-            .chimera_offsets(&footprint)
-            .map_err(|e| EmbeddingError::NotNative(e.to_string()))?;
-        let mut first_reason = None;
-        for offset in &offsets {
-            let map = zephyr.chimera_embedding(&footprint, *offset)?;
-            match Self::native(map[..problem.num_spins()].to_vec(), problem, target) {
-                Ok(embedding) => return Ok(embedding),
-                Err(e) => {
-                    first_reason.get_or_insert_with(|| format!("offset {offset:?}: {e}"));
-                }
-            }
-        }
-        Err(EmbeddingError::NotNative(format!(
-            "none of the {} offsets of {footprint} in {zephyr} works; the first: {}",
-            offsets.len(),
-            first_reason.unwrap_or_default()
-        )))
-    }
-
-    /// The smallest block of `chimera` numbered as `chimera` is that holds variables
-    /// `0..num_spins`: one row of as many cells as needed, or as many full rows.
-    fn footprint(num_spins: usize, chimera: &Chimera) -> Result<Chimera, EmbeddingError> {
         let per_cell = 2 * chimera.shore_size();
         let per_row = per_cell * chimera.columns();
         let (rows, columns) = if num_spins <= per_row {
