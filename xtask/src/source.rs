@@ -24,8 +24,92 @@ pub enum SamplerChoice {
     Dwave,
 }
 
-/// The name of the local server's solver.
-const LOCAL_SOLVER: &str = "sim_chimera_16";
+/// The graph of the local SAPI server's solver (`local_solver` in a study config):
+/// `"chimera-M"` (chimera(M, M, 4), the default M = 16: D-Wave 2000Q), `"pegasus-M"`
+/// (Advantage: M = 16) or `"zephyr-M"` (zephyr(M, 4); Advantage2: M = 12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum LocalSolver {
+    /// chimera(m, m, 4).
+    Chimera(usize),
+    /// pegasus(m).
+    Pegasus(usize),
+    /// zephyr(m, 4).
+    Zephyr(usize),
+}
+
+impl Default for LocalSolver {
+    fn default() -> Self {
+        LocalSolver::Chimera(16)
+    }
+}
+
+impl LocalSolver {
+    /// Whether this is the default (then it is left out of resolved configs).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The solver's name on the local server, e.g. `sim_pegasus_16`.
+    pub fn name(&self) -> String {
+        let (family, m) = self.parts();
+        format!("sim_{family}_{m}")
+    }
+
+    fn parts(&self) -> (&'static str, usize) {
+        match *self {
+            LocalSolver::Chimera(m) => ("chimera", m),
+            LocalSolver::Pegasus(m) => ("pegasus", m),
+            LocalSolver::Zephyr(m) => ("zephyr", m),
+        }
+    }
+
+    /// The simulated solver, annealing with `annealer`.
+    fn solver(&self) -> Result<SimulatedSolver, dwave_client::server::ServerError> {
+        let name = self.name();
+        match *self {
+            LocalSolver::Chimera(m) => SimulatedSolver::chimera(&name, m),
+            LocalSolver::Pegasus(m) => SimulatedSolver::pegasus(&name, m),
+            LocalSolver::Zephyr(m) => SimulatedSolver::zephyr(&name, m),
+        }
+    }
+}
+
+impl TryFrom<String> for LocalSolver {
+    type Error = String;
+
+    fn try_from(text: String) -> Result<Self, String> {
+        let refuse = || {
+            format!(
+                "local_solver = {text:?}: must be \"chimera-M\", \"pegasus-M\" or \"zephyr-M\" \
+                 with a lattice size M (e.g. \"pegasus-16\", Advantage's)"
+            )
+        };
+        let (family, size) = text.split_once('-').ok_or_else(refuse)?;
+        let m: usize = size.parse().map_err(|_| refuse())?;
+        let solver = match family {
+            "chimera" => LocalSolver::Chimera(m),
+            "pegasus" => LocalSolver::Pegasus(m),
+            "zephyr" => LocalSolver::Zephyr(m),
+            _ => return Err(refuse()),
+        };
+        // At most 64 cells a side (chimera(64) is 32768 qubits): the server builds the graph.
+        if !(1..=64).contains(&m) {
+            return Err(format!("{}: the size must be in 1..=64", refuse()));
+        }
+        solver
+            .solver()
+            .map_err(|e| format!("local_solver = {text:?}: {e}"))?;
+        Ok(solver)
+    }
+}
+
+impl From<LocalSolver> for String {
+    fn from(solver: LocalSolver) -> String {
+        let (family, m) = solver.parts();
+        format!("{family}-{m}")
+    }
+}
 
 /// A running sample source for one study.
 pub enum SampleSource {
@@ -44,10 +128,15 @@ pub enum SampleSource {
 
 impl SampleSource {
     /// Starts what the choice needs (the local server, or the client configuration).
+    ///
+    /// `problem_chimera` is the lattice the agent's QBM is numbered on; it fills the sampler
+    /// settings' `problem_chimera` where they leave it out, so that the QBM is placed natively.
     pub fn start(
         choice: SamplerChoice,
         annealer: &AnnealParameters,
         dwave: Option<&DWaveSamplerConfig>,
+        local: LocalSolver,
+        problem_chimera: [usize; 3],
     ) -> anyhow::Result<Self> {
         let defaults = |solver: Option<String>, auto_scale: bool| DWaveSamplerConfig {
             solver,
@@ -62,6 +151,11 @@ impl SampleSource {
             problem_chimera: None,
             stack_by_energy: false,
         };
+        let settings = |fallback: DWaveSamplerConfig| {
+            let mut settings = dwave.cloned().unwrap_or(fallback);
+            settings.problem_chimera.get_or_insert(problem_chimera);
+            settings
+        };
         Ok(match choice {
             SamplerChoice::Sqa => SampleSource::Sqa(AnnealParameters {
                 threads: 1,
@@ -70,11 +164,10 @@ impl SampleSource {
             SamplerChoice::LocalSapi => {
                 // Ranges wide enough that nothing is rescaled: the server anneals exactly the
                 // problem the agent asked for, as the direct annealer would.
-                let mut solver =
-                    SimulatedSolver::chimera(LOCAL_SOLVER, 16)?.with_annealer(AnnealParameters {
-                        threads: 1,
-                        ..annealer.clone()
-                    });
+                let mut solver = local.solver()?.with_annealer(AnnealParameters {
+                    threads: 1,
+                    ..annealer.clone()
+                });
                 solver.h_max = 1e9;
                 solver.j_max = 1e9;
                 let mut config = ServerConfig::new(vec![solver]);
@@ -86,15 +179,13 @@ impl SampleSource {
                     ClientConfig::with_endpoint(server.endpoint(), ApiToken::new("local"))?;
                 SampleSource::Sapi {
                     client: Box::new(client),
-                    sampler: dwave
-                        .cloned()
-                        .unwrap_or_else(|| defaults(Some(LOCAL_SOLVER.into()), false)),
+                    sampler: settings(defaults(Some(local.name()), false)),
                     _server: Some(server),
                 }
             }
             SamplerChoice::Dwave => SampleSource::Sapi {
                 client: Box::new(ClientConfig::load(ConfigOptions::default())?),
-                sampler: dwave.cloned().unwrap_or_else(|| defaults(None, true)),
+                sampler: settings(defaults(None, true)),
                 _server: None,
             },
         })
@@ -222,5 +313,77 @@ mod qpu_tests {
             "{text}"
         );
         assert!(!text.contains("| dqn |"), "{text}");
+    }
+}
+
+#[cfg(test)]
+mod local_solver_tests {
+    use super::*;
+    use ising_model::Ising;
+    use ising_model::topology::{Chimera, Pegasus};
+
+    #[test]
+    fn local_solvers_parse_print_and_refuse_by_name() {
+        for (text, solver) in [
+            ("chimera-16", LocalSolver::Chimera(16)),
+            ("pegasus-16", LocalSolver::Pegasus(16)),
+            ("zephyr-12", LocalSolver::Zephyr(12)),
+        ] {
+            assert_eq!(LocalSolver::try_from(text.to_owned()).unwrap(), solver);
+            assert_eq!(String::from(solver), text);
+        }
+        assert!(LocalSolver::default().is_default());
+        for bad in [
+            "pegasus",
+            "pegasus-x",
+            "hexagon-4",
+            "pegasus-1",
+            "chimera-0",
+            "zephyr-65",
+        ] {
+            let err = LocalSolver::try_from(bad.to_owned()).unwrap_err();
+            assert!(err.contains(&format!("{bad:?}")), "{bad}: {err}");
+        }
+    }
+
+    /// The study's QBM lattice reaches the sampler: a 2 x 3-cell QBM on the local Advantage
+    /// graph gets chains of one qubit in a nice layer of Pegasus, not the heuristic's chains.
+    #[test]
+    fn the_local_advantage_places_the_qbm_in_a_nice_layer() {
+        let annealer = AnnealParameters::paper_ferl_simulated_annealing();
+        let source = SampleSource::start(
+            SamplerChoice::LocalSapi,
+            &annealer,
+            None,
+            LocalSolver::Pegasus(16),
+            [2, 3, 4],
+        )
+        .unwrap();
+        let SampleSource::Sapi {
+            client, sampler, ..
+        } = &source
+        else {
+            panic!("local-sapi starts a SAPI source");
+        };
+        assert_eq!(sampler.problem_chimera, Some([2, 3, 4]));
+        let sampler = DWaveSampler::connect(
+            Client::new(client.as_ref().clone()).unwrap(),
+            sampler.clone(),
+        )
+        .unwrap();
+        let couplings: Vec<(usize, usize, f64)> = Chimera::new(2, 3, 4)
+            .unwrap()
+            .edges()
+            .into_iter()
+            .map(|(a, b)| (a, b, -0.5))
+            .collect();
+        let problem = Ising::new(vec![0.1; 48], couplings).unwrap();
+        let embedding = sampler.embedding(&problem).unwrap();
+        assert_eq!(embedding.max_chain_length(), 1);
+        let pegasus = Pegasus::new(16).unwrap();
+        for chain in embedding.chains() {
+            let nice = pegasus.linear_to_nice(chain[0]).unwrap();
+            assert_eq!(nice.t, 0, "an intact lattice: layer 0 at the origin");
+        }
     }
 }

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 mod algorithm;
 mod summary;
 mod variants;
-pub use crate::source::{SampleSource, SamplerChoice};
+pub use crate::source::{LocalSolver, SampleSource, SamplerChoice};
 pub use algorithm::{Algorithm, Observation};
 use sqa::AnnealParameters;
 use summary::summarise;
@@ -75,6 +75,10 @@ pub struct StudyConfig {
     /// replicas, raw answers).
     #[serde(default)]
     pub dwave: Option<dwave_client::DWaveSamplerConfig>,
+    /// The local SAPI server's graph for `local-sapi`: `"chimera-16"` (default), `"pegasus-16"`
+    /// (Advantage, through the native Chimera-in-Pegasus placement), `"zephyr-12"`, ...
+    #[serde(default, skip_serializing_if = "LocalSolver::is_default")]
+    pub local_solver: LocalSolver,
     /// FERL settings (`replay` is overridden by the study's `replay` list).
     pub ferl: FerlConfig,
     /// DQN settings (without replay: a buffer and batch of 1).
@@ -290,9 +294,14 @@ fn start_ferl(
     setups
         .into_iter()
         .map(|(name, setup)| {
-            let source =
-                SampleSource::start(config.sampler, &setup.annealer, config.dwave.as_ref())
-                    .with_context(|| format!("starting the sampler of {name}"))?;
+            let source = SampleSource::start(
+                config.sampler,
+                &setup.annealer,
+                config.dwave.as_ref(),
+                config.local_solver,
+                [setup.ferl.cell_rows, setup.ferl.cell_cols, 4],
+            )
+            .with_context(|| format!("starting the sampler of {name}"))?;
             Ok((name, FerlRun { setup, source }))
         })
         .collect()
@@ -1094,6 +1103,43 @@ mod tests {
         let switched = text.replace("sampler = \"sqa\"", "sampler = \"local-sapi\"");
         let with_line: StudyConfig = toml::from_str(&switched).unwrap();
         assert_eq!(with_line.sampler, SamplerChoice::LocalSapi);
+    }
+
+    /// configs/study-a-qpu.toml end to end, shrunk: the local SAPI server with Advantage's
+    /// graph, the QBM placed through Chimera-in-Pegasus, QPU time accounted and reported.
+    #[test]
+    fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a-qpu.toml");
+        let mut config = load(&path).unwrap();
+        assert_eq!(config.sampler, SamplerChoice::LocalSapi);
+        assert_eq!(config.local_solver, LocalSolver::Pegasus(16));
+        assert_eq!(config.dwave.as_ref().map(|d| d.num_reads), Some(16));
+        config.runs = 1;
+        config.training_steps = vec![2];
+        config.optimality_states = 10;
+        config.threads = 1;
+        config.ferl.batch_size = 4;
+        config.annealer.steps = 30;
+        let dir = std::env::temp_dir().join(format!("qbm-rl-study-a-qpu-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let results = run(&config, &dir).unwrap();
+        assert_eq!(results.len(), 1);
+        let result = &results[0];
+        assert!(result.anneals > 0);
+        // At least the timing model's programming time (15.07 ms) per anneal.
+        let model = dwave_client::timing::ProblemTimingData::advantage_4_1();
+        let programming =
+            (model.typical_programming_time + model.default_programming_thermalization) * 1e-6;
+        assert!(result.qpu_training_seconds >= result.anneals as f64 * programming);
+        let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+        assert!(summary.contains("## QPU access time"), "{summary}");
+        // The resolved config names the local solver (it is not the default).
+        let resolved = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        assert!(
+            resolved.contains("local_solver = \"pegasus-16\""),
+            "{resolved}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -18,7 +18,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use sqa::AnnealParameters;
 
-use crate::source::{SampleSource, SamplerChoice};
+use crate::source::{LocalSolver, SampleSource, SamplerChoice};
 
 mod summary;
 
@@ -75,6 +75,10 @@ pub struct StudyConfig {
     /// `DWaveSampler` settings for `local-sapi` and `dwave`.
     #[serde(default)]
     pub dwave: Option<dwave_client::DWaveSamplerConfig>,
+    /// The local SAPI server's graph for `local-sapi`: `"chimera-16"` (default), `"pegasus-16"`
+    /// (Advantage, through the native Chimera-in-Pegasus placement), `"zephyr-12"`, ...
+    #[serde(default, skip_serializing_if = "LocalSolver::is_default")]
+    pub local_solver: LocalSolver,
     /// The hybrid actor-critic.
     pub hybrid: HybridConfig,
     /// DDPG.
@@ -254,8 +258,18 @@ impl<'c> StudyB<'c> {
         let mut study = Self::unstarted(config)?;
         if config.algorithms.contains(&Algorithm::Hybrid) {
             study.source = Some(
-                SampleSource::start(config.sampler, &config.annealer, config.dwave.as_ref())
-                    .context("starting the critic's sampler")?,
+                SampleSource::start(
+                    config.sampler,
+                    &config.annealer,
+                    config.dwave.as_ref(),
+                    config.local_solver,
+                    [
+                        config.hybrid.critic.cell_rows,
+                        config.hybrid.critic.cell_cols,
+                        4,
+                    ],
+                )
+                .context("starting the critic's sampler")?,
             );
         }
         Ok(study)
@@ -760,6 +774,47 @@ pub(crate) mod tests {
         let programming =
             (model.typical_programming_time + model.default_programming_thermalization) * 1e-6;
         assert!(b.qpu_access_seconds >= b.sampler_calls as f64 * programming);
+    }
+
+    /// configs/study-b-qpu.toml end to end, shrunk (the paper's QPU critic kept: 2 x 3 cells,
+    /// 10 stacks of 5 energy-sorted reads): the local SAPI server with Advantage's graph, QPU
+    /// time accounted.
+    #[test]
+    fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
+        let mut config = load(&config_path("study-b-qpu")).unwrap();
+        assert_eq!(config.local_solver, LocalSolver::Pegasus(16));
+        let dwave = config.dwave.clone().unwrap();
+        assert_eq!(
+            (dwave.num_reads, dwave.replicas, dwave.stack_by_energy),
+            (10, 5, true)
+        );
+        assert_eq!(
+            (
+                config.hybrid.critic.cell_rows,
+                config.hybrid.critic.cell_cols
+            ),
+            (2, 3)
+        );
+        config.algorithms = vec![Algorithm::Hybrid];
+        config.runs = 1;
+        config.interactions = vec![6];
+        config.evaluation_episodes = 5;
+        config.threads = 1;
+        config.real.clear();
+        config.annealer.steps = 20;
+        config.hybrid.agent.actor_layers = vec![16];
+        config.hybrid.agent.batch_size = 2;
+        let out = temp("qpu");
+        let results = run(&config, &out).unwrap();
+        assert_eq!(results.len(), 1);
+        let result = &results[0];
+        assert!(result.sampler_calls > 0);
+        let model = dwave_client::timing::ProblemTimingData::advantage_4_1();
+        let programming =
+            (model.typical_programming_time + model.default_programming_thermalization) * 1e-6;
+        assert!(result.qpu_access_seconds >= result.sampler_calls as f64 * programming);
+        assert!(out.join("summary.md").exists());
+        let _ = std::fs::remove_dir_all(&out);
     }
 
     #[test]
