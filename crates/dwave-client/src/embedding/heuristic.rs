@@ -17,6 +17,11 @@
 //!
 //! Once no qubit is shared, a chain-length reduction phase re-places every chain through free
 //! qubits only and keeps it where it is no longer (shorter chains break less often on a QPU).
+//!
+//! Dense problems (by default: at least half of all variable pairs coupled) go to the native
+//! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
+//! than any search on them. The timeout is checked before every chain placement in every phase:
+//! a search stopped in the chain-length phase returns its (valid) chains as they are.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -28,7 +33,19 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::{Embedding, EmbeddingError};
+use super::{CliqueEmbedder, Embedding, EmbeddingError};
+
+/// When [`find_embedding`] tries the native clique embedding before searching.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum CliqueUse {
+    /// When at least half of all variable pairs are coupled (the default).
+    #[default]
+    Dense,
+    /// Never: always search.
+    Never,
+    /// Only the clique embedding, never a search.
+    Always,
+}
 
 /// Parameters of [`find_embedding`].
 #[derive(Debug, Clone, PartialEq)]
@@ -39,8 +56,10 @@ pub struct EmbedParameters {
     pub tries: u32,
     /// Refinement rounds without improvement before a restart.
     pub max_no_improvement: u32,
-    /// Overall time limit.
+    /// Overall time limit, checked before every chain placement of every phase.
     pub timeout: Duration,
+    /// When to try the native clique embedding first.
+    pub clique: CliqueUse,
 }
 
 impl Default for EmbedParameters {
@@ -50,6 +69,7 @@ impl Default for EmbedParameters {
             tries: 10,
             max_no_improvement: 10,
             timeout: Duration::from_secs(60),
+            clique: CliqueUse::default(),
         }
     }
 }
@@ -75,14 +95,25 @@ impl Target {
 }
 
 /// Searches chains for every variable of `problem` (isolated variables included) in `target`.
-/// Deterministic in `params.seed`.
+/// Deterministic in `params.seed` (up to where the timeout stops it).
 pub fn find_embedding(
     problem: &Ising,
     target: &HardwareGraph,
     params: &EmbedParameters,
 ) -> Result<Embedding, EmbeddingError> {
     let started = Instant::now();
+    let deadline = Deadline::after(started, params.timeout);
     let n = problem.num_spins();
+    let pairs = n * n.saturating_sub(1) / 2;
+    let dense = n >= 2 && 2 * problem.couplings().len() >= pairs;
+    if params.clique == CliqueUse::Always || (params.clique == CliqueUse::Dense && dense) {
+        let clique = CliqueEmbedder::new(target).and_then(|c| c.embed_until(problem, &deadline));
+        match clique {
+            Ok(embedding) => return Ok(embedding),
+            Err(e) if params.clique == CliqueUse::Always => return Err(e),
+            Err(_) => {}
+        }
+    }
     let graph = Target::new(target);
     if n > graph.qubits.len() {
         return Err(EmbeddingError::NotFound {
@@ -96,28 +127,38 @@ pub fn find_embedding(
         .collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
     let mut reason = String::from("tries used up");
-    for _try in 0..params.tries.max(1) {
+    let timed_out = || format!("timeout of {:?}", params.timeout);
+    'tries: for _try in 0..params.tries.max(1) {
         let mut search = Search::new(&graph, n);
         let mut order: Vec<usize> = (0..n).collect();
         order.shuffle(&mut rng);
         for &v in &order {
+            if deadline.passed() {
+                reason = timed_out();
+                break 'tries;
+            }
             search.place(v, &neighbours[v], &mut rng);
         }
         let mut best = search.score();
         let mut stale = 0;
         while stale < params.max_no_improvement.max(2) {
-            if started.elapsed() > params.timeout {
-                reason = format!("timeout of {:?}", params.timeout);
-                break;
-            }
             if best.0 <= 1 {
                 let found = search.embedding(problem, target)?;
-                search.shorten(&neighbours, &mut rng, params.max_no_improvement.max(2));
+                search.shorten(
+                    &neighbours,
+                    &mut rng,
+                    params.max_no_improvement.max(2),
+                    &deadline,
+                );
                 // The shortened chains are valid by construction; the check is the backstop.
                 return Ok(search.embedding(problem, target).unwrap_or(found));
             }
             order.shuffle(&mut rng);
             for &v in &order {
+                if deadline.passed() {
+                    reason = timed_out();
+                    break 'tries;
+                }
                 search.lift(v);
                 search.place(v, &neighbours[v], &mut rng);
             }
@@ -130,15 +171,26 @@ pub fn find_embedding(
                 stale += 1;
             }
         }
-        if started.elapsed() > params.timeout {
-            break;
-        }
     }
     Err(EmbeddingError::NotFound {
         tries: params.tries,
         elapsed_ms: started.elapsed().as_millis(),
         reason,
     })
+}
+
+/// The moment a search must stop (none for a timeout too large to add to now).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Deadline(Option<Instant>);
+
+impl Deadline {
+    pub(crate) fn after(start: Instant, timeout: Duration) -> Self {
+        Deadline(start.checked_add(timeout))
+    }
+
+    pub(crate) fn passed(&self) -> bool {
+        self.0.is_some_and(|d| Instant::now() >= d)
+    }
 }
 
 /// One attempt's chains (dense qubit indices) and how many chains use each qubit.
@@ -181,15 +233,25 @@ impl<'g> Search<'g> {
 
     /// Chain-length reduction once no qubit is shared: every chain is lifted and re-placed
     /// through free qubits only, and kept if it is no longer than before, until `patience`
-    /// rounds pass without the number of qubits used going down.
-    fn shorten(&mut self, neighbours: &[Vec<usize>], rng: &mut Xoshiro256PlusPlus, patience: u32) {
+    /// rounds pass without the number of qubits used going down, or the deadline passes (the
+    /// chains are valid between placements).
+    fn shorten(
+        &mut self,
+        neighbours: &[Vec<usize>],
+        rng: &mut Xoshiro256PlusPlus,
+        patience: u32,
+        deadline: &Deadline,
+    ) {
         self.free_only = true;
         let mut order: Vec<usize> = (0..self.chains.len()).collect();
         let mut stale = 0;
-        while stale < patience {
+        'rounds: while stale < patience {
             let before = self.score().2;
             order.shuffle(rng);
             for &v in &order {
+                if deadline.passed() {
+                    break 'rounds;
+                }
                 let placed: Vec<usize> = neighbours[v]
                     .iter()
                     .copied()

@@ -25,6 +25,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod clique;
 mod heuristic;
 mod problem;
 
@@ -34,7 +35,8 @@ use ising_model::topology::{Chimera, ChimeraCoord, HardwareGraph, NiceCoord, Peg
 use ising_model::{Ising, IsingError};
 use thiserror::Error;
 
-pub use heuristic::{EmbedParameters, find_embedding};
+pub use clique::CliqueEmbedder;
+pub use heuristic::{CliqueUse, EmbedParameters, find_embedding};
 pub use problem::{ChainStrength, EmbeddedProblem, Unembedded, uniform_torque_compensation};
 
 /// Why an embedding could not be made or used.

@@ -1,0 +1,453 @@
+//! Native clique embeddings: `K_n` in Chimera, Pegasus and Zephyr from the lattice's lines.
+//!
+//! In all three lattices a qubit is a segment of a straight line: vertical qubits lie on
+//! vertical lines, horizontal ones on horizontal lines, consecutive segments of a line are
+//! coupled, and a vertical and a horizontal segment that cross are coupled (Chimera: a unit
+//! cell's `K_{t,t}`; Pegasus: the internal couplers, each qubit crossing 12 lines; Zephyr: the
+//! internal couplers, each qubit crossing `4t`). A clique follows the "triangle" construction
+//! of Boothby, King and Roy (2016) for Chimera, on lines instead of cells: take `n` vertical
+//! lines `V_0 < ... < V_{n-1}` and `n` horizontal lines `H_0 < ... < H_{n-1}`; the chain of
+//! variable `i` runs along `V_i` from `H_0` to `H_i` and along `H_i` from `V_i` to `V_{n-1}`.
+//! Both parts meet at `(V_i, H_i)`, and for `i < j` the vertical part of `j` crosses the
+//! horizontal part of `i` at `(V_j, H_i)`: every pair of chains touches. The first chain needs
+//! only its horizontal part and the last only its vertical one.
+//!
+//! The lines are a window of `n` consecutive lines of each orientation, in either direction
+//! (the four corners of the triangle); every window is scored by its longest chain and then
+//! its qubit count, and the best windows are checked against the working graph (missing qubits
+//! and couplers) until one holds. Chains come out about `n / t + 2` qubits long in Chimera
+//! (`t` the shore; `m + 1` for `K_{4m}` in `chimera(m, m, 4)`, the paper's figure), about
+//! `n / 12 + 2` in Pegasus and `n / (2t) + 2` in Zephyr.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use ising_model::Ising;
+use ising_model::topology::{
+    Chimera, ChimeraCoord, HardwareGraph, Pegasus, PegasusCoord, Topology, Zephyr, ZephyrCoord,
+};
+
+use super::heuristic::Deadline;
+use super::{Embedding, EmbeddingError};
+use std::time::{Duration, Instant};
+
+/// Vertical offsets of Pegasus lines by minor index `k` (dwave-networkx's default `S0`).
+const PEGASUS_S0: [usize; 12] = [2, 2, 2, 2, 10, 10, 10, 10, 6, 6, 6, 6];
+/// Horizontal offsets (`S1`).
+const PEGASUS_S1: [usize; 12] = [6, 6, 6, 6, 2, 2, 2, 2, 10, 10, 10, 10];
+
+/// How many of the best-scored windows are checked against the working graph before giving up.
+const WINDOWS_CHECKED: usize = 256;
+
+/// One qubit as a piece of its line: it crosses the perpendicular lines at positions
+/// `lo..=hi`.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    qubit: usize,
+    lo: usize,
+    hi: usize,
+}
+
+/// A line of the lattice: its position among the lines of its orientation, and its tracks
+/// (runs of consecutive, coupled segments; Zephyr has two per line, the others one). Only
+/// working qubits are in a track.
+#[derive(Debug, Clone)]
+struct Line {
+    position: usize,
+    tracks: Vec<Vec<Segment>>,
+}
+
+impl Line {
+    /// The fewest qubits of one track that cover positions `a..=b` with consecutive segments.
+    fn cover(&self, a: usize, b: usize) -> Option<Vec<usize>> {
+        let (a, b) = (a.min(b), a.max(b));
+        self.tracks
+            .iter()
+            .filter_map(|track| {
+                let start = track.iter().position(|s| s.lo <= a && a <= s.hi)?;
+                let mut qubits = vec![track[start].qubit];
+                let mut reach = track[start].hi;
+                let mut next = start + 1;
+                while reach < b {
+                    let s = track.get(next).filter(|s| s.lo == reach + 1)?;
+                    qubits.push(s.qubit);
+                    reach = s.hi;
+                    next += 1;
+                }
+                Some(qubits)
+            })
+            .min_by_key(Vec::len)
+    }
+}
+
+/// Clique embeddings into one working graph, cached by clique size.
+///
+/// ```
+/// use dwave_client::embedding::CliqueEmbedder;
+/// use ising_model::topology::Chimera;
+/// let graph = Chimera::new(4, 4, 4)?.graph();
+/// let cliques = CliqueEmbedder::new(&graph)?;
+/// let k16 = cliques.chains(16)?;
+/// assert_eq!(k16.len(), 16);
+/// assert_eq!(k16.iter().map(Vec::len).max(), Some(5)); // m + 1 for K_{4m}
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug)]
+pub struct CliqueEmbedder {
+    graph: HardwareGraph,
+    vertical: Vec<Line>,
+    horizontal: Vec<Line>,
+    cache: Mutex<HashMap<usize, Vec<Vec<usize>>>>,
+}
+
+impl CliqueEmbedder {
+    /// The lines of `graph`'s lattice, with its working qubits only.
+    pub fn new(graph: &HardwareGraph) -> Result<Self, EmbeddingError> {
+        let (vertical, horizontal) = match graph.topology() {
+            Topology::Chimera(c) => chimera_lines(&c, graph)?,
+            Topology::Pegasus(p) => pegasus_lines(&p, graph)?,
+            Topology::Zephyr(z) => zephyr_lines(&z, graph)?,
+        };
+        Ok(CliqueEmbedder {
+            graph: graph.clone(),
+            vertical,
+            horizontal,
+            cache: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// Chains of a `K_n` minor (checked against the working graph), shortest longest chain
+    /// first, then fewest qubits; an error when no window of the lattice holds one.
+    pub fn chains(&self, n: usize) -> Result<Vec<Vec<usize>>, EmbeddingError> {
+        if let Some(found) = self.cache.lock().ok().and_then(|c| c.get(&n).cloned()) {
+            return Ok(found);
+        }
+        let complete = complete_graph(n)?;
+        let embedding =
+            self.embed_graph(&complete, &Deadline::after(Instant::now(), Duration::MAX))?;
+        let chains = embedding.chains().to_vec();
+        if let Ok(mut cache) = self.cache.lock() {
+            cache.insert(n, chains.clone());
+        }
+        Ok(chains)
+    }
+
+    /// A clique embedding of `problem`'s variables (any graph on `n` variables is a subgraph
+    /// of `K_n`), checked against the working graph for the couplers `problem` needs.
+    pub fn embed(&self, problem: &Ising) -> Result<Embedding, EmbeddingError> {
+        self.embed_until(problem, &Deadline::after(Instant::now(), Duration::MAX))
+    }
+
+    /// [`CliqueEmbedder::embed`], scoring windows only until `deadline` (then the best found
+    /// so far are checked).
+    pub(crate) fn embed_until(
+        &self,
+        problem: &Ising,
+        deadline: &Deadline,
+    ) -> Result<Embedding, EmbeddingError> {
+        let n = problem.num_spins();
+        if let Some(found) = self.cache.lock().ok().and_then(|c| c.get(&n).cloned()) {
+            return Embedding::new(found, problem, &self.graph);
+        }
+        self.embed_graph(problem, deadline)
+    }
+
+    /// The largest `n` for which [`CliqueEmbedder::chains`] succeeds on an intact lattice of
+    /// this shape: as many lines as the shorter orientation has.
+    pub fn max_clique_lines(&self) -> usize {
+        self.vertical.len().min(self.horizontal.len())
+    }
+
+    fn embed_graph(
+        &self,
+        problem: &Ising,
+        deadline: &Deadline,
+    ) -> Result<Embedding, EmbeddingError> {
+        let n = problem.num_spins();
+        let not_found = |reason: String| EmbeddingError::NotFound {
+            tries: 1,
+            elapsed_ms: 0,
+            reason,
+        };
+        if n == 0 {
+            return Embedding::new(Vec::new(), problem, &self.graph);
+        }
+        if n > self.max_clique_lines() {
+            return Err(not_found(format!(
+                "K{n} needs {n} lines of each orientation; {} has {} x {}",
+                self.graph.topology(),
+                self.vertical.len(),
+                self.horizontal.len()
+            )));
+        }
+        let mut windows = self.scored_windows(n, deadline);
+        windows.sort_by_key(|w| (w.0, w.1));
+        let mut first_failure = None;
+        for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
+            let Some(chains) = self.window_chains(n, window, usize::MAX) else {
+                continue;
+            };
+            match Embedding::new(chains, problem, &self.graph) {
+                Ok(embedding) => return Ok(embedding),
+                Err(e) => {
+                    first_failure.get_or_insert(e.to_string());
+                }
+            }
+        }
+        Err(not_found(format!(
+            "no window of {} holds K{n} on the working graph{}",
+            self.graph.topology(),
+            first_failure.map_or(String::new(), |e| format!(" (the best: {e})"))
+        )))
+    }
+
+    /// Every window whose chains all exist, with (longest chain, qubits), until `deadline`.
+    /// Windows worse than the [`WINDOWS_CHECKED`]-th best found so far are abandoned early.
+    fn scored_windows(&self, n: usize, deadline: &Deadline) -> Vec<(usize, usize, Window)> {
+        let mut scored: Vec<(usize, usize, Window)> = Vec::new();
+        let mut bound = usize::MAX;
+        for sx in 0..=self.vertical.len() - n {
+            if deadline.passed() {
+                break;
+            }
+            for sy in 0..=self.horizontal.len() - n {
+                for corner in 0..4 {
+                    let window = Window {
+                        sx,
+                        sy,
+                        flip_x: corner & 1 == 1,
+                        flip_y: corner & 2 == 2,
+                    };
+                    let Some(chains) = self.window_chains(n, window, bound) else {
+                        continue;
+                    };
+                    let longest = chains.iter().map(Vec::len).max().unwrap_or(0);
+                    let qubits = chains.iter().map(Vec::len).sum();
+                    scored.push((longest, qubits, window));
+                    if scored.len() >= 4 * WINDOWS_CHECKED {
+                        scored.sort_by_key(|w| (w.0, w.1));
+                        scored.truncate(WINDOWS_CHECKED);
+                        bound = scored.last().map_or(usize::MAX, |w| w.0);
+                    }
+                }
+            }
+        }
+        scored
+    }
+
+    /// The triangle's chains in one window; `None` when a part cannot be covered by working
+    /// qubits or a chain grows longer than `bound`.
+    fn window_chains(&self, n: usize, window: Window, bound: usize) -> Option<Vec<Vec<usize>>> {
+        let index = |start: usize, flip: bool, i: usize| start + if flip { n - 1 - i } else { i };
+        let v = |i| &self.vertical[index(window.sx, window.flip_x, i)];
+        let h = |i| &self.horizontal[index(window.sy, window.flip_y, i)];
+        let (h0, v_last) = (h(0).position, v(n - 1).position);
+        (0..n)
+            .map(|i| {
+                let (vi, hi) = (v(i), h(i));
+                // The first chain meets every other on its horizontal part and the last on its
+                // vertical part: neither needs the other part.
+                let mut chain = Vec::new();
+                if i > 0 {
+                    chain.extend(vi.cover(h0, hi.position)?);
+                }
+                if i + 1 < n || n == 1 {
+                    chain.extend(hi.cover(vi.position, v_last)?);
+                }
+                (chain.len() <= bound).then_some(chain)
+            })
+            .collect()
+    }
+}
+
+/// Which lines a clique uses: `n` consecutive vertical lines from `sx` and horizontal ones
+/// from `sy`, each run in either direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Window {
+    sx: usize,
+    sy: usize,
+    flip_x: bool,
+    flip_y: bool,
+}
+
+fn complete_graph(n: usize) -> Result<Ising, EmbeddingError> {
+    let couplings: Vec<(usize, usize, f64)> = (0..n)
+        .flat_map(|a| (a + 1..n).map(move |b| (a, b, 1.0)))
+        .collect();
+    Ok(Ising::new(vec![0.0; n], couplings)?)
+}
+
+/// Lines sorted by position, tracks of working qubits only.
+fn finish(mut lines: Vec<Line>, graph: &HardwareGraph) -> Vec<Line> {
+    for line in &mut lines {
+        for track in &mut line.tracks {
+            track.retain(|s| graph.contains_node(s.qubit));
+            track.sort_by_key(|s| s.lo);
+        }
+    }
+    lines.sort_by_key(|l| l.position);
+    lines
+}
+
+type Lines = (Vec<Line>, Vec<Line>);
+
+/// Chimera: vertical line `(col, k)` at `col t + k`, its qubits `(row, col, 0, k)` crossing
+/// the cell row's lines `row t ..= row t + t - 1`; horizontal lines likewise.
+fn chimera_lines(c: &Chimera, graph: &HardwareGraph) -> Result<Lines, EmbeddingError> {
+    let t = c.shore_size();
+    let mut vertical = Vec::new();
+    let mut horizontal = Vec::new();
+    for k in 0..t {
+        for col in 0..c.columns() {
+            let track = (0..c.rows())
+                .map(|row| {
+                    let qubit = c.linear(ChimeraCoord { row, col, u: 0, k })?;
+                    Ok(Segment {
+                        qubit,
+                        lo: row * t,
+                        hi: row * t + t - 1,
+                    })
+                })
+                .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
+            vertical.push(Line {
+                position: col * t + k,
+                tracks: vec![track],
+            });
+        }
+        for row in 0..c.rows() {
+            let track = (0..c.columns())
+                .map(|col| {
+                    let qubit = c.linear(ChimeraCoord { row, col, u: 1, k })?;
+                    Ok(Segment {
+                        qubit,
+                        lo: col * t,
+                        hi: col * t + t - 1,
+                    })
+                })
+                .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
+            horizontal.push(Line {
+                position: row * t + k,
+                tracks: vec![track],
+            });
+        }
+    }
+    Ok((finish(vertical, graph), finish(horizontal, graph)))
+}
+
+/// Pegasus: line `(w, k)` of orientation `u` at `12 w + k`; its qubit `z` crosses the
+/// perpendicular lines `12 z + S_u[k] ..= 12 z + S_u[k] + 11`.
+fn pegasus_lines(p: &Pegasus, graph: &HardwareGraph) -> Result<Lines, EmbeddingError> {
+    let m = p.size();
+    let mut lines = [Vec::new(), Vec::new()];
+    for (u, offsets) in [PEGASUS_S0, PEGASUS_S1].iter().enumerate() {
+        for w in 0..m {
+            for (k, &offset) in offsets.iter().enumerate() {
+                let track = (0..m - 1)
+                    .map(|z| {
+                        let qubit = p.linear(PegasusCoord { u, w, k, z })?;
+                        let lo = 12 * z + offset;
+                        Ok(Segment {
+                            qubit,
+                            lo,
+                            hi: lo + 11,
+                        })
+                    })
+                    .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
+                lines[u].push(Line {
+                    position: 12 * w + k,
+                    tracks: vec![track],
+                });
+            }
+        }
+    }
+    let [vertical, horizontal] = lines;
+    Ok((finish(vertical, graph), finish(horizontal, graph)))
+}
+
+/// Zephyr: line `(w, k)` of orientation `u` at `w t + k`, two tracks `j`; qubit `(j, z)`
+/// crosses the perpendicular lines of blocks `2z + j` and `2z + j + 1`, positions
+/// `(2z + j) t ..= (2z + j + 2) t - 1`.
+fn zephyr_lines(zephyr: &Zephyr, graph: &HardwareGraph) -> Result<Lines, EmbeddingError> {
+    let (m, t) = (zephyr.size(), zephyr.tile());
+    let mut lines = [Vec::new(), Vec::new()];
+    for (u, lines) in lines.iter_mut().enumerate() {
+        for w in 0..=2 * m {
+            for k in 0..t {
+                let tracks = (0..2)
+                    .map(|j| {
+                        (0..m)
+                            .map(|z| {
+                                let qubit = zephyr.linear(ZephyrCoord { u, w, k, j, z })?;
+                                let lo = (2 * z + j) * t;
+                                Ok(Segment {
+                                    qubit,
+                                    lo,
+                                    hi: lo + 2 * t - 1,
+                                })
+                            })
+                            .collect::<Result<Vec<_>, ising_model::IsingError>>()
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                lines.push(Line {
+                    position: w * t + k,
+                    tracks,
+                });
+            }
+        }
+    }
+    let [vertical, horizontal] = lines;
+    Ok((finish(vertical, graph), finish(horizontal, graph)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn longest(chains: &[Vec<usize>]) -> usize {
+        chains.iter().map(Vec::len).max().unwrap_or(0)
+    }
+
+    #[test]
+    fn chimera_cliques_have_the_triangle_chain_length() {
+        // K_{4m} in chimera(m, m, 4): chains of m + 1 (Boothby, King, Roy 2016).
+        for m in [1, 2, 4, 8] {
+            let graph = Chimera::new(m, m, 4).unwrap().graph();
+            let cliques = CliqueEmbedder::new(&graph).unwrap();
+            let chains = cliques.chains(4 * m).unwrap();
+            assert_eq!(longest(&chains), m + 1, "m = {m}");
+        }
+        let graph = Chimera::new(2, 2, 4).unwrap().graph();
+        let err = CliqueEmbedder::new(&graph).unwrap().chains(9).unwrap_err();
+        assert!(err.to_string().contains("K9 needs 9 lines"), "{err}");
+    }
+
+    #[test]
+    fn pegasus_and_zephyr_cliques_are_valid_and_short() {
+        for (graph, n, max_len) in [
+            (Pegasus::new(6).unwrap().graph(), 40, 7),
+            (Pegasus::new(4).unwrap().graph(), 20, 5),
+            (Zephyr::new(3, 4).unwrap().graph(), 24, 6),
+        ] {
+            let cliques = CliqueEmbedder::new(&graph).unwrap();
+            let chains = cliques.chains(n).unwrap();
+            assert_eq!(chains.len(), n);
+            assert!(
+                longest(&chains) <= max_len,
+                "{}: {}",
+                graph.topology(),
+                longest(&chains)
+            );
+        }
+    }
+
+    #[test]
+    fn a_dead_qubit_moves_the_clique() {
+        let full = Chimera::new(4, 4, 4).unwrap().graph();
+        let best = CliqueEmbedder::new(&full).unwrap().chains(8).unwrap();
+        let dead = best[0][0];
+        let working = full.without(&[dead], &[]).unwrap();
+        let moved = CliqueEmbedder::new(&working).unwrap().chains(8).unwrap();
+        assert!(moved.iter().flatten().all(|&q| q != dead));
+        assert_eq!(longest(&moved), longest(&best));
+    }
+}

@@ -1,0 +1,410 @@
+//! `cargo xtask bench-embedding`: the minor embedder against D-Wave's minorminer in one run,
+//! one thread each, on the same source graphs and hardware graphs.
+//!
+//! Cases: complete graphs into Advantage (pegasus(16)), 2000Q (chimera(16)) and Advantage2
+//! (zephyr(12)) graphs (the dense QBM problems the paper's code sent), a Chimera problem
+//! through the heuristic, random 3-regular graphs and a grid. For each: success rate, median
+//! time, median longest chain, mean chain length and qubits used, and the ratios ours /
+//! minorminer. minorminer runs with its defaults and `random_seed`, in a virtual environment
+//! under `target/bench-embedding/` (pip install minorminer dwave-networkx).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use dwave_client::embedding::{EmbedParameters, find_embedding};
+use ising_model::Ising;
+use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+const SCRIPT: &str = include_str!("bench_embedding.py");
+
+/// Arguments of `bench-embedding`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Seeds per case.
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Time limit of one embedding, seconds (both embedders).
+    #[arg(long, default_value_t = 60.0)]
+    timeout_s: f64,
+    /// Only the cases whose name contains this.
+    #[arg(long)]
+    only: Option<String>,
+    /// Only this crate (no Python needed).
+    #[arg(long)]
+    no_peers: bool,
+    /// The Python interpreter that creates minorminer's virtual environment.
+    #[arg(long, default_value = "python3")]
+    python: String,
+}
+
+/// A hardware graph as dwave-networkx names it.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct TargetSpec {
+    family: &'static str,
+    m: usize,
+}
+
+impl TargetSpec {
+    fn graph(&self) -> anyhow::Result<HardwareGraph> {
+        Ok(match self.family {
+            "chimera" => Chimera::new(self.m, self.m, 4)?.graph(),
+            "pegasus" => Pegasus::new(self.m)?.graph(),
+            _ => Zephyr::new(self.m, 4)?.graph(),
+        })
+    }
+}
+
+/// One case as the Python side reads it.
+#[derive(Debug, Clone, Serialize)]
+struct Case {
+    name: String,
+    target: TargetSpec,
+    nodes: usize,
+    edges: Vec<(usize, usize)>,
+    seeds: Vec<u64>,
+    timeout_s: f64,
+}
+
+/// One embedding run.
+#[derive(Debug, Clone, Deserialize)]
+struct Outcome {
+    case: String,
+    ok: bool,
+    seconds: f64,
+    max_chain: usize,
+    mean_chain: f64,
+    qubits: usize,
+}
+
+/// A source graph's edges.
+type Edges = Vec<(usize, usize)>;
+
+fn complete(n: usize) -> Vec<(usize, usize)> {
+    (0..n)
+        .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+        .collect()
+}
+
+/// A random d-regular graph by the pairing model (restarted until simple), seeded.
+fn random_regular(n: usize, d: usize, seed: u64) -> Vec<(usize, usize)> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    loop {
+        let mut stubs: Vec<usize> = (0..n).flat_map(|v| std::iter::repeat_n(v, d)).collect();
+        stubs.shuffle(&mut rng);
+        let mut edges: Vec<(usize, usize)> = stubs
+            .chunks(2)
+            .map(|p| (p[0].min(p[1]), p[0].max(p[1])))
+            .collect();
+        edges.sort_unstable();
+        let simple = edges.windows(2).all(|w| w[0] != w[1]) && edges.iter().all(|e| e.0 != e.1);
+        if simple {
+            return edges;
+        }
+        let _ = rng.random::<u64>();
+    }
+}
+
+fn grid(side: usize) -> Vec<(usize, usize)> {
+    let at = |r: usize, c: usize| r * side + c;
+    let mut edges = Vec::new();
+    for r in 0..side {
+        for c in 0..side {
+            if c + 1 < side {
+                edges.push((at(r, c), at(r, c + 1)));
+            }
+            if r + 1 < side {
+                edges.push((at(r, c), at(r + 1, c)));
+            }
+        }
+    }
+    edges
+}
+
+fn cases(args: &Args) -> anyhow::Result<Vec<Case>> {
+    let p16 = TargetSpec {
+        family: "pegasus",
+        m: 16,
+    };
+    let c16 = TargetSpec {
+        family: "chimera",
+        m: 16,
+    };
+    let z12 = TargetSpec {
+        family: "zephyr",
+        m: 12,
+    };
+    let mut list: Vec<(String, TargetSpec, usize, Edges)> = Vec::new();
+    for n in [16, 24, 32, 40, 48, 72, 120] {
+        list.push((format!("K{n} -> P16"), p16, n, complete(n)));
+    }
+    let chimera33 = Chimera::new(3, 3, 4)?;
+    list.push(("Chimera(3,3) -> P16".into(), p16, 72, chimera33.edges()));
+    for n in [100, 300] {
+        list.push((
+            format!("3-regular {n} -> P16"),
+            p16,
+            n,
+            random_regular(n, 3, n as u64),
+        ));
+    }
+    for n in [12, 16, 64] {
+        list.push((format!("K{n} -> C16"), c16, n, complete(n)));
+    }
+    list.push(("20x20 grid -> C16".into(), c16, 400, grid(20)));
+    list.push((
+        "3-regular 100 -> C16".into(),
+        c16,
+        100,
+        random_regular(100, 3, 100),
+    ));
+    for n in [48, 72] {
+        list.push((format!("K{n} -> Z12"), z12, n, complete(n)));
+    }
+    list.push((
+        "3-regular 300 -> Z12".into(),
+        z12,
+        300,
+        random_regular(300, 3, 300),
+    ));
+    Ok(list
+        .into_iter()
+        .filter(|(name, ..)| args.only.as_ref().is_none_or(|o| name.contains(o.as_str())))
+        .map(|(name, target, nodes, edges)| Case {
+            name,
+            target,
+            nodes,
+            edges,
+            seeds: (0..args.seeds).collect(),
+            timeout_s: args.timeout_s,
+        })
+        .collect())
+}
+
+fn time_ours(cases: &[Case]) -> anyhow::Result<Vec<Outcome>> {
+    let mut out = Vec::new();
+    let mut graphs: Vec<(String, HardwareGraph)> = Vec::new();
+    for case in cases {
+        let key = format!("{}{}", case.target.family, case.target.m);
+        if !graphs.iter().any(|(k, _)| *k == key) {
+            graphs.push((key.clone(), case.target.graph()?));
+        }
+        let target = &graphs.iter().find(|(k, _)| *k == key).context("cached")?.1;
+        let couplings: Vec<(usize, usize, f64)> =
+            case.edges.iter().map(|&(a, b)| (a, b, 1.0)).collect();
+        let problem = Ising::new(vec![0.0; case.nodes], couplings)?;
+        for &seed in &case.seeds {
+            let params = EmbedParameters {
+                seed,
+                timeout: Duration::from_secs_f64(case.timeout_s),
+                ..EmbedParameters::default()
+            };
+            let started = Instant::now();
+            let found = find_embedding(&problem, target, &params);
+            let seconds = started.elapsed().as_secs_f64();
+            let outcome = match found {
+                Ok(e) => {
+                    let lengths: Vec<usize> = e.chains().iter().map(Vec::len).collect();
+                    let qubits: usize = lengths.iter().sum();
+                    Outcome {
+                        case: case.name.clone(),
+                        ok: true,
+                        seconds,
+                        max_chain: lengths.iter().copied().max().unwrap_or(0),
+                        mean_chain: qubits as f64 / lengths.len().max(1) as f64,
+                        qubits,
+                    }
+                }
+                Err(_) => Outcome {
+                    case: case.name.clone(),
+                    ok: false,
+                    seconds,
+                    max_chain: 0,
+                    mean_chain: 0.0,
+                    qubits: 0,
+                },
+            };
+            eprintln!(
+                "ours {} seed {seed}: {} in {seconds:.2} s, max chain {}",
+                case.name,
+                if outcome.ok { "ok" } else { "failed" },
+                outcome.max_chain
+            );
+            out.push(outcome);
+        }
+    }
+    Ok(out)
+}
+
+fn time_minorminer(args: &Args, cases: &[Case]) -> anyhow::Result<Vec<Outcome>> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-embedding");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let venv = dir.join("venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        eprintln!(
+            "bench-embedding: creating {} (pip install minorminer dwave-networkx)",
+            venv.display()
+        );
+        checked(Command::new(&args.python).args(["-m", "venv"]).arg(&venv))?;
+    }
+    let probe = Command::new(&python)
+        .args(["-c", "import minorminer, dwave_networkx"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        checked(Command::new(&python).args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "minorminer",
+            "dwave-networkx",
+        ]))?;
+    }
+    std::fs::write(dir.join("cases.json"), serde_json::to_string(cases)?)?;
+    std::fs::write(dir.join("bench_embedding.py"), SCRIPT)?;
+    let output = Command::new(&python)
+        .arg(dir.join("bench_embedding.py"))
+        .arg(dir.join("cases.json"))
+        .env("OMP_NUM_THREADS", "1")
+        .output()
+        .context("running minorminer's script")?;
+    if !output.status.success() {
+        bail!(
+            "minorminer's script failed:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    String::from_utf8(output.stdout)?
+        .lines()
+        .map(|l| Ok(serde_json::from_str(l)?))
+        .collect()
+}
+
+fn checked(command: &mut Command) -> anyhow::Result<()> {
+    let status = command
+        .status()
+        .with_context(|| format!("starting {command:?}"))?;
+    if !status.success() {
+        bail!("{command:?} failed with {status}");
+    }
+    Ok(())
+}
+
+/// Medians over one case's successful runs (time over all runs).
+#[derive(Debug, Clone, Copy)]
+struct Summary {
+    ok: usize,
+    runs: usize,
+    seconds: f64,
+    max_chain: f64,
+    mean_chain: f64,
+    qubits: f64,
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        (values[mid - 1] + values[mid]) / 2.0
+    }
+}
+
+fn summarise(outcomes: &[Outcome], case: &str) -> Option<Summary> {
+    let runs: Vec<&Outcome> = outcomes.iter().filter(|o| o.case == case).collect();
+    if runs.is_empty() {
+        return None;
+    }
+    let ok: Vec<&&Outcome> = runs.iter().filter(|o| o.ok).collect();
+    Some(Summary {
+        ok: ok.len(),
+        runs: runs.len(),
+        seconds: median(runs.iter().map(|o| o.seconds).collect()),
+        max_chain: median(ok.iter().map(|o| o.max_chain as f64).collect()),
+        mean_chain: median(ok.iter().map(|o| o.mean_chain).collect()),
+        qubits: median(ok.iter().map(|o| o.qubits as f64).collect()),
+    })
+}
+
+fn cell(s: Option<Summary>) -> String {
+    match s {
+        None => "| - | - | - | - | - ".into(),
+        Some(s) if s.ok == 0 => format!("| 0/{} | {:.2} | - | - | - ", s.runs, s.seconds),
+        Some(s) => format!(
+            "| {}/{} | {:.2} | {:.1} | {:.2} | {:.0} ",
+            s.ok, s.runs, s.seconds, s.max_chain, s.mean_chain, s.qubits
+        ),
+    }
+}
+
+fn ratio(a: f64, b: f64) -> String {
+    if a.is_finite() && b.is_finite() && b > 0.0 {
+        format!("{:.2}", a / b)
+    } else {
+        "-".into()
+    }
+}
+
+fn report(cases: &[Case], ours: &[Outcome], theirs: &[Outcome]) -> String {
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "| case | ours ok | s | max chain | mean chain | qubits | minorminer ok | s | max chain | mean chain | qubits | time ratio | max-chain ratio |"
+    );
+    let _ = writeln!(
+        text,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for case in cases {
+        let (a, b) = (summarise(ours, &case.name), summarise(theirs, &case.name));
+        let (time_ratio, chain_ratio) = match (a, b) {
+            (Some(a), Some(b)) => (ratio(a.seconds, b.seconds), ratio(a.max_chain, b.max_chain)),
+            _ => ("-".into(), "-".into()),
+        };
+        let _ = writeln!(
+            text,
+            "| {} {}{}| {time_ratio} | {chain_ratio} |",
+            case.name,
+            cell(a),
+            cell(b)
+        );
+    }
+    text
+}
+
+/// Runs every case for both embedders and prints the table.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if cfg!(debug_assertions) {
+        eprintln!(
+            "bench-embedding: a debug build; for numbers to report use `cargo xtask-release bench-embedding`"
+        );
+    }
+    let cases = cases(args)?;
+    let ours = time_ours(&cases)?;
+    let theirs = if args.no_peers {
+        Vec::new()
+    } else {
+        time_minorminer(args, &cases).unwrap_or_else(|e| {
+            eprintln!("bench-embedding: minorminer skipped ({e:#}); showing this crate alone");
+            Vec::new()
+        })
+    };
+    print!("{}", report(&cases, &ours, &theirs));
+    println!(
+        "one thread each; {} seeds per case, timeout {} s; time: median over all runs, chains and \
+         qubits: medians over the successful ones; ratios ours / minorminer",
+        args.seeds, args.timeout_s
+    );
+    Ok(())
+}
