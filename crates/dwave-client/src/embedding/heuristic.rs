@@ -4,16 +4,25 @@
 //! from each placed neighbour's chain a vertex-weighted Dijkstra gives the cost of reaching
 //! every qubit; the root is the qubit of least total cost, and the chain is the root with the
 //! shortest paths from it to each neighbour's chain. Overlaps are allowed at first; refinement
-//! rounds lift and re-place every chain, and the rising price of shared qubits pushes the
+//! rounds lift and re-place chains, and the rising price of shared qubits pushes the
 //! chains apart until none is shared. Rounds that improve neither the largest overlap nor the
 //! number of qubits used count against patience; restarts, then the timeout, end the search.
 //!
-//! The price of sharing rises in two ways: with the number of chains on a qubit (`alpha^n`,
-//! `alpha` the number of qubits, as the paper's diameter-sized base), and with every round a
-//! qubit ends shared (a history factor, as in negotiated-congestion routing). Without the second,
-//! two neighbouring chains can settle on one qubit for ever when every free root is boxed in by
-//! other chains: on dense 9-variable graphs in chimera(2, 2, 4), 4.5 % of instances failed
-//! without it and none of 200 with it.
+//! The price of sharing rises in two ways: with the number of chains on a qubit (`alpha^n`),
+//! and with every round a qubit ends shared (a history factor, as in negotiated-congestion
+//! routing). Without the second, two neighbouring chains can settle on one qubit for ever when
+//! every free root is boxed in by other chains: on dense 9-variable graphs in chimera(2, 2, 4),
+//! 4.5 % of instances failed without it and none of 200 with it.
+//!
+//! Restarts alternate two starts. *Compact*: variables placed in breadth-first order (each next
+//! to chains already placed), `alpha` 2 in the first round and 1.5 times dearer every round up
+//! to the target's diameter (Cai, Macready and Roy's base), and each round re-places only the
+//! chains on shared qubits and their neighbours: short chains, found fast. *Scattered*: random
+//! order, `alpha` the number of qubits throughout, every chain re-placed each round: longer
+//! chains, but it gets through crowded graphs where the compact start stalls. Dijkstra runs
+//! stop at a radius that grows until the best root is inside it (exact: a root costs at least
+//! each of its distances), so a chain is searched for near its neighbours, not in the whole
+//! graph.
 //!
 //! Once no qubit is shared, a chain-length reduction phase re-places every chain through free
 //! qubits only and keeps it where it is no longer (shorter chains break less often on a QPU).
@@ -81,6 +90,32 @@ struct Target {
 }
 
 impl Target {
+    /// The largest eccentricity of a few qubits (a lower bound on the diameter, tight on the
+    /// lattices): the base of the sharing price, as in Cai, Macready and Roy.
+    fn diameter_estimate(&self) -> usize {
+        let t = self.qubits.len();
+        let mut best = 0;
+        let mut start = 0;
+        for _ in 0..3.min(t) {
+            let mut dist = vec![usize::MAX; t];
+            dist[start] = 0;
+            let mut queue = std::collections::VecDeque::from([start]);
+            let mut far = start;
+            while let Some(a) = queue.pop_front() {
+                far = a;
+                for &b in &self.adjacency[a] {
+                    if dist[b] == usize::MAX {
+                        dist[b] = dist[a] + 1;
+                        queue.push_back(b);
+                    }
+                }
+            }
+            best = best.max(dist[far]);
+            start = far;
+        }
+        best
+    }
+
     fn new(graph: &HardwareGraph) -> Self {
         let qubits = graph.nodes().to_vec();
         let index = |q: usize| qubits.binary_search(&q).unwrap_or(0);
@@ -128,10 +163,20 @@ pub fn find_embedding(
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
     let mut reason = String::from("tries used up");
     let timed_out = || format!("timeout of {:?}", params.timeout);
-    'tries: for _try in 0..params.tries.max(1) {
-        let mut search = Search::new(&graph, n);
-        let mut order: Vec<usize> = (0..n).collect();
-        order.shuffle(&mut rng);
+    'tries: for attempt in 0..params.tries.max(1) {
+        // Tries alternate two starts: compact (breadth-first placement, sharing cheap at first
+        // and dearer every round: short chains, but crowded regions can stall) and scattered
+        // (random order, sharing priced at the number of qubits from the start: long chains,
+        // rarely stuck). Each covers the other's failures on the bench's graphs.
+        let compact = attempt % 2 == 0;
+        let mut search = Search::new(&graph, n, compact);
+        let order = if compact {
+            breadth_first_order(&neighbours, &mut rng)
+        } else {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.shuffle(&mut rng);
+            order
+        };
         for &v in &order {
             if deadline.passed() {
                 reason = timed_out();
@@ -153,8 +198,13 @@ pub fn find_embedding(
                 // The shortened chains are valid by construction; the check is the backstop.
                 return Ok(search.embedding(problem, target).unwrap_or(found));
             }
-            order.shuffle(&mut rng);
-            for &v in &order {
+            let mut round = if compact {
+                search.crowded(&neighbours)
+            } else {
+                order.clone()
+            };
+            round.shuffle(&mut rng);
+            for &v in &round {
                 if deadline.passed() {
                     reason = timed_out();
                     break 'tries;
@@ -179,6 +229,44 @@ pub fn find_embedding(
     })
 }
 
+/// The variables in breadth-first order from a random start (neighbours in random order, each
+/// component from a random unvisited variable): every chain but a component's first is placed
+/// next to chains already placed, so the first placement is compact.
+fn breadth_first_order(neighbours: &[Vec<usize>], rng: &mut Xoshiro256PlusPlus) -> Vec<usize> {
+    let n = neighbours.len();
+    let mut starts: Vec<usize> = (0..n).collect();
+    starts.shuffle(rng);
+    let mut seen = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    for start in starts {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        let mut queue = std::collections::VecDeque::from([start]);
+        while let Some(v) = queue.pop_front() {
+            order.push(v);
+            let mut next: Vec<usize> = neighbours[v]
+                .iter()
+                .copied()
+                .filter(|&u| !seen[u])
+                .collect();
+            next.shuffle(rng);
+            for u in next {
+                seen[u] = true;
+                queue.push_back(u);
+            }
+        }
+    }
+    order
+}
+
+/// The price base of sharing a qubit in the first round: cheap, so that chains go straight
+/// to their neighbours and overlap at first.
+const ALPHA_START: f64 = 2.0;
+/// Its growth per round.
+const ALPHA_GROWTH: f64 = 1.5;
+
 /// The moment a search must stop (none for a timeout too large to add to now).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Deadline(Option<Instant>);
@@ -201,19 +289,31 @@ struct Search<'g> {
     /// Rounds each qubit has ended shared: the rising penalty that breaks stalemates.
     history: Vec<f64>,
     alpha: f64,
+    /// The largest `alpha` the schedule reaches (the target's diameter).
+    alpha_max: f64,
     /// During chain-length reduction: used qubits cannot be entered at all.
     free_only: bool,
 }
 
 impl<'g> Search<'g> {
-    fn new(graph: &'g Target, n: usize) -> Self {
+    /// A search whose sharing price starts at [`ALPHA_START`] and grows to the diameter
+    /// (`compact`), or is the number of qubits throughout.
+    fn new(graph: &'g Target, n: usize, compact: bool) -> Self {
+        let (alpha, alpha_max) = if compact {
+            let diameter = graph.diameter_estimate().max(2) as f64;
+            (ALPHA_START, diameter.max(ALPHA_START))
+        } else {
+            let qubits = (graph.qubits.len() as f64).max(2.0);
+            (qubits, qubits)
+        };
         Search {
             graph,
             chains: vec![Vec::new(); n],
             usage: vec![0; graph.qubits.len()],
             history: vec![0.0; graph.qubits.len()],
             free_only: false,
-            alpha: (graph.qubits.len() as f64).max(2.0),
+            alpha,
+            alpha_max,
         }
     }
 
@@ -282,6 +382,21 @@ impl<'g> Search<'g> {
         self.free_only = false;
     }
 
+    /// The variables whose chains share a qubit, and their neighbours: what a compact search
+    /// re-places in a round (the rest of the embedding stays as it is).
+    fn crowded(&self, neighbours: &[Vec<usize>]) -> Vec<usize> {
+        let mut pick = vec![false; self.chains.len()];
+        for (v, chain) in self.chains.iter().enumerate() {
+            if chain.iter().any(|&g| self.usage[g] > 1) {
+                pick[v] = true;
+                for &u in &neighbours[v] {
+                    pick[u] = true;
+                }
+            }
+        }
+        (0..pick.len()).filter(|&v| pick[v]).collect()
+    }
+
     /// (largest number of chains on one qubit, qubits shared by several chains, qubits used),
     /// compared lexicographically.
     fn score(&self) -> (u32, usize, usize) {
@@ -301,8 +416,10 @@ impl<'g> Search<'g> {
         self.alpha.powi(self.usage[g].min(12) as i32) * (1.0 + self.history[g])
     }
 
-    /// After a round: every qubit still shared costs more from now on.
+    /// After a round: every qubit still shared costs more from now on, and sharing itself
+    /// costs more (`alpha` grows towards the diameter).
     fn penalise_shared(&mut self) {
+        self.alpha = (self.alpha * ALPHA_GROWTH).min(self.alpha_max);
         for (h, &u) in self.history.iter_mut().zip(&self.usage) {
             if u > 1 {
                 *h += 1.0;
@@ -345,29 +462,81 @@ impl<'g> Search<'g> {
 
     /// The root of least total cost and the shortest paths from it to each neighbour chain,
     /// with that cost (infinite when some neighbour chain cannot be reached).
+    ///
+    /// The searches from the neighbour chains stop at a radius: a root `g` costs at least each
+    /// of its distances `d_k(g)` (the other terms are non-negative), so once the best root
+    /// among the qubits every search reached costs no more than the radius, no qubit beyond it
+    /// can do better. The radius starts small and grows to that best cost, so a chain is found
+    /// from the qubits near its neighbours, not from the whole graph.
     fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> (Vec<usize>, f64) {
-        let t = self.graph.qubits.len();
-        let trees: Vec<(Vec<f64>, Vec<usize>)> = placed
-            .iter()
-            .map(|&u| self.dijkstra(&self.chains[u]))
-            .collect();
+        // With sharing priced at the number of qubits any overlap's cost reaches across the
+        // graph: search it whole at once.
+        let mut radius = if self.alpha_max > 1e3 {
+            f64::INFINITY
+        } else {
+            8.0
+        };
+        // No path is longer than every qubit at the largest weight: past that, all is reached.
+        let mut longest_path = None;
+        loop {
+            let trees: Vec<Tree> = placed
+                .iter()
+                .map(|&u| self.dijkstra(&self.chains[u], radius))
+                .collect();
+            let (total, roots) = self.best_roots(&trees);
+            if total <= radius || radius.is_infinite() {
+                if roots.is_empty() {
+                    return (Vec::new(), f64::INFINITY);
+                }
+                let root = roots[rng.random_range(0..roots.len())];
+                return (self.chain_from(root, placed, &trees), total);
+            }
+            radius = if total.is_finite() && total > radius {
+                total
+            } else if radius * 4.0
+                > *longest_path.get_or_insert_with(|| {
+                    let heaviest = (0..self.usage.len())
+                        .map(|g| self.weight(g))
+                        .fold(0.0, f64::max);
+                    heaviest * self.usage.len() as f64
+                })
+            {
+                f64::INFINITY
+            } else {
+                radius * 4.0
+            };
+        }
+    }
+
+    /// The qubits of least total cost among those every tree reached, and that cost.
+    fn best_roots(&self, trees: &[Tree]) -> (f64, Vec<usize>) {
         let mut best = (f64::INFINITY, Vec::new());
-        for g in 0..t {
+        let Some((first, rest)) = trees.split_first() else {
+            return best;
+        };
+        for &g in &first.reached {
             let w = self.weight(g);
-            let total = w + trees.iter().map(|(d, _)| d[g] - w).sum::<f64>();
+            let mut total = w + first.dist[g] - w;
+            for tree in rest {
+                total += tree.dist[g] - w;
+            }
             if total < best.0 {
                 best = (total, vec![g]);
-            } else if total == best.0 {
+            } else if total == best.0 && total.is_finite() {
                 best.1.push(g);
             }
         }
-        let root = best.1[rng.random_range(0..best.1.len())];
+        best
+    }
+
+    /// `root` and the path from it back to each neighbour chain, sorted.
+    fn chain_from(&self, root: usize, placed: &[usize], trees: &[Tree]) -> Vec<usize> {
         let mut chain = vec![root];
-        for (k, (_, parent)) in trees.iter().enumerate() {
+        for (k, tree) in trees.iter().enumerate() {
             let target_chain = &self.chains[placed[k]];
             let mut g = root;
-            while !target_chain.contains(&g) && parent[g] != usize::MAX {
-                g = parent[g];
+            while !target_chain.contains(&g) && tree.parent[g] != usize::MAX {
+                g = tree.parent[g];
                 if target_chain.contains(&g) {
                     break;
                 }
@@ -376,15 +545,17 @@ impl<'g> Search<'g> {
         }
         chain.sort_unstable();
         chain.dedup();
-        (chain, best.0)
+        chain
     }
 
-    /// Vertex-weighted distances from `sources`: reaching `g` costs `weight(g)`; a source's own
-    /// distance is its weight (the cost of sharing it). `parent` leads back towards a source.
-    fn dijkstra(&self, sources: &[usize]) -> (Vec<f64>, Vec<usize>) {
+    /// Vertex-weighted distances from `sources` up to `radius`: reaching `g` costs
+    /// `weight(g)`; a source's own distance is its weight (the cost of sharing it). `parent`
+    /// leads back towards a source; `reached` lists the qubits settled within the radius.
+    fn dijkstra(&self, sources: &[usize], radius: f64) -> Tree {
         let t = self.graph.qubits.len();
         let mut dist = vec![f64::INFINITY; t];
         let mut parent = vec![usize::MAX; t];
+        let mut reached = Vec::new();
         let mut heap = BinaryHeap::new();
         for &s in sources {
             dist[s] = 0.0;
@@ -394,9 +565,10 @@ impl<'g> Search<'g> {
             if d > dist[a] {
                 continue;
             }
+            reached.push(a);
             for &b in &self.graph.adjacency[a] {
                 let nd = d + self.weight(b);
-                if nd < dist[b] {
+                if nd < dist[b] && nd <= radius {
                     dist[b] = nd;
                     parent[b] = a;
                     heap.push(Reverse((Ordered(nd), b)));
@@ -406,8 +578,20 @@ impl<'g> Search<'g> {
         for &s in sources {
             dist[s] = self.weight(s);
         }
-        (dist, parent)
+        Tree {
+            dist,
+            parent,
+            reached,
+        }
     }
+}
+
+/// One neighbour chain's search: distances (infinite beyond the radius), the way back, and
+/// the qubits settled.
+struct Tree {
+    dist: Vec<f64>,
+    parent: Vec<usize>,
+    reached: Vec<usize>,
 }
 
 /// A total order on the (finite, non-negative) distances.
