@@ -5,7 +5,8 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use dwave_client::codec::{Answer, StructuredProblem};
 use dwave_client::embedding::{
-    ChainStrength, EmbedParameters, EmbeddedProblem, Embedding, EmbeddingError, find_embedding,
+    ChainStrength, CliqueEmbedder, CliqueUse, EmbedParameters, EmbeddedProblem, Embedding,
+    EmbeddingError, find_embedding,
 };
 use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
 use ising_model::{Ising, exact};
@@ -301,4 +302,163 @@ fn larger_graphs_embed_in_pegasus() {
         embedding.num_qubits(),
         embedding.max_chain_length()
     );
+}
+
+/// A lattice with up to a tenth of its qubits and a twentieth of its couplers dead.
+fn defective(
+    family: u8,
+    dead_qubits: &[prop::sample::Index],
+    dead_couplers: &[prop::sample::Index],
+) -> HardwareGraph {
+    let full = match family % 3 {
+        0 => Chimera::new(3, 3, 4).unwrap().graph(),
+        1 => Pegasus::new(3).unwrap().graph(),
+        _ => Zephyr::new(2, 4).unwrap().graph(),
+    };
+    let nodes = full.nodes();
+    let qubits: Vec<usize> = dead_qubits
+        .iter()
+        .take(nodes.len() / 10)
+        .map(|i| nodes[i.index(nodes.len())])
+        .collect();
+    let edges = full.edges();
+    let couplers: Vec<(usize, usize)> = dead_couplers
+        .iter()
+        .take(edges.len() / 20)
+        .map(|i| edges[i.index(edges.len())])
+        .filter(|(a, b)| !qubits.contains(a) && !qubits.contains(b))
+        .collect();
+    let mut qubits = qubits;
+    qubits.sort_unstable();
+    qubits.dedup();
+    let mut couplers = couplers;
+    couplers.sort_unstable();
+    couplers.dedup();
+    full.without(&qubits, &couplers).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(40))]
+
+    /// Whatever the embedder returns (search or clique path) is a valid minor of the *working*
+    /// graph: connected disjoint chains on working qubits, every logical edge on a working
+    /// coupler (`assert_minor` asks the working graph for every qubit and coupler).
+    #[test]
+    fn every_embedding_respects_the_working_graph(
+        family in 0u8..3,
+        dead_qubits in proptest::collection::vec(any::<prop::sample::Index>(), 0..20),
+        dead_couplers in proptest::collection::vec(any::<prop::sample::Index>(), 0..30),
+        problem in logical(12),
+        clique in 0u8..3,
+        seed in any::<u64>(),
+    ) {
+        let working = defective(family, &dead_qubits, &dead_couplers);
+        let params = EmbedParameters {
+            seed,
+            clique: [CliqueUse::Dense, CliqueUse::Never, CliqueUse::Always][clique as usize],
+            timeout: std::time::Duration::from_secs(20),
+            ..EmbedParameters::default()
+        };
+        if let Ok(embedding) = find_embedding(&problem, &working, &params) {
+            assert_minor(&embedding, &problem, &working);
+        }
+        // The clique path on its own: a K_n minor of the working graph whenever it answers.
+        let n = problem.num_spins();
+        if let Ok(chains) = CliqueEmbedder::new(&working).unwrap().chains(n) {
+            let complete = Ising::new(
+                vec![0.0; n],
+                (0..n).flat_map(|a| (a + 1..n).map(move |b| (a, b, 1.0))),
+            )
+            .unwrap();
+            let embedding = Embedding::new(chains, &complete, &working).unwrap();
+            assert_minor(&embedding, &complete, &working);
+        }
+    }
+}
+
+/// The timeout holds in every phase: the first placement (a graph too large to place in time),
+/// overlap resolution (a 20 x 20 grid in chimera(16, 16, 4), which does not resolve in a
+/// second), the chain-length phase (returns its valid chains), and the clique path's window
+/// scoring (K150 in pegasus(16), 50 ms). Each run may overrun its timeout by at most 10 %: the
+/// checks sit before every chain placement and every window, each far below 100 ms
+/// (the clique's windows well below 1 ms) here.
+#[test]
+fn the_timeout_holds_in_every_phase_within_ten_percent() {
+    let pegasus = Pegasus::new(16).unwrap().graph();
+    let chimera = Chimera::new(16, 16, 4).unwrap().graph();
+    let regular = |n: usize| {
+        // A 3-regular-ish graph: a ring with chords.
+        let couplings: Vec<(usize, usize, f64)> = (0..n)
+            .flat_map(|v| [(v, (v + 1) % n, 1.0), (v, (v + n / 2) % n, 1.0)])
+            .filter(|(a, b, _)| a < b)
+            .collect();
+        Ising::new(vec![0.0; n], couplings).unwrap()
+    };
+    let grid: Vec<(usize, usize, f64)> = (0..400)
+        .flat_map(|v| {
+            let right = (v % 20 < 19).then_some((v, v + 1, 1.0));
+            let down = (v < 380).then_some((v, v + 20, 1.0));
+            right.into_iter().chain(down)
+        })
+        .collect();
+    let k150 = Ising::new(
+        vec![0.0; 150],
+        (0..150).flat_map(|a| (a + 1..150).map(move |b| (a, b, 1.0))),
+    )
+    .unwrap();
+    let second = std::time::Duration::from_secs(1);
+    let grid = Ising::new(vec![0.0; 400], grid).unwrap();
+    let cases: Vec<(&str, Ising, &HardwareGraph, CliqueUse, std::time::Duration)> = vec![
+        (
+            "first placement",
+            regular(3000),
+            &pegasus,
+            CliqueUse::Never,
+            second,
+        ),
+        ("overlaps", grid, &chimera, CliqueUse::Never, second),
+        (
+            "chain lengths",
+            regular(300),
+            &pegasus,
+            CliqueUse::Never,
+            second,
+        ),
+        // Scoring every window of K150 takes longer than this even in a release build.
+        (
+            "clique windows",
+            k150,
+            &pegasus,
+            CliqueUse::Always,
+            second / 20,
+        ),
+    ];
+    for (phase, problem, target, clique, timeout) in cases {
+        let params = EmbedParameters {
+            timeout,
+            clique,
+            ..EmbedParameters::default()
+        };
+        let started = std::time::Instant::now();
+        let result = find_embedding(&problem, target, &params);
+        let elapsed = started.elapsed();
+        eprintln!(
+            "{phase}: {elapsed:?}, {:?}",
+            result.as_ref().map(|e| e.max_chain_length())
+        );
+        assert!(
+            elapsed <= timeout.mul_f64(1.1),
+            "{phase}: {elapsed:?} for a timeout of {timeout:?}"
+        );
+        match result {
+            Ok(embedding) => assert_minor(&embedding, &problem, target),
+            Err(EmbeddingError::NotFound { reason, .. }) => {
+                assert!(
+                    reason.contains("timeout") || phase == "clique windows",
+                    "{phase}: {reason}"
+                );
+            }
+            Err(e) => panic!("{phase}: {e}"),
+        }
+    }
 }

@@ -184,6 +184,10 @@ impl CliqueEmbedder {
         windows.sort_by_key(|w| (w.0, w.1));
         let mut first_failure = None;
         for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
+            if deadline.passed() {
+                first_failure.get_or_insert("the timeout passed while checking windows".into());
+                break;
+            }
             let Some(chains) = self.window_chains(n, window, usize::MAX) else {
                 continue;
             };
@@ -194,8 +198,13 @@ impl CliqueEmbedder {
                 }
             }
         }
+        let timed_out = if deadline.passed() {
+            ", stopped by the timeout"
+        } else {
+            ""
+        };
         Err(not_found(format!(
-            "no window of {} holds K{n} on the working graph{}",
+            "no window of {} holds K{n} on the working graph{timed_out}{}",
             self.graph.topology(),
             first_failure.map_or(String::new(), |e| format!(" (the best: {e})"))
         )))
@@ -207,10 +216,10 @@ impl CliqueEmbedder {
         let mut scored: Vec<(usize, usize, Window)> = Vec::new();
         let mut bound = usize::MAX;
         for sx in 0..=self.vertical.len() - n {
-            if deadline.passed() {
-                break;
-            }
             for sy in 0..=self.horizontal.len() - n {
+                if deadline.passed() {
+                    return scored;
+                }
                 for corner in 0..4 {
                     let window = Window {
                         sx,

@@ -162,7 +162,7 @@ pub fn find_embedding(
         .collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
     let mut reason = String::from("tries used up");
-    let timed_out = || format!("timeout of {:?}", params.timeout);
+    let timed_out = |phase: &str| format!("timeout of {:?} {phase}", params.timeout);
     'tries: for attempt in 0..params.tries.max(1) {
         // Tries alternate two starts: compact (breadth-first placement, sharing cheap at first
         // and dearer every round: short chains, but crowded regions can stall) and scattered
@@ -179,7 +179,7 @@ pub fn find_embedding(
         };
         for &v in &order {
             if deadline.passed() {
-                reason = timed_out();
+                reason = timed_out("in the first placement");
                 break 'tries;
             }
             search.place(v, &neighbours[v], &mut rng);
@@ -206,7 +206,7 @@ pub fn find_embedding(
             round.shuffle(&mut rng);
             for &v in &round {
                 if deadline.passed() {
-                    reason = timed_out();
+                    reason = timed_out("while resolving overlaps");
                     break 'tries;
                 }
                 search.lift(v);
