@@ -245,28 +245,13 @@ fn time_ours(cases: &[Case]) -> anyhow::Result<Vec<Outcome>> {
 fn time_minorminer(args: &Args, cases: &[Case]) -> anyhow::Result<Vec<Outcome>> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-embedding");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let venv = dir.join("venv");
-    let python = venv.join("bin/python");
-    if !python.exists() {
-        eprintln!(
-            "bench-embedding: creating {} (pip install minorminer dwave-networkx)",
-            venv.display()
-        );
-        checked(Command::new(&args.python).args(["-m", "venv"]).arg(&venv))?;
-    }
-    let probe = Command::new(&python)
-        .args(["-c", "import minorminer, dwave_networkx"])
-        .output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        checked(Command::new(&python).args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "minorminer",
-            "dwave-networkx",
-        ]))?;
-    }
+    let python = crate::bench_peers::python_env(
+        "bench-embedding",
+        &args.python,
+        &dir.join("venv"),
+        "import minorminer, dwave_networkx",
+        &["minorminer", "dwave-networkx"],
+    )?;
     std::fs::write(dir.join("cases.json"), serde_json::to_string(cases)?)?;
     std::fs::write(dir.join("bench_embedding.py"), SCRIPT)?;
     let output = Command::new(&python)
@@ -285,16 +270,6 @@ fn time_minorminer(args: &Args, cases: &[Case]) -> anyhow::Result<Vec<Outcome>> 
         .lines()
         .map(|l| Ok(serde_json::from_str(l)?))
         .collect()
-}
-
-fn checked(command: &mut Command) -> anyhow::Result<()> {
-    let status = command
-        .status()
-        .with_context(|| format!("starting {command:?}"))?;
-    if !status.success() {
-        bail!("{command:?} failed with {status}");
-    }
-    Ok(())
 }
 
 /// Medians over one case's successful runs (time over all runs).

@@ -213,28 +213,13 @@ fn time_peers(
     cases: &[Case],
     problems: &[(String, Ising)],
 ) -> anyhow::Result<Vec<Case>> {
-    let venv = dir.join("venv");
-    let venv_python = venv.join("bin/python");
-    if !venv_python.exists() {
-        eprintln!(
-            "bench-peers: creating {} (pip install openjij dwave-samplers)",
-            venv.display()
-        );
-        checked(Command::new(python).args(["-m", "venv"]).arg(&venv))?;
-    }
-    let probe = Command::new(&venv_python)
-        .args(["-c", "import openjij, dwave.samplers"])
-        .output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        checked(Command::new(&venv_python).args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "openjij",
-            "dwave-samplers",
-        ]))?;
-    }
+    let venv_python = python_env(
+        "bench-peers",
+        python,
+        &dir.join("venv"),
+        "import openjij, dwave.samplers",
+        &["openjij", "dwave-samplers"],
+    )?;
     let problems_json: serde_json::Map<String, serde_json::Value> = problems
         .iter()
         .map(|(name, ising)| Ok((name.clone(), serde_json::to_value(ising)?)))
@@ -268,6 +253,35 @@ fn time_peers(
     }
     let text = String::from_utf8(output.stdout)?;
     text.lines().map(|l| Ok(serde_json::from_str(l)?)).collect()
+}
+
+/// The Python of a virtual environment at `venv` holding `packages`: created with `python`
+/// and filled by pip the first time `imports` fails there.
+pub(crate) fn python_env(
+    command: &str,
+    python: &str,
+    venv: &Path,
+    imports: &str,
+    packages: &[&str],
+) -> anyhow::Result<PathBuf> {
+    let venv_python = venv.join("bin/python");
+    if !venv_python.exists() {
+        eprintln!(
+            "{command}: creating {} (pip install {})",
+            venv.display(),
+            packages.join(" ")
+        );
+        checked(Command::new(python).args(["-m", "venv"]).arg(venv))?;
+    }
+    let probe = Command::new(&venv_python).args(["-c", imports]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        checked(
+            Command::new(&venv_python)
+                .args(["-m", "pip", "install", "--quiet"])
+                .args(packages),
+        )?;
+    }
+    Ok(venv_python)
 }
 
 fn checked(command: &mut Command) -> anyhow::Result<()> {
