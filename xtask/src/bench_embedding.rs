@@ -365,7 +365,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             "bench-embedding: a debug build; for numbers to report use `cargo xtask-release bench-embedding`"
         );
     }
+    if !(args.timeout_s.is_finite() && args.timeout_s > 0.0) {
+        bail!(
+            "--timeout-s {}: must be a positive number of seconds",
+            args.timeout_s
+        );
+    }
     let cases = cases(args)?;
+    if cases.is_empty() {
+        bail!(
+            "--only {:?}: no case's name contains it",
+            args.only.as_deref().unwrap_or("")
+        );
+    }
     let ours = time_ours(&cases)?;
     let theirs = if args.no_peers {
         Vec::new()

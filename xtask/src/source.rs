@@ -64,7 +64,7 @@ impl LocalSolver {
         }
     }
 
-    /// The simulated solver, annealing with `annealer`.
+    /// The simulated solver on this graph (its annealer set by the caller).
     fn solver(&self) -> Result<SimulatedSolver, dwave_client::server::ServerError> {
         let name = self.name();
         match *self {

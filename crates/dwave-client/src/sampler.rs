@@ -156,6 +156,12 @@ impl DWaveSampler {
                 "histogram answers cannot be stacked as replicas; use raw with replicas > 1",
             ));
         }
+        if config.stack_by_energy && config.answer_mode == AnswerMode::Histogram {
+            return Err(invalid(
+                "stack_by_energy",
+                "sorts raw reads before stacking; histogram answers are sorted by SAPI already",
+            ));
+        }
         if let Some([m, n, t]) = config.problem_chimera {
             Chimera::new(m, n, t).map_err(|e| invalid("problem_chimera", &e.to_string()))?;
         }

@@ -146,8 +146,20 @@ fn histogram_mode_and_heuristic_embedding() {
         ..toml::from_str::<DWaveSamplerConfig>("num_reads = 3\nanswer_mode = \"histogram\"")
             .unwrap()
     };
-    let err = DWaveSampler::connect(Client::new(config).unwrap(), bad).unwrap_err();
+    let err = DWaveSampler::connect(Client::new(config.clone()).unwrap(), bad).unwrap_err();
     assert!(err.to_string().contains("dwave.answer_mode"), "{err}");
+    // Sorting reads before stacking would misalign a histogram's occurrence counts.
+    let sorted_histogram = toml::from_str::<DWaveSamplerConfig>(
+        "num_reads = 3\nanswer_mode = \"histogram\"\nstack_by_energy = true",
+    )
+    .unwrap();
+    let err =
+        DWaveSampler::connect(Client::new(config.clone()).unwrap(), sorted_histogram).unwrap_err();
+    assert!(err.to_string().contains("dwave.stack_by_energy"), "{err}");
+    let no_lattice =
+        toml::from_str::<DWaveSamplerConfig>("num_reads = 3\nproblem_chimera = [2, 0, 4]").unwrap();
+    let err = DWaveSampler::connect(Client::new(config).unwrap(), no_lattice).unwrap_err();
+    assert!(err.to_string().contains("dwave.problem_chimera"), "{err}");
     assert!(toml::from_str::<DWaveSamplerConfig>("num_reads = 3\nreads = 4").is_err());
 }
 

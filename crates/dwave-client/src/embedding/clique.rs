@@ -152,8 +152,9 @@ impl CliqueEmbedder {
         self.embed_graph(problem, deadline)
     }
 
-    /// The largest `n` for which [`CliqueEmbedder::chains`] succeeds on an intact lattice of
-    /// this shape: as many lines as the shorter orientation has.
+    /// An upper bound on the clique sizes [`CliqueEmbedder::chains`] can find: a `K_n` needs
+    /// `n` lines of each orientation (the lattice's boundary lines, short of qubits, often keep
+    /// the largest clique below it).
     pub fn max_clique_lines(&self) -> usize {
         self.vertical.len().min(self.horizontal.len())
     }
@@ -163,10 +164,11 @@ impl CliqueEmbedder {
         problem: &Ising,
         deadline: &Deadline,
     ) -> Result<Embedding, EmbeddingError> {
+        let started = Instant::now();
         let n = problem.num_spins();
         let not_found = |reason: String| EmbeddingError::NotFound {
             tries: 1,
-            elapsed_ms: 0,
+            elapsed_ms: started.elapsed().as_millis(),
             reason,
         };
         if n == 0 {
@@ -185,7 +187,6 @@ impl CliqueEmbedder {
         let mut first_failure = None;
         for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
             if deadline.passed() {
-                first_failure.get_or_insert("the timeout passed while checking windows".into());
                 break;
             }
             let Some(chains) = self.window_chains(n, window, usize::MAX) else {
@@ -206,7 +207,7 @@ impl CliqueEmbedder {
         Err(not_found(format!(
             "no window of {} holds K{n} on the working graph{timed_out}{}",
             self.graph.topology(),
-            first_failure.map_or(String::new(), |e| format!(" (the best: {e})"))
+            first_failure.map_or(String::new(), |e| format!(" (the best window: {e})"))
         )))
     }
 
@@ -300,46 +301,39 @@ fn finish(mut lines: Vec<Line>, graph: &HardwareGraph) -> Vec<Line> {
 
 type Lines = (Vec<Line>, Vec<Line>);
 
-/// Chimera: vertical line `(col, k)` at `col t + k`, its qubits `(row, col, 0, k)` crossing
-/// the cell row's lines `row t ..= row t + t - 1`; horizontal lines likewise.
+/// Chimera: a vertical line runs down column `col` at `col t + k`, its qubits `(row, col, 0, k)`
+/// crossing the cell row's lines `row t ..= row t + t - 1`; horizontal lines along the rows
+/// likewise.
 fn chimera_lines(c: &Chimera, graph: &HardwareGraph) -> Result<Lines, EmbeddingError> {
     let t = c.shore_size();
-    let mut vertical = Vec::new();
-    let mut horizontal = Vec::new();
-    for k in 0..t {
-        for col in 0..c.columns() {
-            let track = (0..c.rows())
-                .map(|row| {
-                    let qubit = c.linear(ChimeraCoord { row, col, u: 0, k })?;
-                    Ok(Segment {
-                        qubit,
-                        lo: row * t,
-                        hi: row * t + t - 1,
+    let mut lines = [Vec::new(), Vec::new()];
+    for (u, lines) in lines.iter_mut().enumerate() {
+        let (across, along) = if u == 0 {
+            (c.columns(), c.rows())
+        } else {
+            (c.rows(), c.columns())
+        };
+        for cells in 0..across {
+            for k in 0..t {
+                let track = (0..along)
+                    .map(|step| {
+                        let (row, col) = if u == 0 { (step, cells) } else { (cells, step) };
+                        let qubit = c.linear(ChimeraCoord { row, col, u, k })?;
+                        Ok(Segment {
+                            qubit,
+                            lo: step * t,
+                            hi: step * t + t - 1,
+                        })
                     })
-                })
-                .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
-            vertical.push(Line {
-                position: col * t + k,
-                tracks: vec![track],
-            });
-        }
-        for row in 0..c.rows() {
-            let track = (0..c.columns())
-                .map(|col| {
-                    let qubit = c.linear(ChimeraCoord { row, col, u: 1, k })?;
-                    Ok(Segment {
-                        qubit,
-                        lo: col * t,
-                        hi: col * t + t - 1,
-                    })
-                })
-                .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
-            horizontal.push(Line {
-                position: row * t + k,
-                tracks: vec![track],
-            });
+                    .collect::<Result<Vec<_>, ising_model::IsingError>>()?;
+                lines.push(Line {
+                    position: cells * t + k,
+                    tracks: vec![track],
+                });
+            }
         }
     }
+    let [vertical, horizontal] = lines;
     Ok((finish(vertical, graph), finish(horizontal, graph)))
 }
 

@@ -87,6 +87,8 @@ impl Default for EmbedParameters {
 struct Target {
     qubits: Vec<usize>,
     adjacency: Vec<Vec<usize>>,
+    /// [`Target::diameter_estimate`], the compact start's largest sharing price.
+    diameter: usize,
 }
 
 impl Target {
@@ -125,7 +127,13 @@ impl Target {
             adjacency[a].push(b);
             adjacency[b].push(a);
         }
-        Target { qubits, adjacency }
+        let mut target = Target {
+            qubits,
+            adjacency,
+            diameter: 0,
+        };
+        target.diameter = target.diameter_estimate();
+        target
     }
 }
 
@@ -291,6 +299,9 @@ struct Search<'g> {
     alpha: f64,
     /// The largest `alpha` the schedule reaches (the target's diameter).
     alpha_max: f64,
+    /// A compact start: Dijkstra runs bounded by a radius (sharing is cheap, so roots are
+    /// near); a scattered one prices any overlap across the graph and searches it whole.
+    compact: bool,
     /// During chain-length reduction: used qubits cannot be entered at all.
     free_only: bool,
 }
@@ -300,7 +311,7 @@ impl<'g> Search<'g> {
     /// (`compact`), or is the number of qubits throughout.
     fn new(graph: &'g Target, n: usize, compact: bool) -> Self {
         let (alpha, alpha_max) = if compact {
-            let diameter = graph.diameter_estimate().max(2) as f64;
+            let diameter = graph.diameter.max(2) as f64;
             (ALPHA_START, diameter.max(ALPHA_START))
         } else {
             let qubits = (graph.qubits.len() as f64).max(2.0);
@@ -314,6 +325,7 @@ impl<'g> Search<'g> {
             free_only: false,
             alpha,
             alpha_max,
+            compact,
         }
     }
 
@@ -470,12 +482,8 @@ impl<'g> Search<'g> {
     /// from the qubits near its neighbours, not from the whole graph.
     fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> (Vec<usize>, f64) {
         // With sharing priced at the number of qubits any overlap's cost reaches across the
-        // graph: search it whole at once.
-        let mut radius = if self.alpha_max > 1e3 {
-            f64::INFINITY
-        } else {
-            8.0
-        };
+        // graph: a scattered search covers it whole at once.
+        let mut radius = if self.compact { 8.0 } else { f64::INFINITY };
         // No path is longer than every qubit at the largest weight: past that, all is reached.
         let mut longest_path = None;
         loop {
@@ -516,7 +524,7 @@ impl<'g> Search<'g> {
         };
         for &g in &first.reached {
             let w = self.weight(g);
-            let mut total = w + first.dist[g] - w;
+            let mut total = first.dist[g];
             for tree in rest {
                 total += tree.dist[g] - w;
             }

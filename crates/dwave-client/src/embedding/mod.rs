@@ -216,13 +216,8 @@ impl Embedding {
         let offsets = zephyr
             .chimera_offsets(&block)
             .map_err(|e| EmbeddingError::NotNative(e.to_string()))?;
-        let maps = offsets
-            .iter()
-            .map(|&offset| zephyr.chimera_embedding(&block, offset))
-            .collect::<Result<Vec<Vec<usize>>, IsingError>>()?;
-        let positions: Vec<usize> = (0..maps.len()).collect();
-        Self::first_working(problem, &block, &positions, target, |c, i| {
-            block.linear(c).map(|q| maps[i][q])
+        Self::first_working(problem, &block, &offsets, target, |c, offset| {
+            zephyr.chimera_qubit(&block, c, offset)
         })
     }
 

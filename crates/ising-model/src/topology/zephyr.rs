@@ -242,15 +242,28 @@ impl Zephyr {
     }
 
     /// The Zephyr qubit of each qubit of `chimera` placed at `offset`: entry `i` is the image
-    /// of Chimera qubit `i`. Vertical `(y, x, 0, k)` goes to `(0, x + dw, k', (y mod 2), y / 2)`
-    /// and horizontal `(y, x, 1, k)` to `(1, y + dw, k', (x mod 2), x / 2)`, with the offset
-    /// added to the cell and `(dw, k') = divmod(k + k_shift, t)`. Every Chimera coupler lands
-    /// on a Zephyr coupler.
+    /// of Chimera qubit `i` (see [`Zephyr::chimera_qubit`]). Every Chimera coupler lands on a
+    /// Zephyr coupler.
     pub fn chimera_embedding(
         &self,
         chimera: &Chimera,
         offset: ChimeraOffset,
     ) -> Result<Vec<usize>> {
+        (0..chimera.num_qubits())
+            .map(|q| self.chimera_qubit(chimera, chimera.coordinate(q)?, offset))
+            .collect()
+    }
+
+    /// The Zephyr qubit of Chimera qubit `c` of `chimera` placed at `offset`. Vertical
+    /// `(y, x, 0, k)` goes to `(0, x + dw, k', y mod 2, y / 2)` and horizontal `(y, x, 1, k)` to
+    /// `(1, y + dw, k', x mod 2, x / 2)`, with the offset added to the cell and
+    /// `(dw, k') = divmod(k + k_shift, t)`, `k_shift` being `k0` or `k1` by orientation.
+    pub fn chimera_qubit(
+        &self,
+        chimera: &Chimera,
+        c: ChimeraCoord,
+        offset: ChimeraOffset,
+    ) -> Result<usize> {
         self.check_fits(chimera)?;
         if offset.y + chimera.m > 2 * self.m
             || offset.x + chimera.n > 2 * self.m
@@ -263,33 +276,23 @@ impl Zephyr {
                 value: format!("{offset:?}"),
             });
         }
-        let t = self.t;
-        (0..chimera.num_qubits())
-            .map(|q| {
-                let ChimeraCoord { row, col, u, k } = chimera.coordinate(q)?;
-                let (y, x) = (row + offset.y, col + offset.x);
-                let c = if u == 1 {
-                    let shifted = k + offset.k1;
-                    ZephyrCoord {
-                        u,
-                        w: y + shifted / t,
-                        k: shifted % t,
-                        j: x % 2,
-                        z: x / 2,
-                    }
-                } else {
-                    let shifted = k + offset.k0;
-                    ZephyrCoord {
-                        u,
-                        w: x + shifted / t,
-                        k: shifted % t,
-                        j: y % 2,
-                        z: y / 2,
-                    }
-                };
-                self.linear(c)
-            })
-            .collect()
+        chimera.linear(c)?;
+        let (y, x) = (c.row + offset.y, c.col + offset.x);
+        // A vertical qubit's line is its column, its run along the rows; a horizontal one's
+        // the other way round.
+        let (across, along, shift) = if c.u == 0 {
+            (x, y, offset.k0)
+        } else {
+            (y, x, offset.k1)
+        };
+        let shifted = c.k + shift;
+        self.linear(ZephyrCoord {
+            u: c.u,
+            w: across + shifted / self.t,
+            k: shifted % self.t,
+            j: along % 2,
+            z: along / 2,
+        })
     }
 
     fn check_fits(&self, chimera: &Chimera) -> Result<()> {
