@@ -314,7 +314,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     let cases: Vec<Case> = rows.iter().filter_map(|r| r.peer.clone()).collect();
     let peers = args.peers.time("bench-agents", &cases, &problems)?;
-    println!("one thread; agent call and pure anneal: best mean of repeated calls\n");
+    println!(
+        "one thread; agent call and pure anneal: best mean of repeated calls; {}\n",
+        crate::bench_peers::kernel_line()?
+    );
     print!("{}", report(&rows, &peers));
     println!(
         "\noverhead ratio: agent call time / pure anneal time of the same problems (clamping, \

@@ -433,6 +433,18 @@ fn thread_scaling(
     Ok(text)
 }
 
+/// The kernel this crate's annealers run, as the reports state it.
+pub fn kernel_line() -> anyhow::Result<String> {
+    let forced = sqa::Kernel::from_env()?;
+    let kernel = forced.unwrap_or_else(sqa::Kernel::best);
+    let how = if forced.is_some() {
+        "forced by SQA_KERNEL"
+    } else {
+        "the fastest here; SQA_KERNEL=scalar|baseline|avx2|avx512 forces one"
+    };
+    Ok(format!("kernel: {kernel} ({how})"))
+}
+
 /// Runs the comparison and prints the tables.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let problems = problems()?;
@@ -445,7 +457,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let ours = time_ours(&cases, &problems, args.precision())?;
     let peers = args.peers.time("bench-peers", &cases, &problems)?;
     print!("{}", report(&ours, &peers, &problems));
-    println!("this crate's precision: {}", args.precision);
+    println!(
+        "this crate's precision: {}; {}",
+        args.precision,
+        kernel_line()?
+    );
     print!(
         "{}",
         thread_scaling(&problems, args.quick, args.precision())?

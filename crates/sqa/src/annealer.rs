@@ -6,6 +6,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHamiltonian};
 
 use crate::colour::{self, Colouring};
+use crate::dispatch::Kernel;
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
 use crate::lanes::{LaneBlock, NARROW, WIDE, random_site_lanes};
@@ -33,13 +34,37 @@ type Chunk<'a, O> = (
 pub struct Annealer {
     params: AnnealParameters,
     steps: Vec<Step>,
+    /// The kernel forced by `with_kernel` or `SQA_KERNEL`; `None`: the fastest for each call.
+    kernel: Option<Kernel>,
 }
 
 impl Annealer {
-    /// Validates the parameters; the error names the first offending field.
+    /// Validates the parameters; the error names the first offending field. A kernel named
+    /// in the environment variable [`SQA_KERNEL`](crate::KERNEL_VARIABLE) (`scalar`,
+    /// `baseline`, `avx2`, `avx512`; `auto` or unset: the fastest) is forced for every call,
+    /// and refused with an error if it is not one or this CPU cannot run it.
     pub fn new(params: AnnealParameters) -> Result<Self> {
         let steps = plan(&params)?;
-        Ok(Annealer { params, steps })
+        let kernel = Kernel::from_env()?;
+        Ok(Annealer {
+            params,
+            steps,
+            kernel,
+        })
+    }
+
+    /// The same annealer with `kernel` forced for every call (the numbers stay the same: every
+    /// kernel is bit-identical to the scalar one); an error if this CPU cannot run it.
+    pub fn with_kernel(mut self, kernel: Kernel) -> Result<Self> {
+        self.kernel = Some(kernel.checked("with_kernel")?);
+        Ok(self)
+    }
+
+    /// The kernel the calls use where they can: the forced one, else the fastest this CPU runs
+    /// (calls the kernel has no path for run a slower one: a random-site anneal of fewer than
+    /// eight reads runs scalar unless a kernel is forced).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel.unwrap_or_else(Kernel::best)
     }
 
     /// Parses, checks and validates a TOML document.
@@ -61,7 +86,7 @@ impl Annealer {
 
     /// Anneals `problem` from random initial states.
     pub fn anneal(&self, problem: &Ising, seed: u64) -> Result<SampleSet> {
-        self.run(problem, seed, None, true, &mut || Unobserved)
+        self.run(problem, seed, None, self.kernel, &mut || Unobserved)
     }
 
     /// Anneals `problem` from the given initial state: `n` spins (copied to every replica) or a
@@ -87,7 +112,7 @@ impl Annealer {
                 stack[i]
             )));
         }
-        self.run(problem, seed, Some(&stack), true, &mut || Unobserved)
+        self.run(problem, seed, Some(&stack), self.kernel, &mut || Unobserved)
     }
 
     fn threads(&self) -> usize {
@@ -99,19 +124,20 @@ impl Annealer {
     }
 
     /// The whole call: per-read generators, reads split over threads in contiguous blocks,
-    /// energies from scratch at the end. `lanes` allows the lane kernel (same results, faster);
-    /// observers see only scalar-kernel reads. `observer` makes one per worker (tests).
+    /// energies from scratch at the end. `kernel` forces a kernel (`None`: the fastest where it
+    /// pays; same results either way); observers see only reads of the scalar kernel and of
+    /// the colour kernel's builds. `observer` makes one per worker (tests).
     pub(crate) fn run<O: FlipObserver + Send>(
         &self,
         problem: &Ising,
         seed: u64,
         initial: Option<&[i8]>,
-        lanes: bool,
+        kernel: Option<Kernel>,
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
         match self.params.precision {
-            Precision::F64 => self.run_in::<f64, O>(problem, seed, initial, lanes, observer),
-            Precision::F32 => self.run_in::<f32, O>(problem, seed, initial, lanes, observer),
+            Precision::F64 => self.run_in::<f64, O>(problem, seed, initial, kernel, observer),
+            Precision::F32 => self.run_in::<f32, O>(problem, seed, initial, kernel, observer),
         }
     }
 
@@ -121,7 +147,7 @@ impl Annealer {
         problem: &Ising,
         seed: u64,
         initial: Option<&[i8]>,
-        lanes: bool,
+        kernel: Option<Kernel>,
         observer: &mut (dyn FnMut() -> O + Send),
     ) -> Result<SampleSet> {
         Layout::<R>::check_range(problem)?;
@@ -151,14 +177,14 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        // The colour kernel compiled for this CPU, or (where lanes are not allowed: tests with
-        // observers) for the baseline CPU.
-        let kernel = colour::Kernel::for_call(lanes);
-        let lanes = lanes
+        // The forced kernel, else the fastest; random sites in lanes only where they pay then.
+        let forced = kernel.is_some();
+        let kernel = kernel.unwrap_or_else(Kernel::best);
+        let lanes = kernel != Kernel::Scalar
             && n > 0
             && match self.params.sweep {
                 SweepOrder::Sequential => true,
-                SweepOrder::RandomSite => random_site_lanes(&layout, reads),
+                SweepOrder::RandomSite => forced || random_site_lanes(&layout, reads),
                 SweepOrder::ColourClasses => false,
             };
         // Anneals one read from its generator with the scalar kernel.
@@ -178,7 +204,7 @@ impl Annealer {
                     layout: &layout,
                     initial,
                     schedule,
-                    kernel,
+                    kernel: colour::Kernel::of(kernel),
                 };
                 return run.reads(out, rngs, replicas, obs);
             }
@@ -192,6 +218,7 @@ impl Annealer {
                     layout: &layout,
                     initial,
                     schedule,
+                    kernel,
                 };
                 plan.lane_groups(&mut state, out, rngs);
             }
@@ -331,6 +358,8 @@ struct BlockPlan<'a, R> {
     layout: &'a Layout<R>,
     initial: Option<&'a [i8]>,
     schedule: (&'a [Step], usize, SweepOrder),
+    /// The lane kernel (not `Scalar`).
+    kernel: Kernel,
 }
 
 impl<R: Real> BlockPlan<'_, R> {
@@ -371,7 +400,7 @@ impl<R: Real> BlockPlan<'_, R> {
                 Annealer::prepare(layout, state, self.initial, &mut stream);
                 block.load(lane, state, &stream);
             }
-            block.anneal(layout, self.schedule);
+            block.anneal(layout, self.schedule, self.kernel);
             for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
                 block.write(lane, read_out);
             }

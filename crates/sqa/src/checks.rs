@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use crate::kernel::{FlipObserver, Replicas};
 use crate::params::Step;
 use crate::real::Real;
-use crate::{AnnealParameters, Annealer, Annealing, Schedule, SweepOrder};
+use crate::{AnnealParameters, Annealer, Annealing, Kernel, Schedule, SweepOrder};
 
 /// Recomputes `H_eff` before and after every accepted flip, and every cached local field.
 struct Recompute {
@@ -117,7 +117,7 @@ proptest! {
         // The observer asserts on every accepted flip; `the_check_really_runs` shows that
         // observers are called.
         let set = annealer
-            .run(&ising, seed, None, false, &mut || Recompute { ising: ising.clone(), replicas, flips: 0, tolerance })
+            .run(&ising, seed, None, Some(Kernel::Scalar), &mut || Recompute { ising: ising.clone(), replicas, flips: 0, tolerance })
             .unwrap();
         prop_assert_eq!(set.num_reads(), 2);
     }
@@ -162,7 +162,7 @@ proptest! {
         let annealer = Annealer::new(params).unwrap();
         let padded = padded_problem(&ising);
         let set = annealer
-            .run(&ising, seed, None, false, &mut || Recompute { ising: padded.clone(), replicas, flips: 0, tolerance })
+            .run(&ising, seed, None, Some(Kernel::Scalar), &mut || Recompute { ising: padded.clone(), replicas, flips: 0, tolerance })
             .unwrap();
         prop_assert_eq!(set.num_reads(), 2);
         // The result is the padded state read back in the problem's order: its energies are
@@ -176,7 +176,6 @@ proptest! {
 
 #[test]
 fn every_colour_kernel_equals_the_baseline_kernel_bit_for_bit() {
-    use crate::colour::{FORCED, Kernel};
     use crate::kernel::Unobserved;
     let sparse = random_problem(21, 0.25, 4);
     let chimera = {
@@ -193,7 +192,7 @@ fn every_colour_kernel_equals_the_baseline_kernel_bit_for_bit() {
         Ising::new(h, couplings).unwrap()
     };
     let kernels = Kernel::available();
-    eprintln!("colour kernels on this CPU: {kernels:?}");
+    eprintln!("kernels on this CPU: {kernels:?}");
     for (name, ising) in [("sparse", &sparse), ("chimera", &chimera)] {
         let n = ising.num_spins();
         for (replicas, reads, precision) in [
@@ -209,14 +208,20 @@ fn every_colour_kernel_equals_the_baseline_kernel_bit_for_bit() {
             let annealer = Annealer::new(p).unwrap();
             for initial in [None, Some(vec![-1i8; n * replicas])] {
                 let baseline = annealer
-                    .run(ising, 3, initial.as_deref(), false, &mut || Unobserved)
+                    .run(
+                        ising,
+                        3,
+                        initial.as_deref(),
+                        Some(Kernel::Scalar),
+                        &mut || Unobserved,
+                    )
                     .unwrap();
                 for &kernel in &kernels {
-                    FORCED.with(|f| f.set(Some(kernel)));
                     let other = annealer
-                        .run(ising, 3, initial.as_deref(), true, &mut || Unobserved)
+                        .run(ising, 3, initial.as_deref(), Some(kernel), &mut || {
+                            Unobserved
+                        })
                         .unwrap();
-                    FORCED.with(|f| f.set(None));
                     assert_eq!(
                         baseline, other,
                         "{name}, {kernel:?}, {replicas} replicas, {precision:?}"
@@ -239,7 +244,9 @@ fn the_check_really_runs() {
     }
     let ising = random_problem(6, 0.5, 1);
     let annealer = Annealer::new(parameters(3, SweepOrder::Sequential, 4, 2)).unwrap();
-    annealer.run(&ising, 5, None, false, &mut || Count).unwrap();
+    annealer
+        .run(&ising, 5, None, Some(Kernel::Scalar), &mut || Count)
+        .unwrap();
     // 4 reads x 30 steps x 18 attempts, at a high transverse field early on: many flips.
     assert!(FLIPS.load(Ordering::Relaxed) > 100);
 }
@@ -324,7 +331,8 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         },
     };
     use SweepOrder::{RandomSite, Sequential};
-    // Random-site sweeps run in lanes too (on AVX-512).
+    // Random-site sweeps run in lanes too: 8 reads fill a narrow block, 16 a wide one, 24 one
+    // of each, 25 two wide ones with spare lanes.
     let configs = [
         (1, 8, None, Sequential),
         (1, 17, Some(cold.clone()), Sequential),
@@ -334,6 +342,7 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         (1, 16, None, RandomSite),
         (1, 25, Some(cold.clone()), RandomSite),
         (1, 7, None, RandomSite),
+        (1, 8, Some(cold.clone()), RandomSite),
         (2, 16, None, RandomSite),
         (3, 24, None, RandomSite),
         (5, 9, None, RandomSite),
@@ -353,19 +362,24 @@ fn lane_kernel_equals_scalar_kernel_bit_for_bit() {
         let annealer = Annealer::new(p).unwrap();
         for initial in [None, Some(vec![1i8; 20 * replicas])] {
             let scalar = annealer
-                .run(&ising, 3, initial.as_deref(), false, &mut || Unobserved)
+                .run(
+                    &ising,
+                    3,
+                    initial.as_deref(),
+                    Some(Kernel::Scalar),
+                    &mut || Unobserved,
+                )
                 .unwrap();
-            // The AVX-512 kernel where this CPU has it, and the generic lane kernel (with
-            // random sites: the scalar kernel again, which the generic one leaves them to).
-            for generic in [false, true] {
-                crate::lanes::GENERIC_ONLY.with(|g| g.set(generic));
+            // Every lane kernel this CPU runs, forced (so random sites run in lanes for any
+            // number of reads), and the annealer's own choice.
+            let forced = Kernel::available().into_iter().skip(1).map(Some);
+            for kernel in forced.chain([None]) {
                 let lanes = annealer
-                    .run(&ising, 3, initial.as_deref(), true, &mut || Unobserved)
+                    .run(&ising, 3, initial.as_deref(), kernel, &mut || Unobserved)
                     .unwrap();
-                crate::lanes::GENERIC_ONLY.with(|g| g.set(false));
                 assert_eq!(
                     scalar, lanes,
-                    "{replicas} replicas, {reads} reads, {precision:?}, {sweep:?}, generic {generic}"
+                    "{replicas} replicas, {reads} reads, {precision:?}, {sweep:?}, {kernel:?}"
                 );
             }
         }
@@ -388,12 +402,14 @@ fn huge_couplings_agree_with_the_scalar_kernel_and_overflowing_ones_are_refused(
     let mut p = parameters(3, SweepOrder::Sequential, 16, 1);
     let annealer = Annealer::new(p.clone()).unwrap();
     let scalar = annealer
-        .run(&ising, 5, None, false, &mut || Unobserved)
+        .run(&ising, 5, None, Some(Kernel::Scalar), &mut || Unobserved)
         .unwrap();
-    let lanes = annealer
-        .run(&ising, 5, None, true, &mut || Unobserved)
-        .unwrap();
-    assert_eq!(scalar.spins(), lanes.spins());
+    for kernel in Kernel::available() {
+        let lanes = annealer
+            .run(&ising, 5, None, Some(kernel), &mut || Unobserved)
+            .unwrap();
+        assert_eq!(scalar.spins(), lanes.spins(), "{kernel:?}");
+    }
     // f32 cannot hold J = 1e300 at all: a clear error instead of infinite fields.
     p.precision = crate::Precision::F32;
     let err = Annealer::new(p).unwrap().anneal(&ising, 5).unwrap_err();

@@ -228,46 +228,18 @@ pub(crate) enum Kernel {
     Avx512,
 }
 
-#[cfg(test)]
-thread_local! {
-    /// Set by tests to run a given kernel where lanes are allowed, so that every kernel this
-    /// CPU has is compared with the baseline one.
-    pub(crate) static FORCED: std::cell::Cell<Option<Kernel>> = const { std::cell::Cell::new(None) };
-}
-
 impl Kernel {
-    /// Every kernel this CPU can run, the fastest last.
-    pub(crate) fn available() -> Vec<Kernel> {
-        #[allow(unused_mut)]
-        let mut kernels = vec![Kernel::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        if crate::lanes::avx2() {
-            kernels.push(Kernel::Avx2);
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
-                kernels.push(Kernel::Avx512);
-            }
-        }
-        kernels
-    }
-
-    /// The kernel of a call: the fastest this CPU runs where lanes are allowed, else the
-    /// baseline one (its observers are for tests, and any kernel gives the same numbers).
-    pub(crate) fn for_call(lanes: bool) -> Kernel {
-        #[cfg(test)]
-        if let Some(kernel) = FORCED.with(std::cell::Cell::get).filter(|_| lanes) {
-            return kernel;
-        }
-        static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
-        if lanes {
-            *BEST.get_or_init(|| {
-                Kernel::available()
-                    .last()
-                    .copied()
-                    .unwrap_or(Kernel::Baseline)
-            })
-        } else {
-            Kernel::Baseline
+    /// The build of the colour kernel that `kernel` names (the scalar kernel's is the
+    /// baseline build).
+    pub(crate) fn of(kernel: crate::Kernel) -> Kernel {
+        match kernel {
+            crate::Kernel::Scalar | crate::Kernel::Baseline => Kernel::Baseline,
+            #[cfg(target_arch = "x86_64")]
+            crate::Kernel::Avx2 => Kernel::Avx2,
+            #[cfg(target_arch = "x86_64")]
+            crate::Kernel::Avx512 => Kernel::Avx512,
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => Kernel::Baseline,
         }
     }
 }
@@ -283,8 +255,9 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
 ) {
     match kernel {
         Kernel::Baseline => anneal_body::<R, O, Portable, false>(run, state, rng, observer),
-        // SAFETY: `Kernel::available` lists these kernels only where the CPU has every
-        // feature they are compiled for, and only it (or a test, from its list) picks one.
+        // SAFETY: these builds are reached only from `crate::Kernel::Avx2` and `Avx512`, which
+        // the annealer runs only where `Kernel::runs_here` found every feature they are
+        // compiled for.
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx2 => unsafe { anneal_avx2(run, state, rng, observer) },
         #[cfg(target_arch = "x86_64")]
@@ -478,7 +451,7 @@ mod tests {
         let mut references: Vec<Stream> = (0..LANES)
             .map(|_| Stream::continuing(&Xoshiro256PlusPlus::seed_from_u64(read.next_u64())))
             .collect();
-        let avx2 = Kernel::available().len() > 1;
+        let avx2 = crate::Kernel::Avx2.runs_here();
         for step in 0..1000 {
             let mut copy = LaneStreams { rng: lanes.rng };
             let words = lanes.next::<Portable>();

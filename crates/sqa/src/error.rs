@@ -25,6 +25,9 @@ pub enum SqaError {
     /// A bias or coupling that the chosen precision cannot hold; the message names it.
     #[error("precision: {0}")]
     Precision(String),
+    /// A kernel that is not one, or that this CPU cannot run; the message names it.
+    #[error("kernel: {0}")]
+    Kernel(String),
     /// The problem or a sample could not be evaluated.
     #[error(transparent)]
     Model(#[from] ising_model::IsingError),

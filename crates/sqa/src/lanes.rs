@@ -10,14 +10,18 @@
 //! hand-written kernel of `lanes/avx512.rs` instead (same numbers, about twice as fast).
 //! Random-site sweeps (different sites in different reads) run in lanes too: spins and fields
 //! gathered per lane, the energy changes, draws and decisions in lanes, the flipped lanes'
-//! neighbours one lane at a time; in the AVX-512 kernel, and in the generic one's AVX2 build
-//! when the reads fill at least a narrow block ([`random_site_lanes`] says when).
+//! neighbours one lane at a time; in the AVX-512 kernel, and on AVX2 CPUs in the hand-written
+//! kernel of `lanes/avx2.rs` (`f64`) or the generic one's AVX2 build (`f32`), when the reads
+//! fill at least a narrow block ([`random_site_lanes`] says when) or a kernel is forced.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 
 use std::any::Any;
 
+use crate::dispatch::Kernel;
 use crate::kernel::{Layout, Replicas, below, refresh_before, ring};
 use crate::metropolis::uniform;
 use crate::params::{Step, SweepOrder};
@@ -258,24 +262,34 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         self.anneal_body::<true>(layout, steps, sweeps_per_step, order);
     }
 
-    /// Runs the whole schedule on all lanes: the hand-written kernel of `lanes/avx512.rs` where
-    /// it runs, else the compiler's code for AVX2 or for the baseline CPU. Random-site sweeps
-    /// run only in the first: ask [`random_site_lanes`] first.
+    /// Runs the whole schedule on all lanes with `kernel` (one this CPU runs, not `Scalar`):
+    /// for `Avx512` the hand-written kernel of `lanes/avx512.rs` where the block is one of its
+    /// shapes; for `Avx2` (and `Avx512` otherwise) random sites in the hand-written kernel of
+    /// `lanes/avx2.rs` where the block is one of its shapes, the compiler's code for AVX2 for
+    /// the rest; for `Baseline` the compiler's code for the baseline CPU. Random sites pay in
+    /// lanes only where [`random_site_lanes`] says so.
     #[allow(unsafe_code)]
     pub(crate) fn anneal(
         &mut self,
         layout: &Layout<R>,
         (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
+        kernel: Kernel,
     ) {
         #[cfg(target_arch = "x86_64")]
-        if !generic_only() && self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
+        if kernel == Kernel::Avx512 && self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
             return;
         }
         #[cfg(target_arch = "x86_64")]
-        if avx2() {
+        if kernel >= Kernel::Avx2 && avx2() {
+            if order == SweepOrder::RandomSite
+                && self.random_sites_avx2(layout, steps, sweeps_per_step)
+            {
+                return;
+            }
             // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
             return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step, order) };
         }
+        let _ = kernel;
         self.anneal_body::<false>(layout, steps, sweeps_per_step, order);
     }
 }
@@ -291,6 +305,39 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
             .or_else(|| try_shape::<F64x8, f64, 8>(block, layout, run))
             .or_else(|| try_shape::<Pair<F64x8>, f64, 16>(block, layout, run))
             .unwrap_or(false)
+    }
+}
+
+impl<R: Real, const L: usize> LaneBlock<R, L> {
+    /// Random-site sweeps in the AVX2 kernel, where this block is one of its shapes (8 or 16
+    /// reads in `f64`) and the CPU has it; `false` (nothing touched) otherwise.
+    #[cfg(target_arch = "x86_64")]
+    fn random_sites_avx2(&mut self, layout: &Layout<R>, steps: &[Step], sweeps: usize) -> bool {
+        let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
+        let Some(layout) = layout.downcast_ref::<Layout<f64>>() else {
+            return false;
+        };
+        fn run<const W: usize>(
+            block: &mut dyn Any,
+            layout: &Layout<f64>,
+            run: (&[Step], usize),
+        ) -> bool {
+            let Some(block) = block.downcast_mut::<LaneBlock<f64, W>>() else {
+                return false;
+            };
+            if !avx2::runs(layout, W, block.replicas) {
+                return false;
+            }
+            let state = avx2::BlockState {
+                replicas: block.replicas,
+                spins: &mut block.spins,
+                field: &mut block.field,
+                rng: &mut block.rng,
+            };
+            avx2::anneal(state, layout, run.0, run.1);
+            true
+        }
+        run::<WIDE>(block, layout, (steps, sweeps)) || run::<NARROW>(block, layout, (steps, sweeps))
     }
 }
 
@@ -316,15 +363,15 @@ where
     Some(avx512::anneal(state, layout, run))
 }
 
-/// Whether lane blocks anneal `layout` with random-site sweeps here (`reads` in the call):
-/// where the AVX-512 kernel runs it, or the generic lane kernel compiled for AVX2 when the
-/// reads fill at least a narrow block (its per-lane gathers are scalar loads, so every lane
-/// costs about what a scalar read does: spare lanes would be paid for in full; and on the
-/// baseline CPU the scalar kernel is as fast).
+/// Whether lane blocks anneal `layout` with random-site sweeps faster than the scalar kernel
+/// (`reads` in the call, no kernel forced): where the AVX-512 kernel runs it, or on an AVX2
+/// CPU when the reads fill at least a narrow block (each lane costs about what a scalar read
+/// does there: spare lanes would be paid for in full; and on the baseline CPU the scalar
+/// kernel is as fast).
 pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, reads: usize) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        (!generic_only() && avx512::runs(layout)) || (avx2() && reads >= NARROW)
+        (Kernel::best() == Kernel::Avx512 && avx512::runs(layout)) || (avx2() && reads >= NARROW)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -338,21 +385,6 @@ pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, reads: usize) -> bo
 #[cfg(target_arch = "x86_64")]
 pub(crate) fn avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-}
-
-#[cfg(test)]
-thread_local! {
-    /// Set by tests to run the generic lane kernel where the AVX-512 one would run, so that
-    /// both are compared with the scalar kernel on any CPU.
-    pub(crate) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Whether this thread is to skip the AVX-512 kernel (tests only).
-fn generic_only() -> bool {
-    #[cfg(test)]
-    return GENERIC_ONLY.with(std::cell::Cell::get);
-    #[cfg(not(test))]
-    false
 }
 
 /// Recomputes the cached fields of `replicas x n` rows of up to [`WIDE`] lanes as the scalar

@@ -31,6 +31,13 @@
 //! for the sequential order's single read (`SWEEP=colour-classes READS=1
 //! target/release/examples/profile_anneal 4 5 10000` under `perf stat`).
 //!
+//! Kernels: every call runs the fastest code path this CPU has ([`Kernel::best`]); the
+//! environment variable `SQA_KERNEL` (`scalar`, `baseline`, `avx2`, `avx512`) or
+//! [`Annealer::with_kernel`] forces one, for checks and benchmarks. All of them give the same
+//! numbers bit for bit (the tests compare every kernel the CPU runs with the scalar one). On
+//! an AVX2 CPU the paper's FERL anneal (random sites, 16 reads of 16 spins) runs in a
+//! hand-written AVX2 kernel: about 210 us, against 340 us in the compiler's AVX2 code.
+//!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
 //! cached fields and energy changes are single precision (about 1.5 times faster); decisions
 //! stay exactly libm's `u < exp(-x)` on the 52-bit uniform for the `f32` energy change, and the
@@ -62,6 +69,7 @@
 
 mod annealer;
 mod colour;
+mod dispatch;
 mod error;
 mod kernel;
 mod lanes;
@@ -72,6 +80,7 @@ mod schedule;
 mod stream;
 
 pub use annealer::Annealer;
+pub use dispatch::{KERNEL_VARIABLE, Kernel};
 pub use error::{Result, SqaError};
 pub use params::{AnnealParameters, Annealing, Precision, SweepOrder};
 pub use schedule::Schedule;

@@ -1,0 +1,173 @@
+//! Which compiled code path anneals: chosen per CPU at run time, or forced (for checks and
+//! benchmarks) by [`crate::Annealer::with_kernel`] or the `SQA_KERNEL` environment variable.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::error::{Result, SqaError};
+
+/// The environment variable that forces a kernel for every annealer of the process.
+pub const KERNEL_VARIABLE: &str = "SQA_KERNEL";
+
+/// The code paths the annealer is compiled for. Every one gives the same numbers, bit for bit
+/// (the crate's tests compare each kernel this CPU runs with [`Kernel::Scalar`]); they differ
+/// only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kernel {
+    /// One read at a time, no vector lanes: the reference kernel.
+    Scalar,
+    /// Reads in vector lanes (colour classes: spins in lanes), the compiler's code for the
+    /// baseline CPU (SSE2 on x86-64).
+    Baseline,
+    /// AVX2 with fused multiply-adds: the hand-written random-site kernel (`f64`), the
+    /// compiler's lane code built for AVX2 otherwise.
+    Avx2,
+    /// AVX-512 (F, VL, DQ, BW): the hand-written lane kernel, the colour kernel's AVX-512 build.
+    Avx512,
+}
+
+impl Kernel {
+    /// Every kernel, slowest first.
+    pub const ALL: [Kernel; 4] = [
+        Kernel::Scalar,
+        Kernel::Baseline,
+        Kernel::Avx2,
+        Kernel::Avx512,
+    ];
+
+    /// The kernel's name as `SQA_KERNEL` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Scalar => "scalar",
+            Kernel::Baseline => "baseline",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether this CPU runs the kernel.
+    pub fn runs_here(self) -> bool {
+        match self {
+            Kernel::Scalar | Kernel::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => crate::lanes::avx2(),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => {
+                use std::arch::is_x86_feature_detected as has;
+                crate::lanes::avx2()
+                    && has!("avx512f")
+                    && has!("avx512vl")
+                    && has!("avx512dq")
+                    && has!("avx512bw")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Every kernel this CPU runs, slowest first.
+    pub fn available() -> Vec<Kernel> {
+        Kernel::ALL.into_iter().filter(|k| k.runs_here()).collect()
+    }
+
+    /// The fastest kernel this CPU runs (the one an annealer uses unless told otherwise).
+    pub fn best() -> Kernel {
+        static BEST: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
+        *BEST.get_or_init(|| {
+            Kernel::available()
+                .last()
+                .copied()
+                .unwrap_or(Kernel::Scalar)
+        })
+    }
+
+    /// The kernel if this CPU runs it, else an error naming it (as `source` asked for it) and
+    /// what this CPU runs.
+    pub(crate) fn checked(self, source: &str) -> Result<Kernel> {
+        if self.runs_here() {
+            Ok(self)
+        } else {
+            Err(SqaError::Kernel(format!(
+                "{source} asks for the {self} kernel, which this CPU cannot run; it runs {}",
+                names(&Kernel::available())
+            )))
+        }
+    }
+
+    /// The kernel `SQA_KERNEL` forces: `None` where it is unset, empty or `auto`; an error for
+    /// a name that is not a kernel or a kernel this CPU cannot run.
+    pub fn from_env() -> Result<Option<Kernel>> {
+        let Some(value) = std::env::var_os(KERNEL_VARIABLE) else {
+            return Ok(None);
+        };
+        let value = value.to_string_lossy();
+        let source = format!("{KERNEL_VARIABLE}={value}");
+        match value.trim() {
+            "" | "auto" => Ok(None),
+            name => {
+                let kernel = name.parse::<Kernel>().map_err(|e| match e {
+                    SqaError::Kernel(message) => SqaError::Kernel(format!("{source}: {message}")),
+                    other => other,
+                })?;
+                Ok(Some(kernel.checked(&source)?))
+            }
+        }
+    }
+}
+
+/// The names of `kernels`, comma-separated.
+fn names(kernels: &[Kernel]) -> String {
+    kernels
+        .iter()
+        .map(|k| k.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl fmt::Display for Kernel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Kernel {
+    type Err = SqaError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Kernel::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                SqaError::Kernel(format!(
+                    "unknown kernel {s:?}; expected auto, {}",
+                    names(&Kernel::ALL)
+                ))
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_bad_names_are_refused() {
+        for kernel in Kernel::ALL {
+            assert_eq!(kernel.name().parse::<Kernel>().unwrap(), kernel);
+        }
+        let err = "avx3".parse::<Kernel>().unwrap_err().to_string();
+        assert!(
+            err.contains("\"avx3\"") && err.contains("scalar, baseline, avx2, avx512"),
+            "{err}"
+        );
+        assert_eq!(Kernel::available()[..2], [Kernel::Scalar, Kernel::Baseline]);
+        assert_eq!(Kernel::best(), *Kernel::available().last().unwrap());
+        for kernel in Kernel::ALL.into_iter().filter(|k| !k.runs_here()) {
+            let err = kernel.checked("the test").unwrap_err().to_string();
+            assert!(
+                err.contains(kernel.name()) && err.contains("this CPU"),
+                "{err}"
+            );
+        }
+    }
+}

@@ -1,0 +1,558 @@
+//! Random-site sweeps written out for AVX2 (`f64`): 8 or 16 reads in groups of four lanes, for
+//! CPUs without AVX-512 (Zen 3 and older, most laptops). The paper's FERL anneal (16 reads x 180
+//! steps of 16 attempts on 16 spins) runs here.
+//!
+//! It is the generic lane kernel's `random_site_attempt`, operation for operation where the
+//! result depends on it, so it stays bit-identical to the scalar kernel (a test compares them
+//! whenever the CPU has AVX2). What the compiler did not do with the generic code, and this
+//! does:
+//! * the sites, rows and gather indices stay in vector registers (the generic build went
+//!   through arrays on the stack, lane by lane, and stalled on every store-to-load forward);
+//!   spins, fields and imaginary-time neighbours come in with `vgatherqpd`;
+//! * the lanes' Xoshiro256++ step is in vector registers, its rotations shift pairs (AVX2 has
+//!   no 64-bit rotation; the compiler moved every lane to a general register for them);
+//! * the decision is a bit mask end to end, `2^-k` of the `exp` approximation is built in the
+//!   exponent bits, and only the flipped lanes are visited (by their bits), for their scalar
+//!   neighbour updates in CSR order.
+//!
+//! Operations whose rounding matters are the generic kernel's, in its order: `dE` as
+//! `(-2 s) (f / N_r - w (s_prev + s_next))` (or `(-2 s) f` with one replica) with separate
+//! multiplies and subtractions, a neighbour's field as `f + c J` unfused. The approximation of
+//! `exp(-x)` is fused; its variant changes no decision (the band hands every doubtful case to
+//! libm, [`crate::metropolis`]).
+//!
+//! Everything here runs only behind [`anneal`], after [`crate::lanes::avx2`] found the CPU
+//! features.
+
+#![allow(unsafe_code)]
+
+use std::arch::x86_64::*;
+
+use super::Line;
+use crate::kernel::Layout;
+use crate::params::Step;
+
+/// Most groups of four lanes in a block (16 reads).
+const GROUPS: usize = 4;
+
+/// Relative half-width of the band where libm decides (the scalar kernel's, see
+/// [`crate::metropolis`]).
+const BAND: f64 = 1e-9;
+
+/// Whether this kernel runs a lane block of `lanes` reads on `layout` with random sites: a
+/// block of 8 or 16 `f64` reads, spins, and row indices that fit the gathers' 32-bit products.
+pub(super) fn runs(layout: &Layout<f64>, lanes: usize, replicas: usize) -> bool {
+    (lanes == 8 || lanes == 16)
+        && layout.n > 0
+        && (replicas * layout.n * lanes) < (1 << 31)
+        && crate::lanes::avx2()
+}
+
+/// The block's state as the lane kernel holds it: `replicas x n` rows of `L` spins and of `L`
+/// fields, and the four Xoshiro256++ words of every lane.
+pub(super) struct BlockState<'a, const L: usize> {
+    pub(super) replicas: usize,
+    pub(super) spins: &'a mut [Line<[f64; L]>],
+    pub(super) field: &'a mut [Line<[f64; L]>],
+    pub(super) rng: &'a mut [[u64; L]; 4],
+}
+
+/// Runs the whole schedule with random-site sweeps on the block.
+///
+/// # Panics
+///
+/// If the block's rows or the layout's CSR arrays are inconsistent (they index without bounds
+/// checks), or the CPU lacks AVX2 and FMA, or [`runs`] does not hold.
+pub(super) fn anneal<const L: usize>(
+    state: BlockState<'_, L>,
+    layout: &Layout<f64>,
+    steps: &[Step],
+    sweeps_per_step: usize,
+) {
+    let BlockState {
+        replicas,
+        spins,
+        field,
+        rng,
+    } = state;
+    assert!(runs(layout, L, replicas));
+    let (n, edges) = (layout.n, layout.neighbour.len());
+    assert!(spins.len() == replicas * n && field.len() == replicas * n);
+    assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
+    assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
+    assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+    let block = Block::<L> {
+        replicas,
+        n,
+        spins: spins.as_mut_ptr().cast(),
+        field: field.as_mut_ptr().cast(),
+    };
+    // SAFETY: `runs` found AVX2 and FMA; the rows and the CSR arrays were checked above.
+    unsafe {
+        if replicas > 1 {
+            block.anneal::<true>(rng, layout, steps, sweeps_per_step);
+        } else {
+            block.anneal::<false>(rng, layout, steps, sweeps_per_step);
+        }
+    }
+}
+
+/// The block's rows as raw pointers: `replicas x n` rows of `L` values each.
+struct Block<const L: usize> {
+    replicas: usize,
+    n: usize,
+    spins: *mut f64,
+    field: *mut f64,
+}
+
+/// A step's parameters in every lane.
+struct StepLanes {
+    beta: __m256d,
+    w_plus: __m256d,
+    inv_replicas: __m256d,
+}
+
+/// Attempts whose draws are made ahead of them at a time (their buffers stay in L1).
+const CHUNK: usize = 32;
+
+/// The draws of up to [`CHUNK`] attempts in every lane, made before the attempts (they do not
+/// depend on the spins): per attempt and group of four lanes, the offset of the lane's spin in
+/// the block's values (`row L + lane`), its site, the offsets of the same site in the two
+/// imaginary-time neighbours (several replicas only), and the decision word.
+struct Draws {
+    at: [[__m256i; GROUPS]; CHUNK],
+    site: [[__m256i; GROUPS]; CHUNK],
+    prev: [[__m256i; GROUPS]; CHUNK],
+    next: [[__m256i; GROUPS]; CHUNK],
+    bits: [[__m256i; GROUPS]; CHUNK],
+}
+
+impl<const L: usize> Block<L> {
+    /// Groups of four lanes in the block.
+    const G: usize = L / 4;
+
+    /// # Safety
+    ///
+    /// AVX2 and FMA; `self` and `layout` as [`anneal`] checked them.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn anneal<const QUANTUM: bool>(
+        &self,
+        rng: &mut [[u64; L]; 4],
+        layout: &Layout<f64>,
+        steps: &[Step],
+        sweeps_per_step: usize,
+    ) {
+        let zero = _mm256_setzero_si256();
+        let mut draws = Draws {
+            at: [[zero; GROUPS]; CHUNK],
+            site: [[zero; GROUPS]; CHUNK],
+            prev: [[zero; GROUPS]; CHUNK],
+            next: [[zero; GROUPS]; CHUNK],
+            bits: [[zero; GROUPS]; CHUNK],
+        };
+        let inv_replicas = _mm256_set1_pd(1.0 / self.replicas as f64);
+        let attempts = self.n * self.replicas;
+        for step in steps {
+            let lanes = StepLanes {
+                beta: _mm256_set1_pd(step.beta),
+                w_plus: _mm256_set1_pd(step.w_plus),
+                inv_replicas,
+            };
+            for _ in 0..sweeps_per_step {
+                let mut done = 0;
+                while done < attempts {
+                    let count = CHUNK.min(attempts - done);
+                    self.draw::<QUANTUM>(rng, &mut draws, count);
+                    for a in 0..count {
+                        // SAFETY: the function's contract; `draw` filled attempt `a`.
+                        unsafe { self.attempt::<QUANTUM>(layout, &lanes, &draws, a) };
+                    }
+                    done += count;
+                }
+            }
+        }
+    }
+
+    /// The draws of the next `count` attempts of every lane, in the scalar kernel's order (per
+    /// attempt: a word for the site and replica, a word for the decision), one group of four
+    /// lanes at a time with its generators in registers.
+    #[target_feature(enable = "avx2")]
+    fn draw<const QUANTUM: bool>(&self, rng: &mut [[u64; L]; 4], draws: &mut Draws, count: usize) {
+        let sites = _mm256_set1_epi64x(self.n as i64);
+        let slices = _mm256_set1_epi64x(self.replicas as i64);
+        let line = _mm256_set1_epi64x(L as i64);
+        let last = _mm256_set1_epi64x(self.replicas as i64 - 1);
+        let one = _mm256_set1_epi64x(1);
+        // `below(r >> 32, n)` and `below(r & 0xffff_ffff, replicas)` of `kernel.rs`.
+        let below = |w: __m256i, range| _mm256_srli_epi64::<32>(_mm256_mul_epu32(w, range));
+        // The offset of `site` in replica `slice`, in lanes `4 g..4 g + 4`.
+        let at = |slice: __m256i, site: __m256i, g: usize| {
+            let lane = _mm256_add_epi64(
+                _mm256_setr_epi64x(0, 1, 2, 3),
+                _mm256_set1_epi64x(4 * g as i64),
+            );
+            let row = _mm256_add_epi64(_mm256_mul_epu32(slice, sites), site);
+            _mm256_add_epi64(_mm256_mul_epu32(row, line), lane)
+        };
+        // Two groups at a time: two independent chains of Xoshiro steps, eight registers.
+        for pair in (0..Self::G).step_by(2) {
+            let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
+            for a in 0..count {
+                for (h, state) in states.iter_mut().enumerate() {
+                    let g = pair + h;
+                    let word = state.next();
+                    let site = below(_mm256_srli_epi64::<32>(word), sites);
+                    draws.site[a][g] = site;
+                    if QUANTUM {
+                        let slice = below(word, slices);
+                        let first = _mm256_cmpeq_epi64(slice, _mm256_setzero_si256());
+                        let end = _mm256_cmpeq_epi64(slice, last);
+                        let prev = _mm256_blendv_epi8(_mm256_sub_epi64(slice, one), last, first);
+                        let next = _mm256_andnot_si256(end, _mm256_add_epi64(slice, one));
+                        draws.at[a][g] = at(slice, site, g);
+                        draws.prev[a][g] = at(prev, site, g);
+                        draws.next[a][g] = at(next, site, g);
+                    } else {
+                        draws.at[a][g] = at(_mm256_setzero_si256(), site, g);
+                    }
+                    draws.bits[a][g] = state.next();
+                }
+            }
+            states[0].store(rng, pair);
+            states[1].store(rng, pair + 1);
+        }
+    }
+
+    /// Attempt `a` of the draws in every lane, each at its own site and replica: spins, fields
+    /// (and imaginary-time neighbours) gathered, energy changes and decisions in lanes, the
+    /// flipped lanes' neighbours one lane at a time.
+    ///
+    /// # Safety
+    ///
+    /// As [`Self::anneal`], and attempt `a` drawn by [`Self::draw`].
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn attempt<const QUANTUM: bool>(
+        &self,
+        layout: &Layout<f64>,
+        step: &StepLanes,
+        draws: &Draws,
+        a: usize,
+    ) {
+        let mut s = [_mm256_setzero_pd(); GROUPS];
+        let mut delta = [_mm256_setzero_pd(); GROUPS];
+        let minus_two = _mm256_set1_pd(-2.0);
+        for g in 0..Self::G {
+            // SAFETY: every site is below `n` and every replica below `replicas`, so every
+            // element gathered lies in the `replicas x n` rows of `L` values (checked by the
+            // caller), and `runs` keeps the offsets below 2^31.
+            let (spin, f) = unsafe {
+                (
+                    _mm256_i64gather_pd::<8>(self.spins, draws.at[a][g]),
+                    _mm256_i64gather_pd::<8>(self.field, draws.at[a][g]),
+                )
+            };
+            s[g] = spin;
+            let minus_two_s = _mm256_mul_pd(minus_two, spin);
+            delta[g] = if QUANTUM {
+                // SAFETY: as above, for the same site in the neighbouring replicas.
+                let neighbours = unsafe {
+                    _mm256_add_pd(
+                        _mm256_i64gather_pd::<8>(self.spins, draws.prev[a][g]),
+                        _mm256_i64gather_pd::<8>(self.spins, draws.next[a][g]),
+                    )
+                };
+                let inner = _mm256_sub_pd(
+                    _mm256_mul_pd(f, step.inv_replicas),
+                    _mm256_mul_pd(step.w_plus, neighbours),
+                );
+                _mm256_mul_pd(minus_two_s, inner)
+            } else {
+                _mm256_mul_pd(minus_two_s, f)
+            };
+        }
+        let flip = decide::<L>(&delta, step.beta, &draws.bits[a]);
+        if flip == 0 {
+            return;
+        }
+        let mut old = [0f64; L];
+        for g in 0..Self::G {
+            // SAFETY: four doubles at `4 g < L`.
+            unsafe { _mm256_storeu_pd(old[4 * g..].as_mut_ptr(), s[g]) };
+        }
+        // SAFETY: `Draws` holds words; the arrays of one attempt are `L` words long at least.
+        let (at, site) = unsafe {
+            (
+                &*draws.at[a].as_ptr().cast::<[u64; L]>(),
+                &*draws.site[a].as_ptr().cast::<[u64; L]>(),
+            )
+        };
+        let mut pending = flip;
+        while pending != 0 {
+            let i = pending.trailing_zeros() as usize;
+            pending &= pending - 1;
+            // SAFETY: `i < L`, every offset inside the rows and every neighbour below `n`
+            // (checked by the caller), so the neighbours' offsets are inside the rows too.
+            unsafe { self.flip(layout, at[i] as usize, site[i] as usize, old[i]) };
+        }
+    }
+
+    /// Flips the spin at offset `at` (spin `j` of its replica, in its lane; it was `s`) and
+    /// adds the change to its neighbours' fields in CSR order, `f + c J` as the generic kernel.
+    ///
+    /// # Safety
+    ///
+    /// `at` an offset of [`Draws`] for site `j`, and the layout's CSR arrays as [`anneal`]
+    /// checked them.
+    #[inline(always)]
+    unsafe fn flip(&self, layout: &Layout<f64>, at: usize, j: usize, s: f64) {
+        // SAFETY: the function's contract.
+        unsafe {
+            *self.spins.add(at) = -s;
+            let change = -2.0 * s;
+            let first = at - j * L; // the lane's spin 0 of the same replica
+            let (from, to) = (
+                *layout.start.get_unchecked(j),
+                *layout.start.get_unchecked(j + 1),
+            );
+            for e in from..to {
+                let k = *layout.neighbour.get_unchecked(e) as usize;
+                let f = self.field.add(first + k * L);
+                *f += change * *layout.coupling.get_unchecked(e);
+            }
+        }
+    }
+}
+
+/// Xoshiro256++ for four lanes in registers: the four state words of lanes `4 g..4 g + 4`.
+struct Xoshiro4([__m256i; 4]);
+
+impl Xoshiro4 {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
+        // SAFETY: four words at `4 g < L` (the callers' groups).
+        Xoshiro4(words.map(|w| unsafe { _mm256_loadu_si256(w[4 * g..4 * g + 4].as_ptr().cast()) }))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store<const L: usize>(&self, words: &mut [[u64; L]; 4], g: usize) {
+        for (w, &s) in words.iter_mut().zip(&self.0) {
+            // SAFETY: four words at `4 g < L`.
+            unsafe { _mm256_storeu_si256(w[4 * g..4 * g + 4].as_mut_ptr().cast(), s) };
+        }
+    }
+
+    /// The next word of every lane's stream (`stream::next_in_lanes`, bit for bit).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn next(&mut self) -> __m256i {
+        let rotate = |x: __m256i, k: i32| match k {
+            23 => _mm256_or_si256(_mm256_slli_epi64::<23>(x), _mm256_srli_epi64::<41>(x)),
+            _ => _mm256_or_si256(_mm256_slli_epi64::<45>(x), _mm256_srli_epi64::<19>(x)),
+        };
+        let [a, b, c, d] = self.0;
+        let word = _mm256_add_epi64(rotate(_mm256_add_epi64(a, d), 23), a);
+        let t = _mm256_slli_epi64::<17>(b);
+        let c2 = _mm256_xor_si256(c, a);
+        let d2 = _mm256_xor_si256(d, b);
+        self.0 = [
+            _mm256_xor_si256(a, d2),
+            _mm256_xor_si256(b, c2),
+            _mm256_xor_si256(c2, t),
+            rotate(d2, 45),
+        ];
+        word
+    }
+}
+
+/// The Metropolis decisions of the lanes as a bit mask (lane `i` is bit `i`): downhill and flat
+/// moves always, uphill ones by the fast two-sided test, libm in its band (exactly
+/// `lanes::decide`).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn decide<const L: usize>(
+    delta: &[__m256d; GROUPS],
+    beta: __m256d,
+    bits: &[__m256i; GROUPS],
+) -> u32 {
+    let (mut flip, mut unsure_uphill) = (0u32, 0u32);
+    for g in 0..L / 4 {
+        let x = _mm256_mul_pd(beta, delta[g]);
+        let uphill = _mm256_cmp_pd::<_CMP_GT_OQ>(delta[g], _mm256_setzero_pd());
+        // `clamped_probability`: the approximation at `min(x, 37.5)`, 0 from 745 on (and for
+        // NaN, which only a flat or downhill move can give).
+        let p = exp_neg(_mm256_min_pd(x, _mm256_set1_pd(37.5)));
+        let p = _mm256_and_pd(p, _mm256_cmp_pd::<_CMP_LT_OQ>(x, _mm256_set1_pd(745.0)));
+        // `uniform`: the top 52 bits as `1.k - 1`.
+        let one = _mm256_set1_epi64x(0x3ff0_0000_0000_0000);
+        let u = _mm256_sub_pd(
+            _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(bits[g]), one)),
+            _mm256_set1_pd(1.0),
+        );
+        let below = _mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_mul_pd(p, _mm256_set1_pd(1.0 - BAND)));
+        let within = _mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_mul_pd(p, _mm256_set1_pd(1.0 + BAND)));
+        let accept = _mm256_or_pd(
+            _mm256_andnot_pd(uphill, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
+            below,
+        );
+        flip |= (_mm256_movemask_pd(accept) as u32) << (4 * g);
+        let unsure = _mm256_and_pd(uphill, _mm256_andnot_pd(below, within));
+        unsure_uphill |= (_mm256_movemask_pd(unsure) as u32) << (4 * g);
+    }
+    if unsure_uphill != 0 {
+        flip = decide_with_libm::<L>(delta, beta, bits, flip, unsure_uphill);
+    }
+    flip
+}
+
+/// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.
+#[cold]
+#[target_feature(enable = "avx2")]
+fn decide_with_libm<const L: usize>(
+    delta: &[__m256d; GROUPS],
+    beta: __m256d,
+    bits: &[__m256i; GROUPS],
+    mut flip: u32,
+    unsure: u32,
+) -> u32 {
+    let (mut d, mut b) = ([0f64; 16], [0u64; 16]);
+    for g in 0..L / 4 {
+        // SAFETY: four values at `4 g < 16`.
+        unsafe {
+            _mm256_storeu_pd(d[4 * g..].as_mut_ptr(), delta[g]);
+            _mm256_storeu_si256(b[4 * g..].as_mut_ptr().cast(), bits[g]);
+        }
+    }
+    let beta = _mm256_cvtsd_f64(beta);
+    for i in (0..L).filter(|&i| unsure & (1 << i) != 0) {
+        let accepted = crate::metropolis::uniform(b[i]) < (-(beta * d[i])).exp();
+        flip = (flip & !(1 << i)) | (u32::from(accepted) << i);
+    }
+    flip
+}
+
+/// `metropolis::approx_exp_neg` (fused) in four lanes, for `0 <= x <= 37.5`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn exp_neg(x: __m256d) -> __m256d {
+    let splat = _mm256_set1_pd;
+    let rounding = splat(6_755_399_441_055_744.0);
+    let y = _mm256_mul_pd(x, splat(std::f64::consts::LOG2_E));
+    let shifted = _mm256_add_pd(y, rounding);
+    let k = _mm256_sub_pd(shifted, rounding);
+    let z = _mm256_mul_pd(_mm256_sub_pd(k, y), splat(std::f64::consts::LN_2));
+    let z2 = _mm256_mul_pd(z, z);
+    let z4 = _mm256_mul_pd(z2, z2);
+    let p01 = _mm256_add_pd(splat(1.0), z);
+    let p23 = _mm256_fmadd_pd(z, splat(1.0 / 6.0), splat(0.5));
+    let p45 = _mm256_fmadd_pd(z, splat(1.0 / 120.0), splat(1.0 / 24.0));
+    let p67 = _mm256_fmadd_pd(z, splat(1.0 / 5040.0), splat(1.0 / 720.0));
+    let q0 = _mm256_fmadd_pd(p23, z2, p01);
+    let q1 = _mm256_fmadd_pd(p67, z2, p45);
+    let q1 = _mm256_fmadd_pd(z4, splat(1.0 / 40320.0), q1);
+    let poly = _mm256_fmadd_pd(q1, z4, q0);
+    // 2^-k in the exponent bits: k, an integer in 0..=55, sits in the low bits of `shifted`.
+    let octaves = _mm256_and_si256(_mm256_castpd_si256(shifted), _mm256_set1_epi64x(0xff));
+    let scale = _mm256_sub_epi64(
+        _mm256_set1_epi64x(0x3ff0_0000_0000_0000),
+        _mm256_slli_epi64::<52>(octaves),
+    );
+    _mm256_mul_pd(_mm256_castsi256_pd(scale), poly)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metropolis::{approx_exp_neg, test_draws};
+
+    #[test]
+    fn the_lanes_decide_as_the_scalar_test() {
+        if !crate::lanes::avx2() {
+            return;
+        }
+        // Energy changes of every kind: downhill, flat, uphill across the approximation's range,
+        // beyond its clamp and beyond 745, at finite and infinite beta, and draws in the band.
+        let mut cases = Vec::new();
+        for (k, bits) in test_draws(40_000) {
+            let delta = ((k % 4001) as f64 - 1000.0) * 0.01;
+            cases.push((delta, bits));
+        }
+        for x in [0.3f64, 2.0, 11.5] {
+            // Draws at the approximation itself: libm decides them.
+            let p = (-x).exp();
+            let k = (p * (1u64 << 52) as f64) as u64;
+            for b in [k.saturating_sub(1), k, k + 1] {
+                cases.push((x, b << 12));
+            }
+        }
+        cases.extend([(800.0, 0), (f64::NAN, 5 << 12), (0.0, u64::MAX), (-0.0, 7)]);
+        for beta in [1.0, 0.5, f64::INFINITY] {
+            for chunk in cases.chunks(16) {
+                let mut d = [0f64; 16];
+                let mut b = [0u64; 16];
+                for (i, &(delta, bits)) in chunk.iter().enumerate() {
+                    (d[i], b[i]) = (delta, bits);
+                }
+                let flip = lanes_of(&d, beta, &b);
+                let expected = crate::lanes::decide::<f64, 16, false>(&d, &b, beta);
+                for i in 0..chunk.len() {
+                    assert_eq!(
+                        flip & (1 << i) != 0,
+                        expected[i],
+                        "dE {}, beta {beta}, bits {}",
+                        d[i],
+                        b[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_exp_approximation_is_the_scalar_ones_within_rounding() {
+        if !crate::lanes::avx2() {
+            return;
+        }
+        for k in 0..=3750 {
+            let x = [k as f64 * 0.01, 0.0, 37.5, 1e-3];
+            // SAFETY: AVX2 and FMA were found above.
+            let lanes = unsafe { exp4(x) };
+            for (l, &x) in lanes.iter().zip(&x) {
+                let fused = approx_exp_neg::<true>(x);
+                assert!(
+                    (l - fused).abs() <= 4.0 * f64::EPSILON * fused,
+                    "x {x}: {l} {fused}"
+                );
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn exp4(x: [f64; 4]) -> [f64; 4] {
+        let mut out = [0f64; 4];
+        // SAFETY: four doubles in and out.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), exp_neg(_mm256_loadu_pd(x.as_ptr()))) };
+        out
+    }
+
+    /// `decide` on 16 lanes given as arrays.
+    fn lanes_of(delta: &[f64; 16], beta: f64, bits: &[u64; 16]) -> u32 {
+        #[target_feature(enable = "avx2,fma")]
+        fn run(delta: &[f64; 16], beta: f64, bits: &[u64; 16]) -> u32 {
+            let mut d = [_mm256_setzero_pd(); GROUPS];
+            let mut b = [_mm256_setzero_si256(); GROUPS];
+            for g in 0..GROUPS {
+                // SAFETY: four values at `4 g < 16`.
+                unsafe {
+                    d[g] = _mm256_loadu_pd(delta[4 * g..].as_ptr());
+                    b[g] = _mm256_loadu_si256(bits[4 * g..].as_ptr().cast());
+                }
+            }
+            decide::<16>(&d, _mm256_set1_pd(beta), &b)
+        }
+        // SAFETY: the callers checked AVX2 and FMA.
+        unsafe { run(delta, beta, bits) }
+    }
+}
