@@ -81,6 +81,18 @@ pub(super) fn anneal<const L: usize>(
     assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
     assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
     assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+    // With one replica the rows hold `s f` instead of `f` during the anneal (one gather per
+    // attempt instead of two; see `Block::attempt`): exact both ways, as `s` is +-1.
+    let signed = |spins: &[Line<[f64; L]>], field: &mut [Line<[f64; L]>]| {
+        for (s, f) in spins.iter().zip(field.iter_mut()) {
+            for (&s, f) in s.iter().zip(f.iter_mut()) {
+                *f *= s;
+            }
+        }
+    };
+    if replicas == 1 {
+        signed(spins, field);
+    }
     let block = Block::<L> {
         replicas,
         n,
@@ -94,6 +106,9 @@ pub(super) fn anneal<const L: usize>(
         } else {
             block.anneal::<false>(rng, layout, steps, sweeps_per_step);
         }
+    }
+    if replicas == 1 {
+        signed(spins, field);
     }
 }
 
@@ -246,12 +261,15 @@ impl<const L: usize> Block<L> {
             // SAFETY: every site is below `n` and every replica below `replicas`, so every
             // element gathered lies in the `replicas x n` rows of `L` values (checked by the
             // caller), and `runs` keeps the offsets below 2^31.
-            let (spin, f) = unsafe {
-                (
-                    _mm256_i64gather_pd::<8>(self.spins, draws.at[a][g]),
-                    _mm256_i64gather_pd::<8>(self.field, draws.at[a][g]),
-                )
-            };
+            let f = unsafe { _mm256_i64gather_pd::<8>(self.field, draws.at[a][g]) };
+            if !QUANTUM {
+                // One replica: the row holds `s f`, and `-2 (s f)` is `(-2 s) f` exactly (both
+                // products are exact up to overflow, which they share).
+                delta[g] = _mm256_mul_pd(minus_two, f);
+                continue;
+            }
+            // SAFETY: as above.
+            let spin = unsafe { _mm256_i64gather_pd::<8>(self.spins, draws.at[a][g]) };
             s[g] = spin;
             let minus_two_s = _mm256_mul_pd(minus_two, spin);
             delta[g] = if QUANTUM {
@@ -276,7 +294,7 @@ impl<const L: usize> Block<L> {
             return;
         }
         let mut old = [0f64; L];
-        for g in 0..Self::G {
+        for g in (0..Self::G).filter(|_| QUANTUM) {
             // SAFETY: four doubles at `4 g < L`.
             unsafe { _mm256_storeu_pd(old[4 * g..].as_mut_ptr(), s[g]) };
         }
@@ -293,7 +311,42 @@ impl<const L: usize> Block<L> {
             pending &= pending - 1;
             // SAFETY: `i < L`, every offset inside the rows and every neighbour below `n`
             // (checked by the caller), so the neighbours' offsets are inside the rows too.
-            unsafe { self.flip(layout, at[i] as usize, site[i] as usize, old[i]) };
+            unsafe {
+                if QUANTUM {
+                    self.flip(layout, at[i] as usize, site[i] as usize, old[i]);
+                } else {
+                    self.flip_signed(layout, at[i] as usize, site[i] as usize);
+                }
+            }
+        }
+    }
+
+    /// [`Self::flip`] where the rows hold `s f` (one replica): the flipped spin's own value
+    /// changes sign (its field does not change), and a neighbour's `s_k f_k` becomes
+    /// `s_k f_k + s_k (c J)`, which is `s_k (f_k + c J)` exactly (`s_k` is +-1 and rounding to
+    /// nearest is symmetric), so the fields are those of the generic kernel, signs aside.
+    ///
+    /// # Safety
+    ///
+    /// As [`Self::flip`].
+    #[inline(always)]
+    unsafe fn flip_signed(&self, layout: &Layout<f64>, at: usize, j: usize) {
+        // SAFETY: the function's contract.
+        unsafe {
+            let s = *self.spins.add(at);
+            *self.spins.add(at) = -s;
+            *self.field.add(at) = -*self.field.add(at);
+            let change = -2.0 * s;
+            let first = at - j * L;
+            let (from, to) = (
+                *layout.start.get_unchecked(j),
+                *layout.start.get_unchecked(j + 1),
+            );
+            for e in from..to {
+                let k = first + *layout.neighbour.get_unchecked(e) as usize * L;
+                *self.field.add(k) +=
+                    *self.spins.add(k) * (change * *layout.coupling.get_unchecked(e));
+            }
         }
     }
 
