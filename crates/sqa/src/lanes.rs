@@ -281,9 +281,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         }
         #[cfg(target_arch = "x86_64")]
         if kernel >= Kernel::Avx2 && avx2() {
-            if order == SweepOrder::RandomSite
-                && self.random_sites_avx2(layout, steps, sweeps_per_step)
-            {
+            if self.anneal_avx2_kernel(layout, steps, (sweeps_per_step, order)) {
                 return;
             }
             // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
@@ -309,10 +307,16 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
 }
 
 impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// Random-site sweeps in the AVX2 kernel, where this block is one of its shapes (8 or 16
-    /// reads in `f64`) and the CPU has it; `false` (nothing touched) otherwise.
+    /// The hand-written AVX2 kernel, where this block is one of its shapes (random sites: 8 or
+    /// 16 reads in `f64`; sequential sweeps: 8) and the CPU has it; `false` (nothing touched)
+    /// otherwise.
     #[cfg(target_arch = "x86_64")]
-    fn random_sites_avx2(&mut self, layout: &Layout<R>, steps: &[Step], sweeps: usize) -> bool {
+    fn anneal_avx2_kernel(
+        &mut self,
+        layout: &Layout<R>,
+        steps: &[Step],
+        sweeps: (usize, SweepOrder),
+    ) -> bool {
         let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
         let Some(layout) = layout.downcast_ref::<Layout<f64>>() else {
             return false;
@@ -320,7 +324,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         fn run<const W: usize>(
             block: &mut dyn Any,
             layout: &Layout<f64>,
-            run: (&[Step], usize),
+            run: (&[Step], (usize, SweepOrder)),
         ) -> bool {
             let Some(block) = block.downcast_mut::<LaneBlock<f64, W>>() else {
                 return false;
@@ -337,7 +341,12 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
             avx2::anneal(state, layout, run.0, run.1);
             true
         }
-        run::<WIDE>(block, layout, (steps, sweeps)) || run::<NARROW>(block, layout, (steps, sweeps))
+        // Sequential sweeps of a wide block stay with the compiler's code, which is as fast
+        // there (3.4 ns per update for 16 reads of 128 spins x 5 replicas on the development
+        // machine, 3.7 ns here); in a narrow block this kernel takes 3.4 ns where the
+        // compiler's takes 6.3.
+        (sweeps.1 == SweepOrder::RandomSite && run::<WIDE>(block, layout, (steps, sweeps)))
+            || run::<NARROW>(block, layout, (steps, sweeps))
     }
 }
 

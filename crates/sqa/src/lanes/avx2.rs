@@ -1,25 +1,35 @@
-//! Random-site sweeps written out for AVX2 (`f64`): 8 or 16 reads in groups of four lanes, for
-//! CPUs without AVX-512 (Zen 3 and older, most laptops). The paper's FERL anneal (16 reads x 180
-//! steps of 16 attempts on 16 spins) runs here.
+//! The lane kernel written out for AVX2 (`f64`), for CPUs without AVX-512 (Zen 3 and older,
+//! most laptops): random-site sweeps in blocks of 8 or 16 reads (the paper's FERL anneal, 16
+//! reads x 180 steps of 16 attempts on 16 spins, runs here), and sequential sweeps in blocks of
+//! 8 reads (the compiler's code is as fast in blocks of 16, see `lanes.rs`), in groups of four
+//! lanes.
 //!
-//! It is the generic lane kernel's `random_site_attempt`, operation for operation where the
-//! result depends on it, so it stays bit-identical to the scalar kernel (a test compares them
-//! whenever the CPU has AVX2). What the compiler did not do with the generic code, and this
-//! does:
-//! * the sites, rows and gather indices stay in vector registers (the generic build went
-//!   through arrays on the stack, lane by lane, and stalled on every store-to-load forward);
-//!   spins, fields and imaginary-time neighbours come in with `vgatherqpd`;
-//! * the lanes' Xoshiro256++ step is in vector registers, its rotations shift pairs (AVX2 has
-//!   no 64-bit rotation; the compiler moved every lane to a general register for them);
-//! * the decision is a bit mask end to end, `2^-k` of the `exp` approximation is built in the
-//!   exponent bits, and only the flipped lanes are visited (by their bits), for their scalar
-//!   neighbour updates in CSR order.
+//! It is the generic lane kernel's algorithm, operation for operation where the result depends
+//! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them whenever
+//! the CPU has AVX2). What the compiler did not do with the generic code, and this does:
+//! * the lanes' draws for the next 32 attempts are made ahead of them (they do not depend on
+//!   the spins), two groups' Xoshiro256++ chains at a time in registers, the rotations as shift
+//!   pairs (AVX2 has no 64-bit rotation; the compiler moved every lane to a general register
+//!   for them); sites, replicas and offsets are computed there too, in vector registers;
+//! * random sites: spins, fields and imaginary-time neighbours come in with `vgatherqpd`, and
+//!   with one replica the rows hold `s f` instead of `f` during the anneal (one gather per
+//!   attempt instead of two, exact both ways as `s` is +-1); the decision is a bit mask, and
+//!   only the flipped lanes are visited (by their bits), for their scalar neighbour updates;
+//! * sequential sweeps: the decision stays a vector mask end to end, and the neighbours' fields
+//!   are updated with one fused multiply-add per group of four lanes;
+//! * `2^-k` of the `exp` approximation is built in the exponent bits.
 //!
 //! Operations whose rounding matters are the generic kernel's, in its order: `dE` as
 //! `(-2 s) (f / N_r - w (s_prev + s_next))` (or `(-2 s) f` with one replica) with separate
-//! multiplies and subtractions, a neighbour's field as `f + c J` unfused. The approximation of
-//! `exp(-x)` is fused; its variant changes no decision (the band hands every doubtful case to
-//! libm, [`crate::metropolis`]).
+//! multiplies and subtractions, a neighbour's field as `f + c J` (unfused for random sites;
+//! fused for sequential sweeps, exact there because `c J` is, see `Block::sequential_attempt`).
+//! The approximation of `exp(-x)` is fused; its variant changes no decision (the band hands
+//! every doubtful case to libm, [`crate::metropolis`]).
+//!
+//! Tried and dropped: deciding in the log domain (thresholds `-ln u` made with the draws, so
+//! that no `exp` sits between one flip and the next decision): the logarithm's division cost
+//! more than the shorter chain saved (FERL's anneal 185 -> 232 us, sequential sweeps in blocks
+//! of 8 reads 3.4 -> 4.2 ns per update).
 //!
 //! Everything here runs only behind [`anneal`], after [`crate::lanes::avx2`] found the CPU
 //! features.
@@ -29,8 +39,8 @@
 use std::arch::x86_64::*;
 
 use super::Line;
-use crate::kernel::Layout;
-use crate::params::Step;
+use crate::kernel::{Layout, ring};
+use crate::params::{Step, SweepOrder};
 
 /// Most groups of four lanes in a block (16 reads).
 const GROUPS: usize = 4;
@@ -39,12 +49,15 @@ const GROUPS: usize = 4;
 /// [`crate::metropolis`]).
 const BAND: f64 = 1e-9;
 
-/// Whether this kernel runs a lane block of `lanes` reads on `layout` with random sites: a
-/// block of 8 or 16 `f64` reads, spins, and row indices that fit the gathers' 32-bit products.
+/// Whether this kernel runs a lane block of `lanes` reads on `layout`: a block of 8 or 16 `f64`
+/// reads, spins, offsets that fit the gathers' 32-bit products, and couplings whose double is
+/// finite (the sequential sweep's fused field update is exact only then, see
+/// `Block::sequential_attempt`; `Ising::new` refuses the others anyway).
 pub(super) fn runs(layout: &Layout<f64>, lanes: usize, replicas: usize) -> bool {
     (lanes == 8 || lanes == 16)
         && layout.n > 0
         && (replicas * layout.n * lanes) < (1 << 31)
+        && layout.coupling.iter().all(|&c| (2.0 * c).is_finite())
         && crate::lanes::avx2()
 }
 
@@ -67,7 +80,7 @@ pub(super) fn anneal<const L: usize>(
     state: BlockState<'_, L>,
     layout: &Layout<f64>,
     steps: &[Step],
-    sweeps_per_step: usize,
+    (sweeps_per_step, order): (usize, SweepOrder),
 ) {
     let BlockState {
         replicas,
@@ -90,7 +103,8 @@ pub(super) fn anneal<const L: usize>(
             }
         }
     };
-    if replicas == 1 {
+    let random = order == SweepOrder::RandomSite;
+    if random && replicas == 1 {
         signed(spins, field);
     }
     let block = Block::<L> {
@@ -101,13 +115,14 @@ pub(super) fn anneal<const L: usize>(
     };
     // SAFETY: `runs` found AVX2 and FMA; the rows and the CSR arrays were checked above.
     unsafe {
-        if replicas > 1 {
-            block.anneal::<true>(rng, layout, steps, sweeps_per_step);
-        } else {
-            block.anneal::<false>(rng, layout, steps, sweeps_per_step);
+        match (random, replicas > 1) {
+            (true, true) => block.anneal::<true>(rng, layout, steps, sweeps_per_step),
+            (true, false) => block.anneal::<false>(rng, layout, steps, sweeps_per_step),
+            (false, true) => block.sequential::<true>(rng, layout, steps, sweeps_per_step),
+            (false, false) => block.sequential::<false>(rng, layout, steps, sweeps_per_step),
         }
     }
-    if replicas == 1 {
+    if random && replicas == 1 {
         signed(spins, field);
     }
 }
@@ -183,6 +198,155 @@ impl<const L: usize> Block<L> {
                         unsafe { self.attempt::<QUANTUM>(layout, &lanes, &draws, a) };
                     }
                     done += count;
+                }
+            }
+        }
+    }
+
+    /// Sequential sweeps: spin after spin of replica after replica, one decision word per
+    /// attempt, drawn ahead a chunk at a time.
+    ///
+    /// # Safety
+    ///
+    /// As [`Self::anneal`].
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sequential<const QUANTUM: bool>(
+        &self,
+        rng: &mut [[u64; L]; 4],
+        layout: &Layout<f64>,
+        steps: &[Step],
+        sweeps_per_step: usize,
+    ) {
+        let mut bits = [[_mm256_setzero_si256(); GROUPS]; CHUNK];
+        let inv_replicas = _mm256_set1_pd(1.0 / self.replicas as f64);
+        let n = self.n;
+        for step in steps {
+            let lanes = StepLanes {
+                beta: _mm256_set1_pd(step.beta),
+                w_plus: _mm256_set1_pd(step.w_plus),
+                inv_replicas,
+            };
+            for _ in 0..sweeps_per_step {
+                for l in 0..self.replicas {
+                    let rows = ring(l, self.replicas, n);
+                    let mut j = 0;
+                    while j < n {
+                        let count = CHUNK.min(n - j);
+                        self.draw_words(rng, &mut bits, count);
+                        for (a, words) in bits.iter().enumerate().take(count) {
+                            // SAFETY: the function's contract; `j + a < n`.
+                            unsafe {
+                                self.sequential_attempt::<QUANTUM>(
+                                    layout,
+                                    &lanes,
+                                    rows,
+                                    j + a,
+                                    words,
+                                )
+                            };
+                        }
+                        j += count;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The decision words of the next `count` attempts of every lane, two groups of four lanes
+    /// at a time with their generators in registers.
+    #[target_feature(enable = "avx2")]
+    fn draw_words(
+        &self,
+        rng: &mut [[u64; L]; 4],
+        bits: &mut [[__m256i; GROUPS]; CHUNK],
+        count: usize,
+    ) {
+        for pair in (0..Self::G).step_by(2) {
+            let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
+            for words in bits.iter_mut().take(count) {
+                words[pair] = states[0].next();
+                words[pair + 1] = states[1].next();
+            }
+            states[0].store(rng, pair);
+            states[1].store(rng, pair + 1);
+        }
+    }
+
+    /// One sequential attempt on spin `j` of the replica at `base` (imaginary-time neighbours at
+    /// `prev` and `next`) in every lane: the generic kernel's `attempt`, with the neighbours'
+    /// fields as `f + c J` fused (`c` is 0 or +-2, so `c J` is exact: `runs` checked that `2 J`
+    /// is finite, and the fused form rounds as the generic kernel's two steps).
+    ///
+    /// # Safety
+    ///
+    /// As [`Self::anneal`], and `j < n`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sequential_attempt<const QUANTUM: bool>(
+        &self,
+        layout: &Layout<f64>,
+        step: &StepLanes,
+        (base, prev, next): (usize, usize, usize),
+        j: usize,
+        bits: &[__m256i; GROUPS],
+    ) {
+        // Two groups (eight lanes) at a time, decided and written before the next two: fewer
+        // live registers than all four at once.
+        for pair in (0..Self::G).step_by(2) {
+            let mut change = [_mm256_setzero_pd(); 2];
+            let minus_two = _mm256_set1_pd(-2.0);
+            let sign = _mm256_set1_pd(-0.0);
+            for g in pair..pair + 2 {
+                // SAFETY: `base + j`, `prev + j` and `next + j` are rows below `replicas x n`
+                // (the caller's contract), and `4 g + 4 <= L` values of each.
+                unsafe {
+                    let at = |row: usize| (row + j) * L + 4 * g;
+                    let s = _mm256_loadu_pd(self.spins.add(at(base)));
+                    let f = _mm256_loadu_pd(self.field.add(at(base)));
+                    let minus_two_s = _mm256_mul_pd(minus_two, s);
+                    let delta = if QUANTUM {
+                        let neighbours = _mm256_add_pd(
+                            _mm256_loadu_pd(self.spins.add(at(prev))),
+                            _mm256_loadu_pd(self.spins.add(at(next))),
+                        );
+                        let inner = _mm256_sub_pd(
+                            _mm256_mul_pd(f, step.inv_replicas),
+                            _mm256_mul_pd(step.w_plus, neighbours),
+                        );
+                        _mm256_mul_pd(minus_two_s, inner)
+                    } else {
+                        _mm256_mul_pd(minus_two_s, f)
+                    };
+                    let (mut accept, unsure) = decide_lanes(delta, step.beta, bits[g]);
+                    if _mm256_movemask_pd(unsure) != 0 {
+                        accept = decide_four_with_libm(delta, step.beta, bits[g], accept, unsure);
+                    }
+                    // A flip negates the spin (its sign bit) and adds `-2 s` to the neighbours.
+                    _mm256_storeu_pd(
+                        self.spins.add(at(base)),
+                        _mm256_xor_pd(s, _mm256_and_pd(accept, sign)),
+                    );
+                    change[g - pair] = _mm256_and_pd(accept, minus_two_s);
+                }
+            }
+            // SAFETY: `j < n` and the CSR arrays as `anneal` checked them.
+            let (from, to) = unsafe {
+                (
+                    *layout.start.get_unchecked(j),
+                    *layout.start.get_unchecked(j + 1),
+                )
+            };
+            for e in from..to {
+                // SAFETY: every neighbour is below `n`, so its row is inside the replica's rows.
+                unsafe {
+                    let row = self
+                        .field
+                        .add((base + *layout.neighbour.get_unchecked(e) as usize) * L);
+                    let coupling = _mm256_set1_pd(*layout.coupling.get_unchecked(e));
+                    for (h, &c) in change.iter().enumerate() {
+                        let f = row.add(4 * (pair + h));
+                        _mm256_storeu_pd(f, _mm256_fmadd_pd(c, coupling, _mm256_loadu_pd(f)));
+                    }
                 }
             }
         }
@@ -432,8 +596,24 @@ fn decide<const L: usize>(
 ) -> u32 {
     let (mut flip, mut unsure_uphill) = (0u32, 0u32);
     for g in 0..L / 4 {
-        let x = _mm256_mul_pd(beta, delta[g]);
-        let uphill = _mm256_cmp_pd::<_CMP_GT_OQ>(delta[g], _mm256_setzero_pd());
+        let (accept, unsure) = decide_lanes(delta[g], beta, bits[g]);
+        flip |= (_mm256_movemask_pd(accept) as u32) << (4 * g);
+        unsure_uphill |= (_mm256_movemask_pd(unsure) as u32) << (4 * g);
+    }
+    if unsure_uphill != 0 {
+        flip = decide_with_libm::<L>(delta, beta, bits, flip, unsure_uphill);
+    }
+    flip
+}
+
+/// The decisions of four lanes as masks: `(accepted, unsure)`, where the uphill moves whose
+/// draw fell in the band are unsure (libm decides them).
+#[inline(always)]
+fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
+    // SAFETY: the callers are compiled with AVX2 and FMA (all of this module's are).
+    unsafe {
+        let x = _mm256_mul_pd(beta, delta);
+        let uphill = _mm256_cmp_pd::<_CMP_GT_OQ>(delta, _mm256_setzero_pd());
         // `clamped_probability`: the approximation at `min(x, 37.5)`, 0 from 745 on (and for
         // NaN, which only a flat or downhill move can give).
         let p = exp_neg(_mm256_min_pd(x, _mm256_set1_pd(37.5)));
@@ -441,7 +621,7 @@ fn decide<const L: usize>(
         // `uniform`: the top 52 bits as `1.k - 1`.
         let one = _mm256_set1_epi64x(0x3ff0_0000_0000_0000);
         let u = _mm256_sub_pd(
-            _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(bits[g]), one)),
+            _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(bits), one)),
             _mm256_set1_pd(1.0),
         );
         let below = _mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_mul_pd(p, _mm256_set1_pd(1.0 - BAND)));
@@ -450,14 +630,33 @@ fn decide<const L: usize>(
             _mm256_andnot_pd(uphill, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
             below,
         );
-        flip |= (_mm256_movemask_pd(accept) as u32) << (4 * g);
         let unsure = _mm256_and_pd(uphill, _mm256_andnot_pd(below, within));
-        unsure_uphill |= (_mm256_movemask_pd(unsure) as u32) << (4 * g);
+        (accept, unsure)
     }
-    if unsure_uphill != 0 {
-        flip = decide_with_libm::<L>(delta, beta, bits, flip, unsure_uphill);
-    }
-    flip
+}
+
+/// Libm's decisions for the `unsure` lanes of four, the others' `accept` kept (masks).
+#[cold]
+#[target_feature(enable = "avx2")]
+fn decide_four_with_libm(
+    delta: __m256d,
+    beta: __m256d,
+    bits: __m256i,
+    accept: __m256d,
+    unsure: __m256d,
+) -> __m256d {
+    let mut d = [_mm256_setzero_pd(); GROUPS];
+    let mut b = [_mm256_setzero_si256(); GROUPS];
+    (d[0], b[0]) = (delta, bits);
+    let decided = decide_with_libm::<4>(
+        &d,
+        beta,
+        &b,
+        _mm256_movemask_pd(accept) as u32,
+        _mm256_movemask_pd(unsure) as u32,
+    );
+    let lane = |i: u32| if decided & (1 << i) != 0 { -1 } else { 0 };
+    _mm256_castsi256_pd(_mm256_setr_epi64x(lane(0), lane(1), lane(2), lane(3)))
 }
 
 /// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.
