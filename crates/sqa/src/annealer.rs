@@ -364,11 +364,15 @@ struct BlockPlan<'a, R> {
 
 impl<R: Real> BlockPlan<'_, R> {
     /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
-    /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes). The lane
-    /// width does not change the numbers.
+    /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes); sequential
+    /// sweeps in `f64` on the AVX2 kernel in narrow blocks only (two of them take 10 % less time
+    /// than a wide one there, see `lanes/avx2.rs`). The lane width does not change the numbers.
     fn lane_groups(&self, state: &mut Replicas<R>, out: &mut [i8], rngs: &[Xoshiro256PlusPlus]) {
         let tail = rngs.len() % WIDE;
-        let wide = if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
+        let narrow_only = self.kernel == Kernel::Avx2 && self.schedule.2 == SweepOrder::Sequential;
+        let wide = if R::NARROW_BLOCKS && narrow_only {
+            0
+        } else if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
             rngs.len() - tail
         } else {
             rngs.len()

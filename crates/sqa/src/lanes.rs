@@ -341,10 +341,10 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
             avx2::anneal(state, layout, run.0, run.1);
             true
         }
-        // Sequential sweeps of a wide block stay with the compiler's code, which is as fast
-        // there (3.4 ns per update for 16 reads of 128 spins x 5 replicas on the development
-        // machine, 3.7 ns here); in a narrow block this kernel takes 3.4 ns where the
-        // compiler's takes 6.3.
+        // Sequential sweeps come here in narrow blocks only (the annealer's block plan): two
+        // narrow blocks take 3.2 ns per update for 16 reads of 128 spins x 5 replicas on the
+        // development machine, where one wide block takes 3.6 here and 3.5 in the compiler's
+        // code (a narrow one 6.3 there).
         (sweeps.1 == SweepOrder::RandomSite && run::<WIDE>(block, layout, (steps, sweeps)))
             || run::<NARROW>(block, layout, (steps, sweeps))
     }

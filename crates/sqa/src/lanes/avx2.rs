@@ -1,8 +1,8 @@
 //! The lane kernel written out for AVX2 (`f64`), for CPUs without AVX-512 (Zen 3 and older,
 //! most laptops): random-site sweeps in blocks of 8 or 16 reads (the paper's FERL anneal, 16
 //! reads x 180 steps of 16 attempts on 16 spins, runs here), and sequential sweeps in blocks of
-//! 8 reads (the compiler's code is as fast in blocks of 16, see `lanes.rs`), in groups of four
-//! lanes.
+//! 8 reads (the annealer splits sequential `f64` reads into such blocks on AVX2 CPUs: 10 %
+//! faster than blocks of 16), in groups of four lanes.
 //!
 //! It is the generic lane kernel's algorithm, operation for operation where the result depends
 //! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them whenever
@@ -45,9 +45,11 @@ use crate::params::{Step, SweepOrder};
 /// Most groups of four lanes in a block (16 reads).
 const GROUPS: usize = 4;
 
-/// Relative half-width of the band where libm decides (the scalar kernel's, see
-/// [`crate::metropolis`]).
-const BAND: f64 = 1e-9;
+/// Relative half-width of the band where libm decides: 3.6 times the error bound of
+/// [`exp_neg`] (`8.4e-5`). Wider than the scalar kernel's (`1e-9`, for its degree-8
+/// polynomial), which changes no decision, only how often libm is asked: for about `6e-4 p`
+/// of the uphill attempts of acceptance probability `p`.
+const BAND: f64 = 3e-4;
 
 /// Whether this kernel runs a lane block of `lanes` reads on `layout`: a block of 8 or 16 `f64`
 /// reads, spins, offsets that fit the gathers' 32-bit products, and couplings whose double is
@@ -220,60 +222,66 @@ impl<const L: usize> Block<L> {
         let mut bits = [[_mm256_setzero_si256(); GROUPS]; CHUNK];
         let inv_replicas = _mm256_set1_pd(1.0 / self.replicas as f64);
         let n = self.n;
-        for step in steps {
-            let lanes = StepLanes {
-                beta: _mm256_set1_pd(step.beta),
-                w_plus: _mm256_set1_pd(step.w_plus),
-                inv_replicas,
-            };
-            for _ in 0..sweeps_per_step {
-                for l in 0..self.replicas {
-                    let rows = ring(l, self.replicas, n);
-                    let mut j = 0;
-                    while j < n {
-                        let count = CHUNK.min(n - j);
-                        self.draw_words(rng, &mut bits, count);
-                        for (a, words) in bits.iter().enumerate().take(count) {
-                            // SAFETY: the function's contract; `j + a < n`.
-                            unsafe {
-                                self.sequential_attempt::<QUANTUM>(
-                                    layout,
-                                    &lanes,
-                                    rows,
-                                    j + a,
-                                    words,
-                                )
-                            };
+        // Eight lanes (two groups) at a time through the whole schedule, then the next eight
+        // (the lanes are independent reads): fewer live registers than all 16 in every attempt.
+        // The annealer sends only narrow blocks here all the same: two of them are faster still
+        // (a wide block's rows are two cache lines, and the other line is fetched too).
+        for pair in (0..Self::G).step_by(2) {
+            for step in steps {
+                let lanes = StepLanes {
+                    beta: _mm256_set1_pd(step.beta),
+                    w_plus: _mm256_set1_pd(step.w_plus),
+                    inv_replicas,
+                };
+                for _ in 0..sweeps_per_step {
+                    for l in 0..self.replicas {
+                        let rows = ring(l, self.replicas, n);
+                        let mut j = 0;
+                        while j < n {
+                            let count = CHUNK.min(n - j);
+                            self.draw_words(rng, &mut bits, count, pair);
+                            for (a, words) in bits.iter().enumerate().take(count) {
+                                // SAFETY: the function's contract; `j + a < n`.
+                                unsafe {
+                                    self.sequential_attempt::<QUANTUM>(
+                                        layout,
+                                        &lanes,
+                                        rows,
+                                        (j + a, pair),
+                                        words,
+                                    )
+                                };
+                            }
+                            j += count;
                         }
-                        j += count;
                     }
                 }
             }
         }
     }
 
-    /// The decision words of the next `count` attempts of every lane, two groups of four lanes
-    /// at a time with their generators in registers.
+    /// The decision words of the next `count` attempts of the lanes of groups `pair` and
+    /// `pair + 1`, their generators in registers.
     #[target_feature(enable = "avx2")]
     fn draw_words(
         &self,
         rng: &mut [[u64; L]; 4],
         bits: &mut [[__m256i; GROUPS]; CHUNK],
         count: usize,
+        pair: usize,
     ) {
-        for pair in (0..Self::G).step_by(2) {
-            let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
-            for words in bits.iter_mut().take(count) {
-                words[pair] = states[0].next();
-                words[pair + 1] = states[1].next();
-            }
-            states[0].store(rng, pair);
-            states[1].store(rng, pair + 1);
+        let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
+        for words in bits.iter_mut().take(count) {
+            words[pair] = states[0].next();
+            words[pair + 1] = states[1].next();
         }
+        states[0].store(rng, pair);
+        states[1].store(rng, pair + 1);
     }
 
     /// One sequential attempt on spin `j` of the replica at `base` (imaginary-time neighbours at
-    /// `prev` and `next`) in every lane: the generic kernel's `attempt`, with the neighbours'
+    /// `prev` and `next`) in the lanes of groups `pair` and `pair + 1`: the generic kernel's
+    /// `attempt`, with the neighbours'
     /// fields as `f + c J` fused (`c` is 0 or +-2, so `c J` is exact: `runs` checked that `2 J`
     /// is finite, and the fused form rounds as the generic kernel's two steps).
     ///
@@ -287,12 +295,10 @@ impl<const L: usize> Block<L> {
         layout: &Layout<f64>,
         step: &StepLanes,
         (base, prev, next): (usize, usize, usize),
-        j: usize,
+        (j, pair): (usize, usize),
         bits: &[__m256i; GROUPS],
     ) {
-        // Two groups (eight lanes) at a time, decided and written before the next two: fewer
-        // live registers than all four at once.
-        for pair in (0..Self::G).step_by(2) {
+        {
             let mut change = [_mm256_setzero_pd(); 2];
             let minus_two = _mm256_set1_pd(-2.0);
             let sign = _mm256_set1_pd(-0.0);
@@ -685,7 +691,10 @@ fn decide_with_libm<const L: usize>(
     flip
 }
 
-/// `metropolis::approx_exp_neg` (fused) in four lanes, for `0 <= x <= 37.5`.
+/// `exp(-x)` in four lanes for `0 <= x <= 37.5`, as `metropolis::approx_exp_neg` but with the
+/// degree-4 Taylor polynomial of `exp(z)`, `|z| <= ln(2) / 2` (four constants fewer to keep in
+/// registers, four operations fewer): relative error below `|z|^5 / 120 e^(2 |z|) < 8.4e-5`
+/// (a test checks it against libm).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn exp_neg(x: __m256d) -> __m256d {
@@ -696,15 +705,10 @@ fn exp_neg(x: __m256d) -> __m256d {
     let k = _mm256_sub_pd(shifted, rounding);
     let z = _mm256_mul_pd(_mm256_sub_pd(k, y), splat(std::f64::consts::LN_2));
     let z2 = _mm256_mul_pd(z, z);
-    let z4 = _mm256_mul_pd(z2, z2);
     let p01 = _mm256_add_pd(splat(1.0), z);
     let p23 = _mm256_fmadd_pd(z, splat(1.0 / 6.0), splat(0.5));
-    let p45 = _mm256_fmadd_pd(z, splat(1.0 / 120.0), splat(1.0 / 24.0));
-    let p67 = _mm256_fmadd_pd(z, splat(1.0 / 5040.0), splat(1.0 / 720.0));
     let q0 = _mm256_fmadd_pd(p23, z2, p01);
-    let q1 = _mm256_fmadd_pd(p67, z2, p45);
-    let q1 = _mm256_fmadd_pd(z4, splat(1.0 / 40320.0), q1);
-    let poly = _mm256_fmadd_pd(q1, z4, q0);
+    let poly = _mm256_fmadd_pd(_mm256_mul_pd(z2, z2), splat(1.0 / 24.0), q0);
     // 2^-k in the exponent bits: k, an integer in 0..=55, sits in the low bits of `shifted`.
     let octaves = _mm256_and_si256(_mm256_castpd_si256(shifted), _mm256_set1_epi64x(0xff));
     let scale = _mm256_sub_epi64(
@@ -717,7 +721,7 @@ fn exp_neg(x: __m256d) -> __m256d {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::metropolis::{approx_exp_neg, test_draws};
+    use crate::metropolis::test_draws;
 
     #[test]
     fn the_lanes_decide_as_the_scalar_test() {
@@ -763,22 +767,26 @@ mod tests {
     }
 
     #[test]
-    fn the_exp_approximation_is_the_scalar_ones_within_rounding() {
+    fn the_exp_approximation_is_within_its_error_bound() {
         if !crate::lanes::avx2() {
             return;
         }
-        for k in 0..=3750 {
-            let x = [k as f64 * 0.01, 0.0, 37.5, 1e-3];
+        let mut worst: f64 = 0.0;
+        for k in 0..=93_750 {
+            let x = [k as f64 * 4e-4, 0.0, 37.5, 1e-9 * k as f64];
             // SAFETY: AVX2 and FMA were found above.
             let lanes = unsafe { exp4(x) };
             for (l, &x) in lanes.iter().zip(&x) {
-                let fused = approx_exp_neg::<true>(x);
-                assert!(
-                    (l - fused).abs() <= 4.0 * f64::EPSILON * fused,
-                    "x {x}: {l} {fused}"
-                );
+                let exact = (-x).exp();
+                worst = worst.max(((l - exact) / exact).abs());
             }
         }
+        assert!(worst < 8.4e-5, "worst relative error {worst:e}");
+        assert!(
+            worst > 1e-5,
+            "the bound is tight enough to mean something: {worst:e}"
+        );
+        assert!(BAND > 3.0 * 8.4e-5);
     }
 
     #[target_feature(enable = "avx2,fma")]
