@@ -786,7 +786,7 @@ mod tests {
             worst > 1e-5,
             "the bound is tight enough to mean something: {worst:e}"
         );
-        assert!(BAND > 3.0 * 8.4e-5);
+        const { assert!(BAND > 3.0 * 8.4e-5) };
     }
 
     #[target_feature(enable = "avx2,fma")]
