@@ -167,7 +167,7 @@ fn greedy_colouring(ising: &Ising) -> Vec<usize> {
 
 /// The draws of the [`LANES`] lanes: Xoshiro256++ states, word-major (`rng[word][lane]`).
 pub(crate) struct LaneStreams {
-    rng: [[u64; LANES]; 4],
+    pub(crate) rng: [[u64; LANES]; 4],
 }
 
 impl LaneStreams {
@@ -253,6 +253,10 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
     rng: &mut LaneStreams,
     observer: &mut O,
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx2 && !O::WATCHES && written_f64(run, state, rng) {
+        return;
+    }
     match kernel {
         Kernel::Baseline => anneal_body::<R, O, Portable, false>(run, state, rng, observer),
         // SAFETY: these builds are reached only from `crate::Kernel::Avx2` and `Avx512`, which
@@ -263,6 +267,31 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx512 => unsafe { anneal_avx512(run, state, rng, observer) },
     }
+}
+
+/// The hand-written AVX2 kernel (`colour/avx2.rs`), where the read is in `f64`; `false`
+/// (nothing touched) otherwise.
+#[cfg(target_arch = "x86_64")]
+fn written_f64<R: Real>(
+    run: ClassRun<'_, R>,
+    state: &mut Replicas<R>,
+    rng: &mut LaneStreams,
+) -> bool {
+    use std::any::Any;
+    let (Some(state), Some(layout)) = (
+        (state as &mut dyn Any).downcast_mut::<Replicas<f64>>(),
+        (run.layout as &dyn Any).downcast_ref::<Layout<f64>>(),
+    ) else {
+        return false;
+    };
+    let run = ClassRun {
+        layout,
+        classes: run.classes,
+        steps: run.steps,
+        sweeps_per_step: run.sweeps_per_step,
+    };
+    avx2::written::anneal(run, state, rng);
+    true
 }
 
 #[cfg(target_arch = "x86_64")]

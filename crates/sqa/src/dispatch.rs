@@ -19,8 +19,9 @@ pub enum Kernel {
     /// Reads in vector lanes (colour classes: spins in lanes), the compiler's code for the
     /// baseline CPU (SSE2 on x86-64).
     Baseline,
-    /// AVX2 with fused multiply-adds: the hand-written kernel (`f64`: random sites, and
-    /// sequential sweeps of 8 reads), the compiler's lane code built for AVX2 otherwise.
+    /// AVX2 with fused multiply-adds: the hand-written kernels in `f64` (random sites,
+    /// sequential sweeps in blocks of 8 reads, colour classes), the compiler's lane code built
+    /// for AVX2 in `f32`.
     Avx2,
     /// AVX-512 (F, VL, DQ, BW): the hand-written lane kernel, the colour kernel's AVX-512 build.
     Avx512,

@@ -15,7 +15,7 @@
 //! fill at least a narrow block ([`random_site_lanes`] says when) or a kernel is forced.
 
 #[cfg(target_arch = "x86_64")]
-mod avx2;
+pub(crate) mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 

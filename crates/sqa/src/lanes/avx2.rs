@@ -548,19 +548,19 @@ impl<const L: usize> Block<L> {
 }
 
 /// Xoshiro256++ for four lanes in registers: the four state words of lanes `4 g..4 g + 4`.
-struct Xoshiro4([__m256i; 4]);
+pub(crate) struct Xoshiro4([__m256i; 4]);
 
 impl Xoshiro4 {
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
+    pub(crate) fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
         // SAFETY: four words at `4 g < L` (the callers' groups).
         Xoshiro4(words.map(|w| unsafe { _mm256_loadu_si256(w[4 * g..4 * g + 4].as_ptr().cast()) }))
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn store<const L: usize>(&self, words: &mut [[u64; L]; 4], g: usize) {
+    pub(crate) fn store<const L: usize>(&self, words: &mut [[u64; L]; 4], g: usize) {
         for (w, &s) in words.iter_mut().zip(&self.0) {
             // SAFETY: four words at `4 g < L`.
             unsafe { _mm256_storeu_si256(w[4 * g..4 * g + 4].as_mut_ptr().cast(), s) };
@@ -570,7 +570,7 @@ impl Xoshiro4 {
     /// The next word of every lane's stream (`stream::next_in_lanes`, bit for bit).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn next(&mut self) -> __m256i {
+    pub(crate) fn next(&mut self) -> __m256i {
         let rotate = |x: __m256i, k: i32| match k {
             23 => _mm256_or_si256(_mm256_slli_epi64::<23>(x), _mm256_srli_epi64::<41>(x)),
             _ => _mm256_or_si256(_mm256_slli_epi64::<45>(x), _mm256_srli_epi64::<19>(x)),
@@ -615,7 +615,7 @@ fn decide<const L: usize>(
 /// The decisions of four lanes as masks: `(accepted, unsure)`, where the uphill moves whose
 /// draw fell in the band are unsure (libm decides them).
 #[inline(always)]
-fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
+pub(crate) fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
     // SAFETY: the callers are compiled with AVX2 and FMA (all of this module's are).
     unsafe {
         let x = _mm256_mul_pd(beta, delta);
@@ -644,7 +644,7 @@ fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m25
 /// Libm's decisions for the `unsure` lanes of four, the others' `accept` kept (masks).
 #[cold]
 #[target_feature(enable = "avx2")]
-fn decide_four_with_libm(
+pub(crate) fn decide_four_with_libm(
     delta: __m256d,
     beta: __m256d,
     bits: __m256i,
