@@ -22,7 +22,8 @@
 //! chains, but it gets through crowded graphs where the compact start stalls. Dijkstra runs
 //! stop at a radius that grows until the best root is inside it (exact: a root costs at least
 //! each of its distances), so a chain is searched for near its neighbours, not in the whole
-//! graph.
+//! graph: in both starts (a scattered start's overlaps cost the number of qubits, so its radius
+//! grows that far only where no free qubits join the neighbours).
 //!
 //! Once no qubit is shared, a chain-length reduction phase re-places every chain through free
 //! qubits only and keeps it where it is no longer (shorter chains break less often on a QPU).
@@ -297,11 +298,10 @@ struct Search<'g> {
     /// Rounds each qubit has ended shared: the rising penalty that breaks stalemates.
     history: Vec<f64>,
     alpha: f64,
+    /// `alpha^k` for the usages `k` the weight tells apart (0 to 12), as `powi` gives them.
+    powers: [f64; 13],
     /// The largest `alpha` the schedule reaches (the target's diameter).
     alpha_max: f64,
-    /// A compact start: Dijkstra runs bounded by a radius (sharing is cheap, so roots are
-    /// near); a scattered one prices any overlap across the graph and searches it whole.
-    compact: bool,
     /// During chain-length reduction: used qubits cannot be entered at all.
     free_only: bool,
 }
@@ -324,8 +324,8 @@ impl<'g> Search<'g> {
             history: vec![0.0; graph.qubits.len()],
             free_only: false,
             alpha,
+            powers: powers(alpha),
             alpha_max,
-            compact,
         }
     }
 
@@ -374,7 +374,9 @@ impl<'g> Search<'g> {
                 }
                 let old = self.chains[v].clone();
                 self.lift(v);
-                let (chain, cost) = self.steiner_chain(&placed, rng);
+                // A root farther than the old chain's length from any neighbour chain gives a
+                // longer chain (its path there alone is that long): search no farther.
+                let (chain, cost) = self.steiner_chain(&placed, rng, old.len() as f64);
                 let chain = if cost.is_finite() && chain.len() <= old.len() {
                     chain
                 } else {
@@ -425,13 +427,14 @@ impl<'g> Search<'g> {
                 f64::INFINITY
             };
         }
-        self.alpha.powi(self.usage[g].min(12) as i32) * (1.0 + self.history[g])
+        self.powers[self.usage[g].min(12) as usize] * (1.0 + self.history[g])
     }
 
     /// After a round: every qubit still shared costs more from now on, and sharing itself
     /// costs more (`alpha` grows towards the diameter).
     fn penalise_shared(&mut self) {
         self.alpha = (self.alpha * ALPHA_GROWTH).min(self.alpha_max);
+        self.powers = powers(self.alpha);
         for (h, &u) in self.history.iter_mut().zip(&self.usage) {
             if u > 1 {
                 *h += 1.0;
@@ -456,7 +459,7 @@ impl<'g> Search<'g> {
         let chain = if placed.is_empty() {
             vec![self.random_free_qubit(rng)]
         } else {
-            self.steiner_chain(&placed, rng).0
+            self.steiner_chain(&placed, rng, f64::INFINITY).0
         };
         for &g in &chain {
             self.usage[g] += 1;
@@ -479,12 +482,22 @@ impl<'g> Search<'g> {
     /// of its distances `d_k(g)` (the other terms are non-negative), so once the best root
     /// among the qubits every search reached costs no more than the radius, no qubit beyond it
     /// can do better. The radius starts small and grows to that best cost, so a chain is found
-    /// from the qubits near its neighbours, not from the whole graph.
-    fn steiner_chain(&self, placed: &[usize], rng: &mut Xoshiro256PlusPlus) -> (Vec<usize>, f64) {
-        // With sharing priced at the number of qubits any overlap's cost reaches across the
-        // graph: a scattered search covers it whole at once.
-        let mut radius = if self.compact { 8.0 } else { f64::INFINITY };
-        // No path is longer than every qubit at the largest weight: past that, all is reached.
+    /// from the qubits near its neighbours, not from the whole graph. It never grows past
+    /// `limit`: with no root inside it, there is no chain (infinite cost).
+    fn steiner_chain(
+        &self,
+        placed: &[usize],
+        rng: &mut Xoshiro256PlusPlus,
+        limit: f64,
+    ) -> (Vec<usize>, f64) {
+        // Both starts search near the neighbours first: where free qubits join them (most
+        // placements, also in a scattered start, whose overlaps cost the number of qubits)
+        // the radius stays small; where only an overlap does, it grows to it.
+        let mut radius = limit.min(8.0);
+        // No path of finite cost is longer than every qubit at the largest finite weight: past
+        // that, all is reached. (In the chain-length phase used qubits weigh infinity; counting
+        // them made this bound infinite, and a chain boxed in by others then grew its radius
+        // fourfold some 500 times, a search each, before giving up.)
         let mut longest_path = None;
         loop {
             let trees: Vec<Tree> = placed
@@ -499,12 +512,16 @@ impl<'g> Search<'g> {
                 let root = roots[rng.random_range(0..roots.len())];
                 return (self.chain_from(root, placed, &trees), total);
             }
+            if radius >= limit {
+                return (Vec::new(), f64::INFINITY);
+            }
             radius = if total.is_finite() && total > radius {
                 total
             } else if radius * 4.0
                 > *longest_path.get_or_insert_with(|| {
                     let heaviest = (0..self.usage.len())
                         .map(|g| self.weight(g))
+                        .filter(|w| w.is_finite())
                         .fold(0.0, f64::max);
                     heaviest * self.usage.len() as f64
                 })
@@ -512,7 +529,8 @@ impl<'g> Search<'g> {
                 f64::INFINITY
             } else {
                 radius * 4.0
-            };
+            }
+            .min(limit);
         }
     }
 
@@ -592,6 +610,11 @@ impl<'g> Search<'g> {
             reached,
         }
     }
+}
+
+/// `alpha^k` for `k` from 0 to 12.
+fn powers(alpha: f64) -> [f64; 13] {
+    std::array::from_fn(|k| alpha.powi(k as i32))
 }
 
 /// One neighbour chain's search: distances (infinite beyond the radius), the way back, and
