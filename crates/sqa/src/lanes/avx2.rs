@@ -72,7 +72,8 @@ pub(super) struct BlockState<'a, const L: usize> {
     pub(super) rng: &'a mut [[u64; L]; 4],
 }
 
-/// Runs the whole schedule with random-site sweeps on the block.
+/// Runs the whole schedule on the block: random sites, or sequential sweeps (the colour order
+/// never comes here).
 ///
 /// # Panics
 ///
