@@ -56,6 +56,20 @@ impl<R: Real> Layout<R> {
         }
     }
 
+    /// Checks what the vector kernels rely on to index without bounds checks: `n + 1` row
+    /// starts, non-decreasing and inside the neighbour arrays, as many couplings as
+    /// neighbours, every neighbour below `n`.
+    ///
+    /// # Panics
+    ///
+    /// If any of it fails (a bug in the layout's construction, never a user's input).
+    pub(crate) fn assert_consistent(&self) {
+        let (n, edges) = (self.n, self.neighbour.len());
+        assert!(self.start.len() == n + 1 && self.coupling.len() == edges);
+        assert!(self.start.windows(2).all(|w| w[0] <= w[1]) && self.start[n] <= edges);
+        assert!(self.neighbour.iter().all(|&k| (k as usize) < n));
+    }
+
     /// The layout of `ising` relabelled by `colouring` (spin `spin_at[p]` at position `p`,
     /// ghosts without bias or coupling), neighbours in the problem's CSR order.
     pub(crate) fn relabelled(ising: &Ising, colouring: &crate::colour::Colouring) -> Self {

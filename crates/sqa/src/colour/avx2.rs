@@ -68,7 +68,7 @@ pub(crate) mod written {
     use super::*;
     use crate::colour::{ClassRun, LANES, LaneStreams};
     use crate::kernel::{Replicas, ring};
-    use crate::lanes::avx2::{Xoshiro4, decide_four_with_libm, decide_lanes};
+    use crate::lanes::avx2::{StepLanes, Xoshiro4};
 
     /// Blocks whose words are drawn ahead at a time.
     const CHUNK: usize = 32;
@@ -81,12 +81,10 @@ pub(crate) mod written {
     /// checks there), or the CPU lacks AVX2 and FMA.
     pub(crate) fn anneal(run: ClassRun<'_, f64>, state: &mut Replicas<f64>, rng: &mut LaneStreams) {
         let layout = run.layout;
-        let (n, edges) = (layout.n, layout.neighbour.len());
+        let n = layout.n;
         assert!(crate::lanes::avx2());
         assert!(state.spins.len() == state.replicas * n && state.field.len() == state.spins.len());
-        assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
-        assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
-        assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+        layout.assert_consistent();
         assert!(
             run.classes.iter().all(|&(from, to)| {
                 from <= to && to <= n && from % LANES == 0 && to % LANES == 0
@@ -123,15 +121,10 @@ pub(crate) mod written {
         rng: &mut LaneStreams,
         blocks: &[BlockAt],
     ) {
-        let inv_replicas = _mm256_set1_pd(1.0 / state.replicas as f64);
         let mut words = [[_mm256_setzero_si256(); 2]; CHUNK];
         let (spins, field) = (state.spins.as_mut_ptr(), state.field.as_mut_ptr());
         for step in run.steps {
-            let lanes = (
-                _mm256_set1_pd(step.beta),
-                _mm256_set1_pd(step.w_plus),
-                inv_replicas,
-            );
+            let lanes = StepLanes::of(step, state.replicas);
             for _ in 0..run.sweeps_per_step {
                 for chunk in blocks.chunks(CHUNK) {
                     let mut states = [Xoshiro4::load(&rng.rng, 0), Xoshiro4::load(&rng.rng, 1)];
@@ -143,7 +136,7 @@ pub(crate) mod written {
                     for (&block, w) in chunk.iter().zip(&words) {
                         // SAFETY: every block lies in the state (its classes were checked), and
                         // the CSR arrays were checked by `anneal`.
-                        unsafe { attempt::<QUANTUM>(run, (spins, field), block, lanes, w) };
+                        unsafe { attempt::<QUANTUM>(run, (spins, field), block, &lanes, w) };
                     }
                 }
             }
@@ -161,13 +154,12 @@ pub(crate) mod written {
         run: ClassRun<'_, f64>,
         (spins, field): (*mut f64, *mut f64),
         ((base, prev, next), start): BlockAt,
-        (beta, w_plus, inv_replicas): (__m256d, __m256d, __m256d),
+        step: &StepLanes,
         words: &[__m256i; 2],
     ) {
         let layout = run.layout;
         let mut flip = 0u32;
         let mut old = [0f64; LANES];
-        let minus_two = _mm256_set1_pd(-2.0);
         let sign = _mm256_set1_pd(-0.0);
         for (g, &bits) in words.iter().enumerate() {
             // SAFETY: positions `start + 4 g..start + 4 g + 4` of three replicas, inside the
@@ -176,23 +168,15 @@ pub(crate) mod written {
                 let at = start + 4 * g;
                 let s = _mm256_loadu_pd(spins.add(base + at));
                 let f = _mm256_loadu_pd(field.add(base + at));
-                let minus_two_s = _mm256_mul_pd(minus_two, s);
-                let delta = if QUANTUM {
-                    let neighbours = _mm256_add_pd(
+                let (_, delta) = step.energy_change::<QUANTUM>(s, f, || {
+                    _mm256_add_pd(
                         _mm256_loadu_pd(spins.add(prev + at)),
                         _mm256_loadu_pd(spins.add(next + at)),
-                    );
-                    let inner = _mm256_sub_pd(
-                        _mm256_mul_pd(f, inv_replicas),
-                        _mm256_mul_pd(w_plus, neighbours),
-                    );
-                    _mm256_mul_pd(minus_two_s, inner)
-                } else {
-                    _mm256_mul_pd(minus_two_s, f)
-                };
-                let (mut accept, unsure) = decide_lanes(delta, beta, bits);
+                    )
+                });
+                let (mut accept, unsure) = step.decide(delta, bits);
                 if _mm256_movemask_pd(unsure) != 0 {
-                    accept = decide_four_with_libm(delta, beta, bits, accept, unsure);
+                    accept = step.decide_with_libm(delta, bits, accept, unsure);
                 }
                 _mm256_storeu_pd(
                     spins.add(base + at),

@@ -92,11 +92,9 @@ pub(super) fn anneal<const L: usize>(
         rng,
     } = state;
     assert!(runs(layout, L, replicas));
-    let (n, edges) = (layout.n, layout.neighbour.len());
+    let n = layout.n;
     assert!(spins.len() == replicas * n && field.len() == replicas * n);
-    assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
-    assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
-    assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+    layout.assert_consistent();
     // With one replica the rows hold `s f` instead of `f` during the anneal (one gather per
     // attempt instead of two; see `Block::attempt`): exact both ways, as `s` is +-1.
     let signed = |spins: &[Line<[f64; L]>], field: &mut [Line<[f64; L]>]| {
@@ -139,10 +137,68 @@ struct Block<const L: usize> {
 }
 
 /// A step's parameters in every lane.
-struct StepLanes {
+pub(crate) struct StepLanes {
     beta: __m256d,
     w_plus: __m256d,
     inv_replicas: __m256d,
+}
+
+impl StepLanes {
+    /// `step`'s inverse temperature and replica coupling, and `1 / N_r`, in four lanes each.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn of(step: &Step, replicas: usize) -> Self {
+        StepLanes {
+            beta: _mm256_set1_pd(step.beta),
+            w_plus: _mm256_set1_pd(step.w_plus),
+            inv_replicas: _mm256_set1_pd(1.0 / replicas as f64),
+        }
+    }
+
+    /// `(-2 s, dE)` for flipping spins `s` with cached fields `f`, the generic kernel's formula
+    /// in its order: `(-2 s) (f / N_r - w (s_prev + s_next))` with several replicas
+    /// (`neighbours` gives `s_prev + s_next`, asked only then), `(-2 s) f` with one.
+    #[inline(always)]
+    pub(crate) fn energy_change<const QUANTUM: bool>(
+        &self,
+        s: __m256d,
+        f: __m256d,
+        neighbours: impl FnOnce() -> __m256d,
+    ) -> (__m256d, __m256d) {
+        // SAFETY: the callers are compiled with AVX2 (all of this crate's AVX2 code is).
+        unsafe {
+            let minus_two_s = _mm256_mul_pd(_mm256_set1_pd(-2.0), s);
+            let delta = if QUANTUM {
+                let inner = _mm256_sub_pd(
+                    _mm256_mul_pd(f, self.inv_replicas),
+                    _mm256_mul_pd(self.w_plus, neighbours()),
+                );
+                _mm256_mul_pd(minus_two_s, inner)
+            } else {
+                _mm256_mul_pd(minus_two_s, f)
+            };
+            (minus_two_s, delta)
+        }
+    }
+
+    /// [`decide_lanes`] at this step's inverse temperature.
+    #[inline(always)]
+    pub(crate) fn decide(&self, delta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
+        decide_lanes(delta, self.beta, bits)
+    }
+
+    /// [`decide_four_with_libm`] at this step's inverse temperature.
+    #[inline(always)]
+    pub(crate) fn decide_with_libm(
+        &self,
+        delta: __m256d,
+        bits: __m256i,
+        accept: __m256d,
+        unsure: __m256d,
+    ) -> __m256d {
+        // SAFETY: the callers are compiled with AVX2 (all of this crate's AVX2 code is).
+        unsafe { decide_four_with_libm(delta, self.beta, bits, accept, unsure) }
+    }
 }
 
 /// Attempts whose draws are made ahead of them at a time (their buffers stay in L1).
@@ -183,14 +239,9 @@ impl<const L: usize> Block<L> {
             next: [[zero; GROUPS]; CHUNK],
             bits: [[zero; GROUPS]; CHUNK],
         };
-        let inv_replicas = _mm256_set1_pd(1.0 / self.replicas as f64);
         let attempts = self.n * self.replicas;
         for step in steps {
-            let lanes = StepLanes {
-                beta: _mm256_set1_pd(step.beta),
-                w_plus: _mm256_set1_pd(step.w_plus),
-                inv_replicas,
-            };
+            let lanes = StepLanes::of(step, self.replicas);
             for _ in 0..sweeps_per_step {
                 let mut done = 0;
                 while done < attempts {
@@ -221,7 +272,6 @@ impl<const L: usize> Block<L> {
         sweeps_per_step: usize,
     ) {
         let mut bits = [[_mm256_setzero_si256(); GROUPS]; CHUNK];
-        let inv_replicas = _mm256_set1_pd(1.0 / self.replicas as f64);
         let n = self.n;
         // Eight lanes (two groups) at a time through the whole schedule, then the next eight
         // (the lanes are independent reads): fewer live registers than all 16 in every attempt.
@@ -229,11 +279,7 @@ impl<const L: usize> Block<L> {
         // (a wide block's rows are two cache lines, and the other line is fetched too).
         for pair in (0..Self::G).step_by(2) {
             for step in steps {
-                let lanes = StepLanes {
-                    beta: _mm256_set1_pd(step.beta),
-                    w_plus: _mm256_set1_pd(step.w_plus),
-                    inv_replicas,
-                };
+                let lanes = StepLanes::of(step, self.replicas);
                 for _ in 0..sweeps_per_step {
                     for l in 0..self.replicas {
                         let rows = ring(l, self.replicas, n);
@@ -301,7 +347,6 @@ impl<const L: usize> Block<L> {
     ) {
         {
             let mut change = [_mm256_setzero_pd(); 2];
-            let minus_two = _mm256_set1_pd(-2.0);
             let sign = _mm256_set1_pd(-0.0);
             for g in pair..pair + 2 {
                 // SAFETY: `base + j`, `prev + j` and `next + j` are rows below `replicas x n`
@@ -310,23 +355,15 @@ impl<const L: usize> Block<L> {
                     let at = |row: usize| (row + j) * L + 4 * g;
                     let s = _mm256_loadu_pd(self.spins.add(at(base)));
                     let f = _mm256_loadu_pd(self.field.add(at(base)));
-                    let minus_two_s = _mm256_mul_pd(minus_two, s);
-                    let delta = if QUANTUM {
-                        let neighbours = _mm256_add_pd(
+                    let (minus_two_s, delta) = step.energy_change::<QUANTUM>(s, f, || {
+                        _mm256_add_pd(
                             _mm256_loadu_pd(self.spins.add(at(prev))),
                             _mm256_loadu_pd(self.spins.add(at(next))),
-                        );
-                        let inner = _mm256_sub_pd(
-                            _mm256_mul_pd(f, step.inv_replicas),
-                            _mm256_mul_pd(step.w_plus, neighbours),
-                        );
-                        _mm256_mul_pd(minus_two_s, inner)
-                    } else {
-                        _mm256_mul_pd(minus_two_s, f)
-                    };
-                    let (mut accept, unsure) = decide_lanes(delta, step.beta, bits[g]);
+                        )
+                    });
+                    let (mut accept, unsure) = step.decide(delta, bits[g]);
                     if _mm256_movemask_pd(unsure) != 0 {
-                        accept = decide_four_with_libm(delta, step.beta, bits[g], accept, unsure);
+                        accept = step.decide_with_libm(delta, bits[g], accept, unsure);
                     }
                     // A flip negates the spin (its sign bit) and adds `-2 s` to the neighbours.
                     _mm256_storeu_pd(
@@ -442,23 +479,15 @@ impl<const L: usize> Block<L> {
             // SAFETY: as above.
             let spin = unsafe { _mm256_i64gather_pd::<8>(self.spins, draws.at[a][g]) };
             s[g] = spin;
-            let minus_two_s = _mm256_mul_pd(minus_two, spin);
-            delta[g] = if QUANTUM {
-                // SAFETY: as above, for the same site in the neighbouring replicas.
-                let neighbours = unsafe {
+            // SAFETY (the closure): as above, for the same site in the neighbouring replicas.
+            delta[g] = step
+                .energy_change::<QUANTUM>(spin, f, || unsafe {
                     _mm256_add_pd(
                         _mm256_i64gather_pd::<8>(self.spins, draws.prev[a][g]),
                         _mm256_i64gather_pd::<8>(self.spins, draws.next[a][g]),
                     )
-                };
-                let inner = _mm256_sub_pd(
-                    _mm256_mul_pd(f, step.inv_replicas),
-                    _mm256_mul_pd(step.w_plus, neighbours),
-                );
-                _mm256_mul_pd(minus_two_s, inner)
-            } else {
-                _mm256_mul_pd(minus_two_s, f)
-            };
+                })
+                .1;
         }
         let flip = decide::<L>(&delta, step.beta, &draws.bits[a]);
         if flip == 0 {
@@ -616,7 +645,7 @@ fn decide<const L: usize>(
 /// The decisions of four lanes as masks: `(accepted, unsure)`, where the uphill moves whose
 /// draw fell in the band are unsure (libm decides them).
 #[inline(always)]
-pub(crate) fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
+fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m256d) {
     // SAFETY: the callers are compiled with AVX2 and FMA (all of this module's are).
     unsafe {
         let x = _mm256_mul_pd(beta, delta);
@@ -645,7 +674,7 @@ pub(crate) fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m
 /// Libm's decisions for the `unsure` lanes of four, the others' `accept` kept (masks).
 #[cold]
 #[target_feature(enable = "avx2")]
-pub(crate) fn decide_four_with_libm(
+fn decide_four_with_libm(
     delta: __m256d,
     beta: __m256d,
     bits: __m256i,

@@ -165,12 +165,9 @@ impl<W: Wide> Lines<'_, W> {
     /// Checks what the attempts rely on to index without bounds checks: `replicas x n` rows,
     /// and CSR arrays that stay inside them.
     fn check(&self, layout: &Layout<W::Real>) {
-        let (n, edges) = (layout.n, layout.neighbour.len());
-        let rows = self.replicas * n;
+        let rows = self.replicas * layout.n;
         assert!(self.spins.len() == rows && self.field.len() == rows);
-        assert!(layout.start.len() == n + 1 && layout.coupling.len() == edges);
-        assert!(layout.start.windows(2).all(|w| w[0] <= w[1]) && layout.start[n] <= edges);
-        assert!(layout.neighbour.iter().all(|&k| (k as usize) < n));
+        layout.assert_consistent();
     }
 
     #[target_feature(enable = "avx512f,fma")]
