@@ -204,7 +204,7 @@ impl Annealer {
                     layout: &layout,
                     initial,
                     schedule,
-                    kernel: colour::Kernel::of(kernel),
+                    kernel,
                 };
                 return run.reads(out, rngs, replicas, obs);
             }
@@ -419,7 +419,7 @@ struct ColourRun<'a, R> {
     layout: &'a Layout<R>,
     initial: Option<&'a [i8]>,
     schedule: (&'a [Step], usize, SweepOrder),
-    kernel: colour::Kernel,
+    kernel: Kernel,
 }
 
 impl<R: Real> ColourRun<'_, R> {

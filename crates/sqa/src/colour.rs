@@ -19,7 +19,7 @@
 //! Draws: lane `k` has its own Xoshiro256++ stream, seeded (as `seed_from_u64`) from the
 //! `k`-th word its read's stream gives after the initial state; every lane block consumes one
 //! word of every lane's stream. Only the read's seed decides the numbers: the same code is
-//! compiled for the baseline CPU, AVX2 and AVX-512 ([`Kernel`]), and the three agree bit for
+//! compiled for the baseline CPU, AVX2 and AVX-512 ([`crate::Kernel`]), and they agree bit for
 //! bit (the fast `exp` may differ by a rounding, and the decision band hands such cases to
 //! libm, see [`crate::metropolis`]).
 //!
@@ -32,6 +32,7 @@ use ising_model::Ising;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::dispatch::Kernel;
 use crate::kernel::{FlipObserver, Layout, Replicas, refresh_before, ring};
 use crate::lanes::decide;
 use crate::params::Step;
@@ -215,36 +216,9 @@ impl LaneDraws for Portable {
     }
 }
 
-/// The code paths the colour kernel is compiled for; all give the same numbers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Kernel {
-    /// The baseline CPU of the target (SSE2 on x86-64).
-    Baseline,
-    /// AVX2 with fused multiply-adds.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// AVX-512 (F, VL, DQ, BW) with fused multiply-adds.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Kernel {
-    /// The build of the colour kernel that `kernel` names (the scalar kernel's is the
-    /// baseline build).
-    pub(crate) fn of(kernel: crate::Kernel) -> Kernel {
-        match kernel {
-            crate::Kernel::Scalar | crate::Kernel::Baseline => Kernel::Baseline,
-            #[cfg(target_arch = "x86_64")]
-            crate::Kernel::Avx2 => Kernel::Avx2,
-            #[cfg(target_arch = "x86_64")]
-            crate::Kernel::Avx512 => Kernel::Avx512,
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => Kernel::Baseline,
-        }
-    }
-}
-
-/// One anneal of one read: the whole schedule with colour-class sweeps, on the padded layout.
+/// One anneal of one read: the whole schedule with colour-class sweeps, on the padded layout,
+/// by the colour code of `kernel` (the scalar kernel's is the baseline build; the hand-written
+/// AVX2 anneal takes `f64` reads without an observer).
 #[allow(unsafe_code)]
 pub(crate) fn anneal<R: Real, O: FlipObserver>(
     kernel: Kernel,
@@ -258,14 +232,13 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
         return;
     }
     match kernel {
-        Kernel::Baseline => anneal_body::<R, O, Portable, false>(run, state, rng, observer),
-        // SAFETY: these builds are reached only from `crate::Kernel::Avx2` and `Avx512`, which
-        // the annealer runs only where `Kernel::runs_here` found every feature they are
-        // compiled for.
+        // SAFETY: the annealer runs `Avx2` and `Avx512` only where `Kernel::runs_here` found
+        // every feature these builds are compiled for.
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx2 => unsafe { anneal_avx2(run, state, rng, observer) },
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx512 => unsafe { anneal_avx512(run, state, rng, observer) },
+        _ => anneal_body::<R, O, Portable, false>(run, state, rng, observer),
     }
 }
 

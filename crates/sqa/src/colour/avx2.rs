@@ -127,12 +127,9 @@ pub(crate) mod written {
             let lanes = StepLanes::of(step, state.replicas);
             for _ in 0..run.sweeps_per_step {
                 for chunk in blocks.chunks(CHUNK) {
-                    let mut states = [Xoshiro4::load(&rng.rng, 0), Xoshiro4::load(&rng.rng, 1)];
-                    for w in words.iter_mut().take(chunk.len()) {
-                        *w = [states[0].next(), states[1].next()];
-                    }
-                    states[0].store(&mut rng.rng, 0);
-                    states[1].store(&mut rng.rng, 1);
+                    Xoshiro4::in_pairs(&mut rng.rng, chunk.len(), |a, g, state| {
+                        words[a][g] = state.next();
+                    });
                     for (&block, w) in chunk.iter().zip(&words) {
                         // SAFETY: every block lies in the state (its classes were checked), and
                         // the CSR arrays were checked by `anneal`.

@@ -243,15 +243,13 @@ impl<const L: usize> Block<L> {
         for step in steps {
             let lanes = StepLanes::of(step, self.replicas);
             for _ in 0..sweeps_per_step {
-                let mut done = 0;
-                while done < attempts {
-                    let count = CHUNK.min(attempts - done);
+                for first in (0..attempts).step_by(CHUNK) {
+                    let count = CHUNK.min(attempts - first);
                     self.draw::<QUANTUM>(rng, &mut draws, count);
                     for a in 0..count {
                         // SAFETY: the function's contract; `draw` filled attempt `a`.
                         unsafe { self.attempt::<QUANTUM>(layout, &lanes, &draws, a) };
                     }
-                    done += count;
                 }
             }
         }
@@ -273,33 +271,25 @@ impl<const L: usize> Block<L> {
     ) {
         let mut bits = [[_mm256_setzero_si256(); GROUPS]; CHUNK];
         let n = self.n;
-        // Eight lanes (two groups) at a time through the whole schedule, then the next eight
-        // (the lanes are independent reads): fewer live registers than all 16 in every attempt.
-        // The annealer sends only narrow blocks here all the same: two of them are faster still
-        // (a wide block's rows are two cache lines, and the other line is fetched too).
-        for pair in (0..Self::G).step_by(2) {
-            for step in steps {
-                let lanes = StepLanes::of(step, self.replicas);
-                for _ in 0..sweeps_per_step {
-                    for l in 0..self.replicas {
-                        let rows = ring(l, self.replicas, n);
-                        let mut j = 0;
-                        while j < n {
-                            let count = CHUNK.min(n - j);
-                            self.draw_words(rng, &mut bits, count, pair);
-                            for (a, words) in bits.iter().enumerate().take(count) {
-                                // SAFETY: the function's contract; `j + a < n`.
-                                unsafe {
-                                    self.sequential_attempt::<QUANTUM>(
-                                        layout,
-                                        &lanes,
-                                        rows,
-                                        (j + a, pair),
-                                        words,
-                                    )
-                                };
-                            }
-                            j += count;
+        for step in steps {
+            let lanes = StepLanes::of(step, self.replicas);
+            for _ in 0..sweeps_per_step {
+                for l in 0..self.replicas {
+                    let rows = ring(l, self.replicas, n);
+                    for first in (0..n).step_by(CHUNK) {
+                        let count = CHUNK.min(n - first);
+                        self.draw_words(rng, &mut bits, count);
+                        for (a, words) in bits.iter().enumerate().take(count) {
+                            // SAFETY: the function's contract; `first + a < n`.
+                            unsafe {
+                                self.sequential_attempt::<QUANTUM>(
+                                    layout,
+                                    &lanes,
+                                    rows,
+                                    first + a,
+                                    words,
+                                )
+                            };
                         }
                     }
                 }
@@ -307,30 +297,23 @@ impl<const L: usize> Block<L> {
         }
     }
 
-    /// The decision words of the next `count` attempts of the lanes of groups `pair` and
-    /// `pair + 1`, their generators in registers.
+    /// The decision words of the next `count` attempts of every lane.
     #[target_feature(enable = "avx2")]
     fn draw_words(
         &self,
         rng: &mut [[u64; L]; 4],
         bits: &mut [[__m256i; GROUPS]; CHUNK],
         count: usize,
-        pair: usize,
     ) {
-        let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
-        for words in bits.iter_mut().take(count) {
-            words[pair] = states[0].next();
-            words[pair + 1] = states[1].next();
-        }
-        states[0].store(rng, pair);
-        states[1].store(rng, pair + 1);
+        Xoshiro4::in_pairs(rng, count, |a, g, state| bits[a][g] = state.next());
     }
 
     /// One sequential attempt on spin `j` of the replica at `base` (imaginary-time neighbours at
-    /// `prev` and `next`) in the lanes of groups `pair` and `pair + 1`: the generic kernel's
-    /// `attempt`, with the neighbours'
+    /// `prev` and `next`) in every lane: the generic kernel's `attempt`, with the neighbours'
     /// fields as `f + c J` fused (`c` is 0 or +-2, so `c J` is exact: `runs` checked that `2 J`
-    /// is finite, and the fused form rounds as the generic kernel's two steps).
+    /// is finite, and the fused form rounds as the generic kernel's two steps). The annealer
+    /// sends sequential sweeps here in blocks of 8 reads only: two of them are 10 % faster
+    /// than one of 16 (its rows are two cache lines, and the lanes of 16 crowd the registers).
     ///
     /// # Safety
     ///
@@ -342,63 +325,61 @@ impl<const L: usize> Block<L> {
         layout: &Layout<f64>,
         step: &StepLanes,
         (base, prev, next): (usize, usize, usize),
-        (j, pair): (usize, usize),
+        j: usize,
         bits: &[__m256i; GROUPS],
     ) {
-        {
-            let mut change = [_mm256_setzero_pd(); 2];
-            let sign = _mm256_set1_pd(-0.0);
-            for g in pair..pair + 2 {
-                // SAFETY: `base + j`, `prev + j` and `next + j` are rows below `replicas x n`
-                // (the caller's contract), and `4 g + 4 <= L` values of each.
-                unsafe {
-                    let at = |row: usize| (row + j) * L + 4 * g;
-                    let s = _mm256_loadu_pd(self.spins.add(at(base)));
-                    let f = _mm256_loadu_pd(self.field.add(at(base)));
-                    let (minus_two_s, delta) = step.energy_change::<QUANTUM>(s, f, || {
-                        _mm256_add_pd(
-                            _mm256_loadu_pd(self.spins.add(at(prev))),
-                            _mm256_loadu_pd(self.spins.add(at(next))),
-                        )
-                    });
-                    let (mut accept, unsure) = step.decide(delta, bits[g]);
-                    if _mm256_movemask_pd(unsure) != 0 {
-                        accept = step.decide_with_libm(delta, bits[g], accept, unsure);
-                    }
-                    // A flip negates the spin (its sign bit) and adds `-2 s` to the neighbours.
-                    _mm256_storeu_pd(
-                        self.spins.add(at(base)),
-                        _mm256_xor_pd(s, _mm256_and_pd(accept, sign)),
-                    );
-                    change[g - pair] = _mm256_and_pd(accept, minus_two_s);
+        let mut change = [_mm256_setzero_pd(); GROUPS];
+        let sign = _mm256_set1_pd(-0.0);
+        for g in 0..Self::G {
+            // SAFETY: `base + j`, `prev + j` and `next + j` are rows below `replicas x n` (the
+            // caller's contract), and `4 g + 4 <= L` values of each.
+            unsafe {
+                let at = |row: usize| (row + j) * L + 4 * g;
+                let s = _mm256_loadu_pd(self.spins.add(at(base)));
+                let f = _mm256_loadu_pd(self.field.add(at(base)));
+                let (minus_two_s, delta) = step.energy_change::<QUANTUM>(s, f, || {
+                    _mm256_add_pd(
+                        _mm256_loadu_pd(self.spins.add(at(prev))),
+                        _mm256_loadu_pd(self.spins.add(at(next))),
+                    )
+                });
+                let (mut accept, unsure) = step.decide(delta, bits[g]);
+                if _mm256_movemask_pd(unsure) != 0 {
+                    accept = step.decide_with_libm(delta, bits[g], accept, unsure);
                 }
+                // A flip negates the spin (its sign bit) and adds `-2 s` to the neighbours.
+                _mm256_storeu_pd(
+                    self.spins.add(at(base)),
+                    _mm256_xor_pd(s, _mm256_and_pd(accept, sign)),
+                );
+                change[g] = _mm256_and_pd(accept, minus_two_s);
             }
-            // SAFETY: `j < n` and the CSR arrays as `anneal` checked them.
-            let (from, to) = unsafe {
-                (
-                    *layout.start.get_unchecked(j),
-                    *layout.start.get_unchecked(j + 1),
-                )
-            };
-            for e in from..to {
-                // SAFETY: every neighbour is below `n`, so its row is inside the replica's rows.
-                unsafe {
-                    let row = self
-                        .field
-                        .add((base + *layout.neighbour.get_unchecked(e) as usize) * L);
-                    let coupling = _mm256_set1_pd(*layout.coupling.get_unchecked(e));
-                    for (h, &c) in change.iter().enumerate() {
-                        let f = row.add(4 * (pair + h));
-                        _mm256_storeu_pd(f, _mm256_fmadd_pd(c, coupling, _mm256_loadu_pd(f)));
-                    }
+        }
+        // SAFETY: `j < n` and the CSR arrays as `anneal` checked them.
+        let (from, to) = unsafe {
+            (
+                *layout.start.get_unchecked(j),
+                *layout.start.get_unchecked(j + 1),
+            )
+        };
+        for e in from..to {
+            // SAFETY: every neighbour is below `n`, so its row is inside the replica's rows.
+            unsafe {
+                let row = self
+                    .field
+                    .add((base + *layout.neighbour.get_unchecked(e) as usize) * L);
+                let coupling = _mm256_set1_pd(*layout.coupling.get_unchecked(e));
+                for (g, &c) in change.iter().enumerate().take(Self::G) {
+                    let f = row.add(4 * g);
+                    _mm256_storeu_pd(f, _mm256_fmadd_pd(c, coupling, _mm256_loadu_pd(f)));
                 }
             }
         }
     }
 
     /// The draws of the next `count` attempts of every lane, in the scalar kernel's order (per
-    /// attempt: a word for the site and replica, a word for the decision), one group of four
-    /// lanes at a time with its generators in registers.
+    /// attempt: a word for the site and replica, a word for the decision), with the sites,
+    /// replicas and offsets they give.
     #[target_feature(enable = "avx2")]
     fn draw<const QUANTUM: bool>(&self, rng: &mut [[u64; L]; 4], draws: &mut Draws, count: usize) {
         let sites = _mm256_set1_epi64x(self.n as i64);
@@ -417,33 +398,24 @@ impl<const L: usize> Block<L> {
             let row = _mm256_add_epi64(_mm256_mul_epu32(slice, sites), site);
             _mm256_add_epi64(_mm256_mul_epu32(row, line), lane)
         };
-        // Two groups at a time: two independent chains of Xoshiro steps, eight registers.
-        for pair in (0..Self::G).step_by(2) {
-            let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
-            for a in 0..count {
-                for (h, state) in states.iter_mut().enumerate() {
-                    let g = pair + h;
-                    let word = state.next();
-                    let site = below(_mm256_srli_epi64::<32>(word), sites);
-                    draws.site[a][g] = site;
-                    if QUANTUM {
-                        let slice = below(word, slices);
-                        let first = _mm256_cmpeq_epi64(slice, _mm256_setzero_si256());
-                        let end = _mm256_cmpeq_epi64(slice, last);
-                        let prev = _mm256_blendv_epi8(_mm256_sub_epi64(slice, one), last, first);
-                        let next = _mm256_andnot_si256(end, _mm256_add_epi64(slice, one));
-                        draws.at[a][g] = at(slice, site, g);
-                        draws.prev[a][g] = at(prev, site, g);
-                        draws.next[a][g] = at(next, site, g);
-                    } else {
-                        draws.at[a][g] = at(_mm256_setzero_si256(), site, g);
-                    }
-                    draws.bits[a][g] = state.next();
-                }
+        Xoshiro4::in_pairs(rng, count, |a, g, state| {
+            let word = state.next();
+            let site = below(_mm256_srli_epi64::<32>(word), sites);
+            draws.site[a][g] = site;
+            if QUANTUM {
+                let slice = below(word, slices);
+                let first = _mm256_cmpeq_epi64(slice, _mm256_setzero_si256());
+                let end = _mm256_cmpeq_epi64(slice, last);
+                let prev = _mm256_blendv_epi8(_mm256_sub_epi64(slice, one), last, first);
+                let next = _mm256_andnot_si256(end, _mm256_add_epi64(slice, one));
+                draws.at[a][g] = at(slice, site, g);
+                draws.prev[a][g] = at(prev, site, g);
+                draws.next[a][g] = at(next, site, g);
+            } else {
+                draws.at[a][g] = at(_mm256_setzero_si256(), site, g);
             }
-            states[0].store(rng, pair);
-            states[1].store(rng, pair + 1);
-        }
+            draws.bits[a][g] = state.next();
+        });
     }
 
     /// Attempt `a` of the draws in every lane, each at its own site and replica: spins, fields
@@ -581,16 +553,38 @@ impl<const L: usize> Block<L> {
 pub(crate) struct Xoshiro4([__m256i; 4]);
 
 impl Xoshiro4 {
+    /// Calls `each(a, g, generator)` for every attempt `a` below `count` and every group `g` of
+    /// the `L / 4` groups of lanes (an even number), two groups at a time: their generators in
+    /// registers, two independent chains of steps, stored back at the end.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(crate) fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
+    pub(crate) fn in_pairs<const L: usize>(
+        rng: &mut [[u64; L]; 4],
+        count: usize,
+        mut each: impl FnMut(usize, usize, &mut Xoshiro4),
+    ) {
+        for pair in (0..L / 4).step_by(2) {
+            let mut states = [Xoshiro4::load(rng, pair), Xoshiro4::load(rng, pair + 1)];
+            for a in 0..count {
+                for (h, state) in states.iter_mut().enumerate() {
+                    each(a, pair + h, state);
+                }
+            }
+            states[0].store(rng, pair);
+            states[1].store(rng, pair + 1);
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
         // SAFETY: four words at `4 g < L` (the callers' groups).
         Xoshiro4(words.map(|w| unsafe { _mm256_loadu_si256(w[4 * g..4 * g + 4].as_ptr().cast()) }))
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(crate) fn store<const L: usize>(&self, words: &mut [[u64; L]; 4], g: usize) {
+    fn store<const L: usize>(&self, words: &mut [[u64; L]; 4], g: usize) {
         for (w, &s) in words.iter_mut().zip(&self.0) {
             // SAFETY: four words at `4 g < L`.
             unsafe { _mm256_storeu_si256(w[4 * g..4 * g + 4].as_mut_ptr().cast(), s) };
