@@ -371,6 +371,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             args.timeout_s
         );
     }
+    if args.seeds == 0 {
+        bail!("--seeds 0: at least one seed per case is needed for a median");
+    }
     let cases = cases(args)?;
     if cases.is_empty() {
         bail!(
@@ -394,4 +397,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.seeds, args.timeout_s
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(seeds: u64, timeout_s: f64, only: &str) -> Args {
+        Args {
+            seeds,
+            timeout_s,
+            only: Some(only.into()),
+            no_peers: true,
+            python: "python3".into(),
+        }
+    }
+
+    #[test]
+    fn bad_arguments_are_refused_before_any_embedding() {
+        for (bad, flag) in [
+            (args(0, 1.0, "K12"), "--seeds 0"),
+            (args(1, 0.0, "K12"), "--timeout-s 0"),
+            (args(1, f64::NAN, "K12"), "--timeout-s NaN"),
+            (args(1, f64::INFINITY, "K12"), "--timeout-s inf"),
+            (args(1, 1.0, "no such case"), "--only \"no such case\""),
+        ] {
+            let err = run(&bad).unwrap_err().to_string();
+            assert!(err.starts_with(flag), "{flag}: {err}");
+        }
+    }
 }

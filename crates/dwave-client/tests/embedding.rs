@@ -417,6 +417,8 @@ fn the_timeout_holds_in_every_phase_within_ten_percent() {
             second,
         ),
         ("overlaps", grid, &chimera, CliqueUse::Never, second),
+        // Embedded well within the second; the chain-length phase, with a patience of 1000 rounds
+        // without gain, would go on far past it.
         (
             "chain lengths",
             regular(300),
@@ -437,6 +439,7 @@ fn the_timeout_holds_in_every_phase_within_ten_percent() {
         let params = EmbedParameters {
             timeout,
             clique,
+            max_no_improvement: if phase == "chain lengths" { 1000 } else { 10 },
             ..EmbedParameters::default()
         };
         let started = std::time::Instant::now();
@@ -446,8 +449,10 @@ fn the_timeout_holds_in_every_phase_within_ten_percent() {
             "{phase}: {elapsed:?}, {:?}",
             result.as_ref().map(|e| e.max_chain_length())
         );
+        // Every phase ran into its deadline (none finished early, which would test nothing)
+        // and stopped within 10 % after it.
         assert!(
-            elapsed <= timeout.mul_f64(1.1),
+            elapsed >= timeout.mul_f64(0.9) && elapsed <= timeout.mul_f64(1.1),
             "{phase}: {elapsed:?} for a timeout of {timeout:?}"
         );
         match result {
