@@ -25,8 +25,17 @@
 //! graph: in both starts (a scattered start's overlaps cost the number of qubits, so its radius
 //! grows that far only where no free qubits join the neighbours).
 //!
-//! Once no qubit is shared, a chain-length reduction phase re-places every chain through free
-//! qubits only and keeps it where it is no longer (shorter chains break less often on a QPU).
+//! Before a chain is lifted it first takes over what its neighbours' chains hold only to reach
+//! it ([`Search::steal`]: a qubit next to the chain whose loss leaves the neighbour's chain
+//! connected and next to its other neighbours). Without this a chain re-placed is pulled back
+//! to where it was by the arms its neighbours grew towards it, and chains grow as overlaps are
+//! resolved (3-regular 300 -> pegasus(16): 1253 qubits when first valid without, 929 with, and
+//! valid in a quarter of the time).
+//!
+//! Once no qubit is shared, a chain-length reduction phase re-places every chain (after the
+//! same stealing) through free qubits only, and keeps the move where the lengths of the chain
+//! and its neighbours, longest first, compare no greater than before (shorter chains break
+//! less often on a QPU).
 //!
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
@@ -218,6 +227,9 @@ pub fn find_embedding(
                     reason = timed_out("while resolving overlaps");
                     break 'tries;
                 }
+                for &u in &neighbours[v] {
+                    search.steal(v, u, &neighbours);
+                }
                 search.lift(v);
                 search.place(v, &neighbours[v], &mut rng);
             }
@@ -343,10 +355,13 @@ impl<'g> Search<'g> {
         Embedding::new(chains, problem, target)
     }
 
-    /// Chain-length reduction once no qubit is shared: every chain is lifted and re-placed
-    /// through free qubits only, and kept if it is no longer than before, until `patience`
-    /// rounds pass without the number of qubits used going down, or the deadline passes (the
-    /// chains are valid between placements).
+    /// Chain-length reduction once no qubit is shared. Every chain in turn first takes from
+    /// its neighbours' chains the qubits they need only to reach it ([`Search::steal`]), is
+    /// lifted and re-placed through free qubits only, and the chains of it and its neighbours
+    /// are kept as they now are if their lengths, longest first, compare no greater than
+    /// before (else they are put back). Rounds go on until `patience` rounds pass without the
+    /// embedding's (longest chain, chains that long, qubits used) going down, or the deadline
+    /// passes (the chains are valid between placements).
     fn shorten(
         &mut self,
         neighbours: &[Vec<usize>],
@@ -356,44 +371,154 @@ impl<'g> Search<'g> {
     ) {
         self.free_only = true;
         let mut order: Vec<usize> = (0..self.chains.len()).collect();
+        let mut best = self.chain_lengths();
         let mut stale = 0;
         'rounds: while stale < patience {
-            let before = self.score().2;
             order.shuffle(rng);
             for &v in &order {
                 if deadline.passed() {
                     break 'rounds;
                 }
-                let placed: Vec<usize> = neighbours[v]
-                    .iter()
-                    .copied()
-                    .filter(|&u| !self.chains[u].is_empty())
-                    .collect();
-                if placed.is_empty() {
-                    continue;
-                }
-                let old = self.chains[v].clone();
-                self.lift(v);
-                // A root farther than the old chain's length from any neighbour chain gives a
-                // longer chain (its path there alone is that long): search no farther.
-                let (chain, cost) = self.steiner_chain(&placed, rng, old.len() as f64);
-                let chain = if cost.is_finite() && chain.len() <= old.len() {
-                    chain
-                } else {
-                    old
-                };
-                for &g in &chain {
-                    self.usage[g] += 1;
-                }
-                self.chains[v] = chain;
+                self.reroute(v, &neighbours[v], neighbours, rng);
             }
-            if self.score().2 < before {
+            let score = self.chain_lengths();
+            if score < best {
+                best = score;
                 stale = 0;
             } else {
                 stale += 1;
             }
         }
         self.free_only = false;
+    }
+
+    /// (longest chain, chains that long, qubits used): what the chain-length phase lowers.
+    fn chain_lengths(&self) -> (usize, usize, usize) {
+        let longest = self.chains.iter().map(Vec::len).max().unwrap_or(0);
+        let at_longest = self.chains.iter().filter(|c| c.len() == longest).count();
+        (longest, at_longest, self.chains.iter().map(Vec::len).sum())
+    }
+
+    /// One move of the chain-length phase for `v` (see [`Search::shorten`]).
+    fn reroute(
+        &mut self,
+        v: usize,
+        adjacent: &[usize],
+        neighbours: &[Vec<usize>],
+        rng: &mut Xoshiro256PlusPlus,
+    ) {
+        let placed: Vec<usize> = adjacent
+            .iter()
+            .copied()
+            .filter(|&u| !self.chains[u].is_empty())
+            .collect();
+        if placed.is_empty() {
+            return;
+        }
+        let saved: Vec<(usize, Vec<usize>)> = std::iter::once(v)
+            .chain(placed.iter().copied())
+            .map(|u| (u, self.chains[u].clone()))
+            .collect();
+        let lengths = |search: &Self| {
+            let mut l: Vec<usize> = saved.iter().map(|(u, _)| search.chains[*u].len()).collect();
+            l.sort_unstable_by(|a, b| b.cmp(a));
+            l
+        };
+        let before = lengths(self);
+        for &u in &placed {
+            self.steal(v, u, neighbours);
+        }
+        let old = self.chains[v].clone();
+        self.set_chain(v, Vec::new());
+        // A root farther than the old chain's length from any neighbour chain gives a longer
+        // chain (its path there alone is that long): search no farther.
+        let (chain, cost) = self.steiner_chain(&placed, rng, old.len() as f64);
+        let chain = if cost.is_finite() && chain.len() <= old.len() {
+            chain
+        } else {
+            old
+        };
+        self.set_chain(v, chain);
+        if lengths(self) > before {
+            // All lifted before any is put back: the saved chains overlap the current ones.
+            for (u, _) in &saved {
+                self.set_chain(*u, Vec::new());
+            }
+            for (u, chain) in saved {
+                self.set_chain(u, chain);
+            }
+        }
+    }
+
+    /// Moves into `v`'s chain the qubits of neighbour `u`'s chain that `u` needs only to reach
+    /// `v`: one at a time, a qubit next to (or shared with) `v`'s chain whose removal leaves
+    /// `u`'s chain connected and next to every other neighbour's chain. Both chains stay
+    /// connected and every coupling they had stays covered (the qubit taken was next to the
+    /// rest of `u`'s chain).
+    fn steal(&mut self, v: usize, u: usize, neighbours: &[Vec<usize>]) {
+        while let Some(q) = self.chains[u]
+            .iter()
+            .copied()
+            .find(|&q| self.can_give(u, q, v, &neighbours[u]))
+        {
+            self.chains[u].retain(|&g| g != q);
+            if self.chains[v].contains(&q) {
+                self.usage[q] -= 1;
+            } else {
+                self.chains[v].push(q);
+            }
+        }
+    }
+
+    /// Whether `u`'s chain can give qubit `q` to `v`'s (see [`Search::steal`]).
+    fn can_give(&self, u: usize, q: usize, v: usize, adjacent: &[usize]) -> bool {
+        (self.chains[v].contains(&q) || self.touches(q, v)) && self.removable(u, q, v, adjacent)
+    }
+
+    /// Whether qubit `a` is next to a qubit of `w`'s chain.
+    fn touches(&self, a: usize, w: usize) -> bool {
+        let other = &self.chains[w];
+        self.graph.adjacency[a].iter().any(|b| other.contains(b))
+    }
+
+    /// Whether `u`'s chain without `q` is non-empty, connected and next to the chain of every
+    /// neighbour in `adjacent` but `except`.
+    fn removable(&self, u: usize, q: usize, except: usize, adjacent: &[usize]) -> bool {
+        let chain = &self.chains[u];
+        if chain.len() < 2 {
+            return false;
+        }
+        // The rest stays connected: a search inside it from one of its qubits reaches all.
+        let adjacency = &self.graph.adjacency;
+        let start = if chain[0] == q { chain[1] } else { chain[0] };
+        let mut seen = vec![start];
+        let mut next = 0;
+        while next < seen.len() {
+            let a = seen[next];
+            next += 1;
+            for b in &adjacency[a] {
+                if *b != q && chain.contains(b) && !seen.contains(b) {
+                    seen.push(*b);
+                }
+            }
+        }
+        if seen.len() + 1 < chain.len() {
+            return false;
+        }
+        adjacent.iter().all(|&w| {
+            w == except || self.chains[w].is_empty() || seen.iter().any(|&a| self.touches(a, w))
+        })
+    }
+
+    /// Replaces `v`'s chain, keeping the usage counts in step.
+    fn set_chain(&mut self, v: usize, chain: Vec<usize>) {
+        for &g in &self.chains[v] {
+            self.usage[g] -= 1;
+        }
+        for &g in &chain {
+            self.usage[g] += 1;
+        }
+        self.chains[v] = chain;
     }
 
     /// The variables whose chains share a qubit, and their neighbours: what a compact search
@@ -640,5 +765,48 @@ impl PartialOrd for Ordered {
 impl Ord for Ordered {
     fn cmp(&self, other: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&other.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Qubits 0-1-2-3-4 in a line and 5 hanging off 2.
+    fn line_with_branch() -> Target {
+        let edges = [(0, 1), (1, 2), (2, 3), (3, 4), (2, 5)];
+        let mut adjacency = vec![Vec::new(); 6];
+        for (a, b) in edges {
+            adjacency[a].push(b);
+            adjacency[b].push(a);
+        }
+        Target {
+            qubits: (0..6).collect(),
+            adjacency,
+            diameter: 4,
+        }
+    }
+
+    #[test]
+    fn a_chain_steals_only_what_its_neighbour_needs_just_to_reach_it() {
+        // Variables v, u, w, x = 0, 1, 2, 3; u is coupled to all three others.
+        let graph = line_with_branch();
+        let neighbours = vec![vec![1], vec![0, 2, 3], vec![1], vec![1]];
+        let mut search = Search::new(&graph, 4, true);
+        for (var, chain) in [(0, vec![0]), (1, vec![1, 2, 3]), (2, vec![4]), (3, vec![5])] {
+            search.set_chain(var, chain);
+        }
+        search.steal(0, 1, &neighbours);
+        // Qubit 1 served only to reach v; 2 holds u next to x (qubit 5), 3 next to w (4) and
+        // is not next to v's chain.
+        assert_eq!(search.chains[0], vec![0, 1]);
+        assert_eq!(search.chains[1], vec![2, 3]);
+        assert_eq!(search.usage, vec![1; 6]);
+        // Nothing is left to give: a second steal changes nothing.
+        search.steal(0, 1, &neighbours);
+        assert_eq!(search.chains[1], vec![2, 3]);
+        // A chain of one qubit gives nothing, even when the taker sits on it.
+        search.steal(1, 2, &neighbours);
+        assert_eq!(search.chains[2], vec![4]);
     }
 }
