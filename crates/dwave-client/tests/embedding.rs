@@ -378,10 +378,10 @@ proptest! {
 
 /// The timeout holds in every phase: the first placement (a graph too large to place in time),
 /// overlap resolution (a 20 x 20 grid in chimera(16, 16, 4), which does not resolve in a
-/// second), the chain-length phase (returns its valid chains), and the clique path's window
-/// scoring (K150 in pegasus(16), 50 ms). Each run may overrun its timeout by at most 10 %: the
-/// checks sit before every chain placement and every window, each far below 100 ms
-/// (the clique's windows well below 1 ms) here.
+/// second), the chain-length phase and the improvement rounds (both return valid chains), and
+/// the clique path's window scoring (K150 in pegasus(16), 50 ms). Each run may overrun its
+/// timeout by at most 10 %: the checks sit before every chain placement and every window, each
+/// far below 100 ms (the clique's windows well below 1 ms) here.
 #[test]
 fn the_timeout_holds_in_every_phase_within_ten_percent() {
     let pegasus = Pegasus::new(16).unwrap().graph();
@@ -426,6 +426,15 @@ fn the_timeout_holds_in_every_phase_within_ten_percent() {
             CliqueUse::Never,
             second,
         ),
+        // Embedded and shortened well within the second; the improvement rounds, with no limit
+        // on rounds without gain, go on until the deadline.
+        (
+            "improvement rounds",
+            regular(100),
+            &pegasus,
+            CliqueUse::Never,
+            second,
+        ),
         // Scoring every window of K150 takes longer than this even in a release build.
         (
             "clique windows",
@@ -440,6 +449,11 @@ fn the_timeout_holds_in_every_phase_within_ten_percent() {
             timeout,
             clique,
             max_no_improvement: if phase == "chain lengths" { 1000 } else { 10 },
+            chain_length_patience: if phase == "improvement rounds" {
+                u32::MAX
+            } else {
+                10
+            },
             ..EmbedParameters::default()
         };
         let started = std::time::Instant::now();

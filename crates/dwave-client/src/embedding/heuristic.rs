@@ -32,15 +32,28 @@
 //! resolved (3-regular 300 -> pegasus(16): 1253 qubits when first valid without, 929 with, and
 //! valid in a quarter of the time).
 //!
-//! Once no qubit is shared, a chain-length reduction phase re-places every chain (after the
-//! same stealing) through free qubits only, and keeps the move where the lengths of the chain
-//! and its neighbours, longest first, compare no greater than before (shorter chains break
-//! less often on a QPU).
+//! Once no qubit is shared, two phases shorten the chains (shorter chains break less often on
+//! a QPU):
+//!
+//! - *Chain-length reduction* ([`Search::shorten`]): every chain in turn is re-placed (after the
+//!   same stealing) through free qubits only (searched breadth-first, every free qubit weighs
+//!   1), and the move is kept where the lengths of the chain and its neighbours, longest first,
+//!   compare no greater than before.
+//! - *Improvement rounds* ([`Search::improve`]), for the longest chains, which the first phase
+//!   cannot shorten when other chains box them in: each longest chain is re-placed shorter
+//!   through other chains (at [`SHARING_PRICE`] a qubit; where none is, its neighbours are
+//!   instead), the overlaps this makes are resolved by compact rounds at prices rising afresh,
+//!   and the chain-length phase runs on the chains that moved and their neighbours. The result
+//!   is kept if its (longest chain, chains that long, qubits used) is lower, else the best
+//!   embedding is restored; `max_no_improvement` rounds in a row without gain end it. This is
+//!   what takes the longest chain of a random 3-regular graph of 300 nodes in pegasus(16) from
+//!   14 to 8.
 //!
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
 //! than any search on them. The timeout is checked before every chain placement in every phase:
-//! a search stopped in the chain-length phase returns its (valid) chains as they are.
+//! a search stopped in a phase after the first valid embedding returns the best valid chains
+//! found so far.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -73,8 +86,12 @@ pub struct EmbedParameters {
     pub seed: u64,
     /// Restarts from scratch.
     pub tries: u32,
-    /// Refinement rounds without improvement before a restart.
+    /// Overlap rounds (and chain-length reduction rounds) without improvement before a
+    /// restart (before the next phase).
     pub max_no_improvement: u32,
+    /// Improvement rounds in a row that do not shorten the longest chains before the search
+    /// returns its best embedding.
+    pub chain_length_patience: u32,
     /// Overall time limit, checked before every chain placement of every phase.
     pub timeout: Duration,
     /// When to try the native clique embedding first.
@@ -87,6 +104,7 @@ impl Default for EmbedParameters {
             seed: 0,
             tries: 10,
             max_no_improvement: 10,
+            chain_length_patience: 10,
             timeout: Duration::from_secs(60),
             clique: CliqueUse::default(),
         }
@@ -202,46 +220,21 @@ pub fn find_embedding(
             }
             search.place(v, &neighbours[v], &mut rng);
         }
-        let mut best = search.score();
-        let mut stale = 0;
-        while stale < params.max_no_improvement.max(2) {
-            if best.0 <= 1 {
-                let found = search.embedding(problem, target)?;
-                search.shorten(
-                    &neighbours,
-                    &mut rng,
-                    params.max_no_improvement.max(2),
-                    &deadline,
-                );
-                // The shortened chains are valid by construction; the check is the backstop.
-                return Ok(search.embedding(problem, target).unwrap_or(found));
-            }
-            let mut round = if compact {
-                search.crowded(&neighbours)
-            } else {
-                order.clone()
-            };
-            round.shuffle(&mut rng);
-            for &v in &round {
-                if deadline.passed() {
-                    reason = timed_out("while resolving overlaps");
-                    break 'tries;
-                }
-                for &u in &neighbours[v] {
-                    search.steal(v, u, &neighbours);
-                }
-                search.lift(v);
-                search.place(v, &neighbours[v], &mut rng);
-            }
-            search.penalise_shared();
-            let score = search.score();
-            if score < best {
-                best = score;
-                stale = 0;
-            } else {
-                stale += 1;
+        let patience = params.max_no_improvement.max(2);
+        match search.resolve(&order, compact, &neighbours, &mut rng, patience, &deadline) {
+            Resolution::Valid => {}
+            Resolution::Stalled => continue,
+            Resolution::TimedOut => {
+                reason = timed_out("while resolving overlaps");
+                break;
             }
         }
+        let found = search.embedding(problem, target)?;
+        search.shorten((0..n).collect(), &neighbours, &mut rng, patience, &deadline);
+        let patiences = (patience, params.chain_length_patience);
+        search.improve(&neighbours, &mut rng, patiences, &deadline);
+        // The improved chains are valid by construction; the check is the backstop.
+        return Ok(search.embedding(problem, target).unwrap_or(found));
     }
     Err(EmbeddingError::NotFound {
         tries: params.tries,
@@ -288,6 +281,11 @@ const ALPHA_START: f64 = 2.0;
 /// Its growth per round.
 const ALPHA_GROWTH: f64 = 1.5;
 
+/// The price of a qubit another chain holds when the improvement rounds re-place a longest
+/// chain (1.2, 1.5 and 2.5 tried on the bench's sparse cases: 1.2 and 1.5 alike, 2.5 left
+/// longer chains).
+const SHARING_PRICE: f64 = 1.5;
+
 /// The moment a search must stop (none for a timeout too large to add to now).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Deadline(Option<Instant>);
@@ -302,6 +300,28 @@ impl Deadline {
     }
 }
 
+/// How a run of overlap rounds ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Resolution {
+    /// No qubit is shared.
+    Valid,
+    /// Rounds without improvement used up the patience.
+    Stalled,
+    /// The deadline passed.
+    TimedOut,
+}
+
+/// The weight of a qubit in a chain search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Pricing {
+    /// `alpha^(chains on it)` times its history factor: the overlap rounds.
+    Rising,
+    /// 1 if free, else not to be entered: the chain-length phase.
+    FreeOnly,
+    /// 1 if free, else this: the improvement rounds' re-placement of the longest chains.
+    Flat(f64),
+}
+
 /// One attempt's chains (dense qubit indices) and how many chains use each qubit.
 struct Search<'g> {
     graph: &'g Target,
@@ -314,8 +334,10 @@ struct Search<'g> {
     powers: [f64; 13],
     /// The largest `alpha` the schedule reaches (the target's diameter).
     alpha_max: f64,
-    /// During chain-length reduction: used qubits cannot be entered at all.
-    free_only: bool,
+    /// How a qubit's weight is priced now.
+    pricing: Pricing,
+    /// The chain searches' buffers, one per neighbour chain, kept between placements.
+    trees: Vec<Tree>,
 }
 
 impl<'g> Search<'g> {
@@ -334,7 +356,8 @@ impl<'g> Search<'g> {
             chains: vec![Vec::new(); n],
             usage: vec![0; graph.qubits.len()],
             history: vec![0.0; graph.qubits.len()],
-            free_only: false,
+            pricing: Pricing::Rising,
+            trees: Vec::new(),
             alpha,
             powers: powers(alpha),
             alpha_max,
@@ -355,6 +378,185 @@ impl<'g> Search<'g> {
         Embedding::new(chains, problem, target)
     }
 
+    /// Overlap rounds until no qubit is shared: each round lifts and re-places (after
+    /// [`Search::steal`]) the crowded chains (`compact`) or all of them in `order`, in random
+    /// order, then makes sharing dearer. Rounds that improve neither the largest overlap, nor
+    /// the qubits shared, nor the qubits used count against `patience`.
+    fn resolve(
+        &mut self,
+        order: &[usize],
+        compact: bool,
+        neighbours: &[Vec<usize>],
+        rng: &mut Xoshiro256PlusPlus,
+        patience: u32,
+        deadline: &Deadline,
+    ) -> Resolution {
+        let mut best = self.score();
+        let mut stale = 0;
+        while best.0 > 1 {
+            if stale >= patience {
+                return Resolution::Stalled;
+            }
+            let mut round = if compact {
+                self.crowded(neighbours)
+            } else {
+                order.to_vec()
+            };
+            round.shuffle(rng);
+            for &v in &round {
+                if deadline.passed() {
+                    return Resolution::TimedOut;
+                }
+                for &u in &neighbours[v] {
+                    self.steal(v, u, neighbours);
+                }
+                self.lift(v);
+                self.place(v, &neighbours[v], rng);
+            }
+            self.penalise_shared();
+            let score = self.score();
+            if score < best {
+                best = score;
+                stale = 0;
+            } else {
+                stale += 1;
+            }
+        }
+        Resolution::Valid
+    }
+
+    /// Improvement rounds from a valid embedding: every longest chain is re-placed shorter
+    /// through other chains ([`Search::reroute_through`]; where it cannot be, its neighbours
+    /// are), the overlaps this makes are resolved by compact rounds at prices rising afresh
+    /// (stopping after `rounds` without progress, as in a try), and the chain-length phase runs
+    /// on the chains that moved and their neighbours. The result is kept if its (longest chain,
+    /// chains that long, qubits used) is lower; else the best embedding is restored. Ends after
+    /// `patience` rounds in a row without gain, or at the deadline, with the best embedding.
+    fn improve(
+        &mut self,
+        neighbours: &[Vec<usize>],
+        rng: &mut Xoshiro256PlusPlus,
+        (rounds, patience): (u32, u32),
+        deadline: &Deadline,
+    ) {
+        let mut best = (self.chains.clone(), self.chain_lengths());
+        let mut failures = 0;
+        while failures < patience && !deadline.passed() {
+            let longest = best.1.0;
+            if longest <= 1 {
+                break;
+            }
+            self.restart_prices();
+            let mut long: Vec<usize> = (0..self.chains.len())
+                .filter(|&v| self.chains[v].len() == longest)
+                .collect();
+            long.shuffle(rng);
+            for &v in &long {
+                if deadline.passed() {
+                    break;
+                }
+                if !self.reroute_through(v, neighbours, longest - 1, rng) {
+                    let mut around = neighbours[v].clone();
+                    around.shuffle(rng);
+                    for u in around {
+                        self.reroute_through(u, neighbours, longest - 1, rng);
+                    }
+                }
+            }
+            let everyone: Vec<usize> = (0..self.chains.len()).collect();
+            let resolved = self.resolve(&everyone, true, neighbours, rng, rounds, deadline);
+            if resolved == Resolution::Valid {
+                let order = self.changed_since(&best.0, neighbours);
+                self.shorten(order, neighbours, rng, 2, deadline);
+            }
+            let lengths = self.chain_lengths();
+            if resolved == Resolution::Valid && lengths < best.1 {
+                best = (self.chains.clone(), lengths);
+                failures = 0;
+            } else {
+                self.restore(&best.0);
+                failures += 1;
+            }
+        }
+        self.restore(&best.0);
+    }
+
+    /// Re-places `v`'s chain (after [`Search::steal`]) with sharing allowed, at a cost of at
+    /// most `limit` (so at most `limit` qubits); where there is no such chain, `v` and its
+    /// neighbours keep the chains they had.
+    fn reroute_through(
+        &mut self,
+        v: usize,
+        neighbours: &[Vec<usize>],
+        limit: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> bool {
+        let placed: Vec<usize> = neighbours[v]
+            .iter()
+            .copied()
+            .filter(|&u| !self.chains[u].is_empty())
+            .collect();
+        if placed.is_empty() {
+            return false;
+        }
+        let saved: Vec<(usize, Vec<usize>)> = std::iter::once(v)
+            .chain(placed.iter().copied())
+            .map(|u| (u, self.chains[u].clone()))
+            .collect();
+        for &u in &placed {
+            self.steal(v, u, neighbours);
+        }
+        self.set_chain(v, Vec::new());
+        self.pricing = Pricing::Flat(SHARING_PRICE);
+        let (chain, cost) = self.steiner_chain(&placed, rng, SHARING_PRICE * limit as f64);
+        self.pricing = Pricing::Rising;
+        if cost.is_finite() && chain.len() <= limit {
+            self.set_chain(v, chain);
+            true
+        } else {
+            for (u, _) in &saved {
+                self.set_chain(*u, Vec::new());
+            }
+            for (u, chain) in saved {
+                self.set_chain(u, chain);
+            }
+            false
+        }
+    }
+
+    /// The variables whose chains differ from `before`, and their neighbours.
+    fn changed_since(&self, before: &[Vec<usize>], neighbours: &[Vec<usize>]) -> Vec<usize> {
+        let mut pick = vec![false; self.chains.len()];
+        for (v, (now, then)) in self.chains.iter().zip(before).enumerate() {
+            if now != then {
+                pick[v] = true;
+                for &u in &neighbours[v] {
+                    pick[u] = true;
+                }
+            }
+        }
+        (0..pick.len()).filter(|&v| pick[v]).collect()
+    }
+
+    /// Sharing priced as in a compact start's first round again, its history forgotten.
+    fn restart_prices(&mut self) {
+        self.alpha = ALPHA_START;
+        self.alpha_max = (self.graph.diameter.max(2) as f64).max(ALPHA_START);
+        self.powers = powers(self.alpha);
+        self.history.iter_mut().for_each(|h| *h = 0.0);
+    }
+
+    /// Puts every chain back to `chains`.
+    fn restore(&mut self, chains: &[Vec<usize>]) {
+        self.chains = chains.to_vec();
+        self.usage.iter_mut().for_each(|u| *u = 0);
+        for chain in &self.chains {
+            for &g in chain {
+                self.usage[g] += 1;
+            }
+        }
+    }
+
     /// Chain-length reduction once no qubit is shared. Every chain in turn first takes from
     /// its neighbours' chains the qubits they need only to reach it ([`Search::steal`]), is
     /// lifted and re-placed through free qubits only, and the chains of it and its neighbours
@@ -364,13 +566,13 @@ impl<'g> Search<'g> {
     /// passes (the chains are valid between placements).
     fn shorten(
         &mut self,
+        mut order: Vec<usize>,
         neighbours: &[Vec<usize>],
         rng: &mut Xoshiro256PlusPlus,
         patience: u32,
         deadline: &Deadline,
     ) {
-        self.free_only = true;
-        let mut order: Vec<usize> = (0..self.chains.len()).collect();
+        self.pricing = Pricing::FreeOnly;
         let mut best = self.chain_lengths();
         let mut stale = 0;
         'rounds: while stale < patience {
@@ -389,7 +591,7 @@ impl<'g> Search<'g> {
                 stale += 1;
             }
         }
-        self.free_only = false;
+        self.pricing = Pricing::Rising;
     }
 
     /// (longest chain, chains that long, qubits used): what the chain-length phase lowers.
@@ -545,14 +747,14 @@ impl<'g> Search<'g> {
     }
 
     fn weight(&self, g: usize) -> f64 {
-        if self.free_only {
-            return if self.usage[g] == 0 {
-                1.0
-            } else {
-                f64::INFINITY
-            };
+        match self.pricing {
+            _ if self.usage[g] == 0 && self.pricing != Pricing::Rising => 1.0,
+            Pricing::Rising => {
+                self.powers[self.usage[g].min(12) as usize] * (1.0 + self.history[g])
+            }
+            Pricing::FreeOnly => f64::INFINITY,
+            Pricing::Flat(price) => price,
         }
-        self.powers[self.usage[g].min(12) as usize] * (1.0 + self.history[g])
     }
 
     /// After a round: every qubit still shared costs more from now on, and sharing itself
@@ -610,7 +812,25 @@ impl<'g> Search<'g> {
     /// from the qubits near its neighbours, not from the whole graph. It never grows past
     /// `limit`: with no root inside it, there is no chain (infinite cost).
     fn steiner_chain(
+        &mut self,
+        placed: &[usize],
+        rng: &mut Xoshiro256PlusPlus,
+        limit: f64,
+    ) -> (Vec<usize>, f64) {
+        let mut trees = std::mem::take(&mut self.trees);
+        let t = self.usage.len();
+        if trees.len() < placed.len() {
+            trees.resize_with(placed.len(), || Tree::new(t));
+        }
+        let found = self.steiner_chain_in(&mut trees[..placed.len()], placed, rng, limit);
+        self.trees = trees;
+        found
+    }
+
+    /// [`Search::steiner_chain`] with its searches in `trees` (one per neighbour chain).
+    fn steiner_chain_in(
         &self,
+        trees: &mut [Tree],
         placed: &[usize],
         rng: &mut Xoshiro256PlusPlus,
         limit: f64,
@@ -625,17 +845,16 @@ impl<'g> Search<'g> {
         // fourfold some 500 times, a search each, before giving up.)
         let mut longest_path = None;
         loop {
-            let trees: Vec<Tree> = placed
-                .iter()
-                .map(|&u| self.dijkstra(&self.chains[u], radius))
-                .collect();
-            let (total, roots) = self.best_roots(&trees);
+            for (tree, &u) in trees.iter_mut().zip(placed) {
+                self.dijkstra(&self.chains[u], radius, tree);
+            }
+            let (total, roots) = self.best_roots(trees);
             if total <= radius || radius.is_infinite() {
                 if roots.is_empty() {
                     return (Vec::new(), f64::INFINITY);
                 }
                 let root = roots[rng.random_range(0..roots.len())];
-                return (self.chain_from(root, placed, &trees), total);
+                return (self.chain_from(root, placed, trees), total);
             }
             if radius >= limit {
                 return (Vec::new(), f64::INFINITY);
@@ -699,17 +918,49 @@ impl<'g> Search<'g> {
         chain
     }
 
-    /// Vertex-weighted distances from `sources` up to `radius`: reaching `g` costs
-    /// `weight(g)`; a source's own distance is its weight (the cost of sharing it). `parent`
-    /// leads back towards a source; `reached` lists the qubits settled within the radius.
-    fn dijkstra(&self, sources: &[usize], radius: f64) -> Tree {
-        let t = self.graph.qubits.len();
-        let mut dist = vec![f64::INFINITY; t];
-        let mut parent = vec![usize::MAX; t];
-        let mut reached = Vec::new();
-        let mut heap = BinaryHeap::new();
+    /// Vertex-weighted distances from `sources` up to `radius`, into `tree`: reaching `g`
+    /// costs `weight(g)`; a source's own distance is its weight (the cost of sharing it).
+    /// `parent` leads back towards a source; `reached` lists the qubits settled within the
+    /// radius.
+    fn dijkstra(&self, sources: &[usize], radius: f64, tree: &mut Tree) {
+        tree.clear();
+        let Tree {
+            dist,
+            parent,
+            reached,
+            touched,
+            heap,
+        } = tree;
         for &s in sources {
             dist[s] = 0.0;
+            touched.push(s);
+        }
+        if self.pricing == Pricing::FreeOnly {
+            // Every qubit that may be entered weighs 1: breadth-first order is Dijkstra's.
+            reached.extend_from_slice(sources);
+            let mut next = 0;
+            while next < reached.len() {
+                let a = reached[next];
+                next += 1;
+                let nd = dist[a] + 1.0;
+                if nd > radius {
+                    continue;
+                }
+                for &b in &self.graph.adjacency[a] {
+                    if self.usage[b] == 0 && dist[b].is_infinite() {
+                        touched.push(b);
+                        dist[b] = nd;
+                        parent[b] = a;
+                        reached.push(b);
+                    }
+                }
+            }
+            for &s in sources {
+                dist[s] = self.weight(s);
+            }
+            return;
+        }
+        for &s in sources {
             heap.push(Reverse((Ordered(0.0), s)));
         }
         while let Some(Reverse((Ordered(d), a))) = heap.pop() {
@@ -720,6 +971,9 @@ impl<'g> Search<'g> {
             for &b in &self.graph.adjacency[a] {
                 let nd = d + self.weight(b);
                 if nd < dist[b] && nd <= radius {
+                    if dist[b].is_infinite() {
+                        touched.push(b);
+                    }
                     dist[b] = nd;
                     parent[b] = a;
                     heap.push(Reverse((Ordered(nd), b)));
@@ -728,11 +982,6 @@ impl<'g> Search<'g> {
         }
         for &s in sources {
             dist[s] = self.weight(s);
-        }
-        Tree {
-            dist,
-            parent,
-            reached,
         }
     }
 }
@@ -743,11 +992,37 @@ fn powers(alpha: f64) -> [f64; 13] {
 }
 
 /// One neighbour chain's search: distances (infinite beyond the radius), the way back, and
-/// the qubits settled.
+/// the qubits settled. Kept between searches: only the entries a search touched are reset.
 struct Tree {
     dist: Vec<f64>,
     parent: Vec<usize>,
     reached: Vec<usize>,
+    /// The qubits whose `dist` and `parent` the last search set.
+    touched: Vec<usize>,
+    heap: BinaryHeap<Reverse<(Ordered, usize)>>,
+}
+
+impl Tree {
+    fn new(qubits: usize) -> Self {
+        Tree {
+            dist: vec![f64::INFINITY; qubits],
+            parent: vec![usize::MAX; qubits],
+            reached: Vec::new(),
+            touched: Vec::new(),
+            heap: BinaryHeap::new(),
+        }
+    }
+
+    /// Back to no qubit reached, in time proportional to what the last search touched.
+    fn clear(&mut self) {
+        for &g in &self.touched {
+            self.dist[g] = f64::INFINITY;
+            self.parent[g] = usize::MAX;
+        }
+        self.touched.clear();
+        self.reached.clear();
+        self.heap.clear();
+    }
 }
 
 /// A total order on the (finite, non-negative) distances.
