@@ -286,6 +286,14 @@ const ALPHA_GROWTH: f64 = 1.5;
 /// longer chains).
 const SHARING_PRICE: f64 = 1.5;
 
+/// The radius a chain search starts at. The search is exact at any start (the radius grows to
+/// the best root's cost), so this only sets its speed: a placement whose best root lies
+/// inside costs one small search, one beyond it a second search to that root's cost. 4
+/// against 8 before: the same chains, Chimera(3, 3) -> pegasus(16) 1.61 -> 0.70 s, a
+/// 3-regular graph of 100 nodes 0.20 -> 0.09 s, of 300 into zephyr(12) 3.8 -> 2.6 s; 2 to 5
+/// are within 10 % of each other.
+const FIRST_RADIUS: f64 = 4.0;
+
 /// The moment a search must stop (none for a timeout too large to add to now).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Deadline(Option<Instant>);
@@ -838,7 +846,7 @@ impl<'g> Search<'g> {
         // Both starts search near the neighbours first: where free qubits join them (most
         // placements, also in a scattered start, whose overlaps cost the number of qubits)
         // the radius stays small; where only an overlap does, it grows to it.
-        let mut radius = limit.min(8.0);
+        let mut radius = limit.min(FIRST_RADIUS);
         // No path of finite cost is longer than every qubit at the largest finite weight: past
         // that, all is reached. (In the chain-length phase used qubits weigh infinity; counting
         // them made this bound infinite, and a chain boxed in by others then grew its radius
