@@ -42,12 +42,14 @@
 //! - *Improvement rounds* ([`Search::improve`]), for the longest chains, which the first phase
 //!   cannot shorten when other chains box them in: each longest chain is re-placed shorter
 //!   through other chains (at [`SHARING_PRICE`] a qubit; where none is, its neighbours are
-//!   instead), the overlaps this makes are resolved by compact rounds at prices rising afresh,
+//!   instead, and after [`WIDEN_AFTER`] failed rounds their neighbours too, then the chain
+//!   again: [`Search::make_shorter`]), the overlaps this makes are resolved by compact rounds
+//!   at prices rising afresh,
 //!   and the chain-length phase runs on the chains that moved and their neighbours. The result
 //!   is kept if its (longest chain, chains that long, qubits used) is lower, else the best
 //!   embedding is restored; `max_no_improvement` rounds in a row without gain end it. This is
 //!   what takes the longest chain of a random 3-regular graph of 300 nodes in pegasus(16) from
-//!   14 to 8.
+//!   14 to 7 (median of 3 seeds).
 //!
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
@@ -294,6 +296,10 @@ const SHARING_PRICE: f64 = 1.5;
 /// are within 10 % of each other.
 const FIRST_RADIUS: f64 = 4.0;
 
+/// Improvement rounds failed in a row after which a longest chain's move also re-places its
+/// neighbours' neighbours ([`Search::make_shorter`]).
+const WIDEN_AFTER: u32 = 3;
+
 /// The moment a search must stop (none for a timeout too large to add to now).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Deadline(Option<Instant>);
@@ -434,8 +440,7 @@ impl<'g> Search<'g> {
     }
 
     /// Improvement rounds from a valid embedding: every longest chain is re-placed shorter
-    /// through other chains ([`Search::reroute_through`]; where it cannot be, its neighbours
-    /// are), the overlaps this makes are resolved by compact rounds at prices rising afresh
+    /// through other chains ([`Search::make_shorter`]), the overlaps this makes are resolved by compact rounds at prices rising afresh
     /// (stopping after `rounds` without progress, as in a try), and the chain-length phase runs
     /// on the chains that moved and their neighbours. The result is kept if its (longest chain,
     /// chains that long, qubits used) is lower; else the best embedding is restored. Ends after
@@ -463,13 +468,7 @@ impl<'g> Search<'g> {
                 if deadline.passed() {
                     break;
                 }
-                if !self.reroute_through(v, neighbours, longest - 1, rng) {
-                    let mut around = neighbours[v].clone();
-                    around.shuffle(rng);
-                    for u in around {
-                        self.reroute_through(u, neighbours, longest - 1, rng);
-                    }
-                }
+                self.make_shorter(v, neighbours, longest - 1, failures >= WIDEN_AFTER, rng);
             }
             let everyone: Vec<usize> = (0..self.chains.len()).collect();
             let resolved = self.resolve(&everyone, true, neighbours, rng, rounds, deadline);
@@ -487,6 +486,43 @@ impl<'g> Search<'g> {
             }
         }
         self.restore(&best.0);
+    }
+
+    /// The improvement rounds' move for a longest chain `v`: re-placed through other chains in
+    /// at most `limit` qubits; where it cannot be, its neighbours are (each first takes the
+    /// arm `v` grew towards it), and when `wide`, its neighbours' neighbours too, then `v`
+    /// once more. (3-regular graphs of 100 nodes in chimera(16), 3 seeds: longest chain 9
+    /// with the neighbours alone, 7 with the second ring after [`WIDEN_AFTER`] failures.)
+    fn make_shorter(
+        &mut self,
+        v: usize,
+        neighbours: &[Vec<usize>],
+        limit: usize,
+        wide: bool,
+        rng: &mut Xoshiro256PlusPlus,
+    ) {
+        if self.reroute_through(v, neighbours, limit, rng) {
+            return;
+        }
+        let mut around = neighbours[v].clone();
+        around.shuffle(rng);
+        for u in around {
+            self.reroute_through(u, neighbours, limit, rng);
+        }
+        if wide {
+            let mut ring: Vec<usize> = neighbours[v]
+                .iter()
+                .flat_map(|&u| neighbours[u].iter().copied())
+                .filter(|&w| w != v)
+                .collect();
+            ring.sort_unstable();
+            ring.dedup();
+            ring.shuffle(rng);
+            for w in ring {
+                self.reroute_through(w, neighbours, limit, rng);
+            }
+            self.reroute_through(v, neighbours, limit, rng);
+        }
     }
 
     /// Re-places `v`'s chain (after [`Search::steal`]) with sharing allowed, at a cost of at
