@@ -44,12 +44,11 @@
 //!   through other chains (at [`SHARING_PRICE`] a qubit; where none is, its neighbours are
 //!   instead, and after [`WIDEN_AFTER`] failed rounds their neighbours too, then the chain
 //!   again: [`Search::make_shorter`]), the overlaps this makes are resolved by compact rounds
-//!   at prices rising afresh,
-//!   and the chain-length phase runs on the chains that moved and their neighbours. The result
-//!   is kept if its (longest chain, chains that long, qubits used) is lower, else the best
-//!   embedding is restored; `max_no_improvement` rounds in a row without gain end it. This is
-//!   what takes the longest chain of a random 3-regular graph of 300 nodes in pegasus(16) from
-//!   14 to 7 (median of 3 seeds).
+//!   at prices rising afresh, and the chain-length phase runs on the chains that moved and
+//!   their neighbours. The result is kept if its (longest chain, chains that long, qubits used)
+//!   is lower, else the best embedding is restored; `chain_length_patience` rounds in a row
+//!   without gain end it. This is what takes the longest chain of a random 3-regular graph of
+//!   300 nodes in pegasus(16) from 14 to 7 (median of 3 seeds).
 //!
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
