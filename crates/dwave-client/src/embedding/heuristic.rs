@@ -534,18 +534,11 @@ impl<'g> Search<'g> {
         limit: usize,
         rng: &mut Xoshiro256PlusPlus,
     ) -> bool {
-        let placed: Vec<usize> = neighbours[v]
-            .iter()
-            .copied()
-            .filter(|&u| !self.chains[u].is_empty())
-            .collect();
+        let placed = self.placed(&neighbours[v]);
         if placed.is_empty() {
             return false;
         }
-        let saved: Vec<(usize, Vec<usize>)> = std::iter::once(v)
-            .chain(placed.iter().copied())
-            .map(|u| (u, self.chains[u].clone()))
-            .collect();
+        let saved = self.save(v, &placed);
         for &u in &placed {
             self.steal(v, u, neighbours);
         }
@@ -557,12 +550,7 @@ impl<'g> Search<'g> {
             self.set_chain(v, chain);
             true
         } else {
-            for (u, _) in &saved {
-                self.set_chain(*u, Vec::new());
-            }
-            for (u, chain) in saved {
-                self.set_chain(u, chain);
-            }
+            self.put_back(saved);
             false
         }
     }
@@ -652,18 +640,11 @@ impl<'g> Search<'g> {
         neighbours: &[Vec<usize>],
         rng: &mut Xoshiro256PlusPlus,
     ) {
-        let placed: Vec<usize> = adjacent
-            .iter()
-            .copied()
-            .filter(|&u| !self.chains[u].is_empty())
-            .collect();
+        let placed = self.placed(adjacent);
         if placed.is_empty() {
             return;
         }
-        let saved: Vec<(usize, Vec<usize>)> = std::iter::once(v)
-            .chain(placed.iter().copied())
-            .map(|u| (u, self.chains[u].clone()))
-            .collect();
+        let saved = self.save(v, &placed);
         let lengths = |search: &Self| {
             let mut l: Vec<usize> = saved.iter().map(|(u, _)| search.chains[*u].len()).collect();
             l.sort_unstable_by(|a, b| b.cmp(a));
@@ -685,13 +666,7 @@ impl<'g> Search<'g> {
         };
         self.set_chain(v, chain);
         if lengths(self) > before {
-            // All lifted before any is put back: the saved chains overlap the current ones.
-            for (u, _) in &saved {
-                self.set_chain(*u, Vec::new());
-            }
-            for (u, chain) in saved {
-                self.set_chain(u, chain);
-            }
+            self.put_back(saved);
         }
     }
 
@@ -753,6 +728,34 @@ impl<'g> Search<'g> {
         adjacent.iter().all(|&w| {
             w == except || self.chains[w].is_empty() || seen.iter().any(|&a| self.touches(a, w))
         })
+    }
+
+    /// The variables of `adjacent` that have a chain.
+    fn placed(&self, adjacent: &[usize]) -> Vec<usize> {
+        adjacent
+            .iter()
+            .copied()
+            .filter(|&u| !self.chains[u].is_empty())
+            .collect()
+    }
+
+    /// The chains of `v` and of `placed`, for [`Search::put_back`].
+    fn save(&self, v: usize, placed: &[usize]) -> Vec<(usize, Vec<usize>)> {
+        std::iter::once(v)
+            .chain(placed.iter().copied())
+            .map(|u| (u, self.chains[u].clone()))
+            .collect()
+    }
+
+    /// Puts back chains saved by [`Search::save`]: all lifted before any is put back, since
+    /// the saved chains may overlap the current ones.
+    fn put_back(&mut self, saved: Vec<(usize, Vec<usize>)>) {
+        for (u, _) in &saved {
+            self.set_chain(*u, Vec::new());
+        }
+        for (u, chain) in saved {
+            self.set_chain(u, chain);
+        }
     }
 
     /// Replaces `v`'s chain, keeping the usage counts in step.
@@ -821,11 +824,7 @@ impl<'g> Search<'g> {
 
     /// Places the chain of `v` near its placed neighbours.
     fn place(&mut self, v: usize, neighbours: &[usize], rng: &mut Xoshiro256PlusPlus) {
-        let placed: Vec<usize> = neighbours
-            .iter()
-            .copied()
-            .filter(|&u| !self.chains[u].is_empty())
-            .collect();
+        let placed = self.placed(neighbours);
         let chain = if placed.is_empty() {
             vec![self.random_free_qubit(rng)]
         } else {
