@@ -222,7 +222,8 @@ pub fn find_embedding(
             search.place(v, &neighbours[v], &mut rng);
         }
         let patience = params.max_no_improvement.max(2);
-        match search.resolve(&order, compact, &neighbours, &mut rng, patience, &deadline) {
+        let every_round = (!compact).then_some(&order[..]);
+        match search.resolve(every_round, &neighbours, &mut rng, patience, &deadline) {
             Resolution::Valid => {}
             Resolution::Stalled => continue,
             Resolution::TimedOut => {
@@ -392,13 +393,12 @@ impl<'g> Search<'g> {
     }
 
     /// Overlap rounds until no qubit is shared: each round lifts and re-places (after
-    /// [`Search::steal`]) the crowded chains (`compact`) or all of them in `order`, in random
-    /// order, then makes sharing dearer. Rounds that improve neither the largest overlap, nor
+    /// [`Search::steal`]) all chains of `order`, or the crowded ones where it is `None` (a
+    /// compact search), in random order, then makes sharing dearer. Rounds that improve neither the largest overlap, nor
     /// the qubits shared, nor the qubits used count against `patience`.
     fn resolve(
         &mut self,
-        order: &[usize],
-        compact: bool,
+        order: Option<&[usize]>,
         neighbours: &[Vec<usize>],
         rng: &mut Xoshiro256PlusPlus,
         patience: u32,
@@ -410,10 +410,9 @@ impl<'g> Search<'g> {
             if stale >= patience {
                 return Resolution::Stalled;
             }
-            let mut round = if compact {
-                self.crowded(neighbours)
-            } else {
-                order.to_vec()
+            let mut round = match order {
+                Some(order) => order.to_vec(),
+                None => self.crowded(neighbours),
             };
             round.shuffle(rng);
             for &v in &round {
@@ -423,7 +422,7 @@ impl<'g> Search<'g> {
                 for &u in &neighbours[v] {
                     self.steal(v, u, neighbours);
                 }
-                self.lift(v);
+                self.set_chain(v, Vec::new());
                 self.place(v, &neighbours[v], rng);
             }
             self.penalise_shared();
@@ -439,9 +438,10 @@ impl<'g> Search<'g> {
     }
 
     /// Improvement rounds from a valid embedding: every longest chain is re-placed shorter
-    /// through other chains ([`Search::make_shorter`]), the overlaps this makes are resolved by compact rounds at prices rising afresh
-    /// (stopping after `rounds` without progress, as in a try), and the chain-length phase runs
-    /// on the chains that moved and their neighbours. The result is kept if its (longest chain,
+    /// through other chains ([`Search::make_shorter`]), the overlaps this makes are resolved
+    /// by compact rounds at prices rising afresh (stopping after `rounds` without progress, as
+    /// in a try), and the chain-length phase runs on the chains that moved and their
+    /// neighbours. The result is kept if its (longest chain,
     /// chains that long, qubits used) is lower; else the best embedding is restored. Ends after
     /// `patience` rounds in a row without gain, or at the deadline, with the best embedding.
     fn improve(
@@ -469,8 +469,7 @@ impl<'g> Search<'g> {
                 }
                 self.make_shorter(v, neighbours, longest - 1, failures >= WIDEN_AFTER, rng);
             }
-            let everyone: Vec<usize> = (0..self.chains.len()).collect();
-            let resolved = self.resolve(&everyone, true, neighbours, rng, rounds, deadline);
+            let resolved = self.resolve(None, neighbours, rng, rounds, deadline);
             if resolved == Resolution::Valid {
                 let order = self.changed_since(&best.0, neighbours);
                 self.shorten(order, neighbours, rng, 2, deadline);
@@ -557,16 +556,7 @@ impl<'g> Search<'g> {
 
     /// The variables whose chains differ from `before`, and their neighbours.
     fn changed_since(&self, before: &[Vec<usize>], neighbours: &[Vec<usize>]) -> Vec<usize> {
-        let mut pick = vec![false; self.chains.len()];
-        for (v, (now, then)) in self.chains.iter().zip(before).enumerate() {
-            if now != then {
-                pick[v] = true;
-                for &u in &neighbours[v] {
-                    pick[u] = true;
-                }
-            }
-        }
-        (0..pick.len()).filter(|&v| pick[v]).collect()
+        with_neighbours(neighbours, |v| self.chains[v] != before[v])
     }
 
     /// Sharing priced as in a compact start's first round again, its history forgotten.
@@ -772,16 +762,9 @@ impl<'g> Search<'g> {
     /// The variables whose chains share a qubit, and their neighbours: what a compact search
     /// re-places in a round (the rest of the embedding stays as it is).
     fn crowded(&self, neighbours: &[Vec<usize>]) -> Vec<usize> {
-        let mut pick = vec![false; self.chains.len()];
-        for (v, chain) in self.chains.iter().enumerate() {
-            if chain.iter().any(|&g| self.usage[g] > 1) {
-                pick[v] = true;
-                for &u in &neighbours[v] {
-                    pick[u] = true;
-                }
-            }
-        }
-        (0..pick.len()).filter(|&v| pick[v]).collect()
+        with_neighbours(neighbours, |v| {
+            self.chains[v].iter().any(|&g| self.usage[g] > 1)
+        })
     }
 
     /// (largest number of chains on one qubit, qubits shared by several chains, qubits used),
@@ -794,10 +777,10 @@ impl<'g> Search<'g> {
 
     fn weight(&self, g: usize) -> f64 {
         match self.pricing {
-            _ if self.usage[g] == 0 && self.pricing != Pricing::Rising => 1.0,
             Pricing::Rising => {
                 self.powers[self.usage[g].min(12) as usize] * (1.0 + self.history[g])
             }
+            _ if self.usage[g] == 0 => 1.0,
             Pricing::FreeOnly => f64::INFINITY,
             Pricing::Flat(price) => price,
         }
@@ -815,13 +798,6 @@ impl<'g> Search<'g> {
         }
     }
 
-    fn lift(&mut self, v: usize) {
-        for &g in &self.chains[v] {
-            self.usage[g] -= 1;
-        }
-        self.chains[v].clear();
-    }
-
     /// Places the chain of `v` near its placed neighbours.
     fn place(&mut self, v: usize, neighbours: &[usize], rng: &mut Xoshiro256PlusPlus) {
         let placed = self.placed(neighbours);
@@ -830,10 +806,7 @@ impl<'g> Search<'g> {
         } else {
             self.steiner_chain(&placed, rng, f64::INFINITY).0
         };
-        for &g in &chain {
-            self.usage[g] += 1;
-        }
-        self.chains[v] = chain;
+        self.set_chain(v, chain);
     }
 
     fn random_free_qubit(&self, rng: &mut Xoshiro256PlusPlus) -> usize {
@@ -966,6 +939,52 @@ impl<'g> Search<'g> {
     /// radius.
     fn dijkstra(&self, sources: &[usize], radius: f64, tree: &mut Tree) {
         tree.clear();
+        for &s in sources {
+            tree.dist[s] = 0.0;
+            tree.touched.push(s);
+        }
+        if self.pricing == Pricing::FreeOnly {
+            self.breadth_first(sources, radius, tree);
+        } else {
+            self.by_cost(sources, radius, tree);
+        }
+        for &s in sources {
+            tree.dist[s] = self.weight(s);
+        }
+    }
+
+    /// [`Search::dijkstra`] where every qubit that may be entered weighs 1 (the chain-length
+    /// phase): breadth-first order is Dijkstra's, no heap needed.
+    fn breadth_first(&self, sources: &[usize], radius: f64, tree: &mut Tree) {
+        let Tree {
+            dist,
+            parent,
+            reached,
+            touched,
+            ..
+        } = tree;
+        reached.extend_from_slice(sources);
+        let mut next = 0;
+        while next < reached.len() {
+            let a = reached[next];
+            next += 1;
+            let nd = dist[a] + 1.0;
+            if nd > radius {
+                continue;
+            }
+            for &b in &self.graph.adjacency[a] {
+                if self.usage[b] == 0 && dist[b].is_infinite() {
+                    touched.push(b);
+                    dist[b] = nd;
+                    parent[b] = a;
+                    reached.push(b);
+                }
+            }
+        }
+    }
+
+    /// [`Search::dijkstra`] with a heap, for weights that differ.
+    fn by_cost(&self, sources: &[usize], radius: f64, tree: &mut Tree) {
         let Tree {
             dist,
             parent,
@@ -973,35 +992,6 @@ impl<'g> Search<'g> {
             touched,
             heap,
         } = tree;
-        for &s in sources {
-            dist[s] = 0.0;
-            touched.push(s);
-        }
-        if self.pricing == Pricing::FreeOnly {
-            // Every qubit that may be entered weighs 1: breadth-first order is Dijkstra's.
-            reached.extend_from_slice(sources);
-            let mut next = 0;
-            while next < reached.len() {
-                let a = reached[next];
-                next += 1;
-                let nd = dist[a] + 1.0;
-                if nd > radius {
-                    continue;
-                }
-                for &b in &self.graph.adjacency[a] {
-                    if self.usage[b] == 0 && dist[b].is_infinite() {
-                        touched.push(b);
-                        dist[b] = nd;
-                        parent[b] = a;
-                        reached.push(b);
-                    }
-                }
-            }
-            for &s in sources {
-                dist[s] = self.weight(s);
-            }
-            return;
-        }
         for &s in sources {
             heap.push(Reverse((0.0f64.to_bits(), s as u32)));
         }
@@ -1023,10 +1013,19 @@ impl<'g> Search<'g> {
                 }
             }
         }
-        for &s in sources {
-            dist[s] = self.weight(s);
+    }
+}
+
+/// The variables for which `pick` holds, and their neighbours, in increasing order.
+fn with_neighbours(neighbours: &[Vec<usize>], pick: impl Fn(usize) -> bool) -> Vec<usize> {
+    let mut chosen = vec![false; neighbours.len()];
+    for v in (0..neighbours.len()).filter(|&v| pick(v)) {
+        chosen[v] = true;
+        for &u in &neighbours[v] {
+            chosen[u] = true;
         }
     }
+    (0..chosen.len()).filter(|&v| chosen[v]).collect()
 }
 
 /// `alpha^k` for `k` from 0 to 12.
