@@ -57,8 +57,6 @@
 //! a search stopped in a phase after the first valid embedding returns the best valid chains
 //! found so far.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
 
 use ising_model::Ising;
@@ -67,6 +65,7 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use super::frontier::{Frontier, Key};
 use super::{CliqueEmbedder, Embedding, EmbeddingError};
 
 /// When [`find_embedding`] tries the native clique embedding before searching.
@@ -380,6 +379,9 @@ struct Search<'g> {
     alpha_max: f64,
     /// How a qubit's weight is priced now.
     pricing: Pricing,
+    /// Each qubit's weight under `pricing` ([`Search::price`]), kept in step with `usage`,
+    /// `history` and `alpha`: the searches read one number a qubit reached, not three.
+    weights: Vec<f64>,
     /// The chain searches' buffers, one per neighbour chain, kept between placements.
     trees: Vec<Tree>,
     /// Each qubit's place in the order that breaks ties between equal distances in the heap
@@ -406,6 +408,7 @@ impl<'g> Search<'g> {
             usage: vec![0; graph.qubits.len()],
             history: vec![0.0; graph.qubits.len()],
             pricing: Pricing::Rising,
+            weights: vec![1.0; graph.qubits.len()],
             trees: Vec::new(),
             rank: (0..graph.qubits.len() as u32).collect(),
             by_rank: (0..graph.qubits.len() as u32).collect(),
@@ -597,9 +600,9 @@ impl<'g> Search<'g> {
             self.steal(v, u, neighbours);
         }
         self.set_chain(v, Vec::new());
-        self.pricing = Pricing::Flat(SHARING_PRICE);
+        self.set_pricing(Pricing::Flat(SHARING_PRICE));
         let (chain, cost) = self.steiner_chain(&placed, rng, SHARING_PRICE * limit as f64);
-        self.pricing = Pricing::Rising;
+        self.set_pricing(Pricing::Rising);
         if cost.is_finite() && chain.len() <= limit {
             self.set_chain(v, chain);
             true
@@ -620,6 +623,7 @@ impl<'g> Search<'g> {
         self.alpha_max = (self.graph.diameter.max(2) as f64).max(ALPHA_START);
         self.powers = powers(self.alpha);
         self.history.iter_mut().for_each(|h| *h = 0.0);
+        self.reprice();
     }
 
     /// Puts every chain back to `chains`.
@@ -631,6 +635,7 @@ impl<'g> Search<'g> {
                 self.usage[g] += 1;
             }
         }
+        self.reprice();
     }
 
     /// Chain-length reduction once no qubit is shared. Every chain in turn first takes from
@@ -648,7 +653,7 @@ impl<'g> Search<'g> {
         patience: u32,
         deadline: &Deadline,
     ) {
-        self.pricing = Pricing::FreeOnly;
+        self.set_pricing(Pricing::FreeOnly);
         let mut best = self.chain_lengths();
         let mut stale = 0;
         'rounds: while stale < patience {
@@ -667,7 +672,7 @@ impl<'g> Search<'g> {
                 stale += 1;
             }
         }
-        self.pricing = Pricing::Rising;
+        self.set_pricing(Pricing::Rising);
     }
 
     /// (longest chain, chains that long, qubits used): what the chain-length phase lowers.
@@ -729,6 +734,7 @@ impl<'g> Search<'g> {
             self.chains[u].retain(|&g| g != q);
             if self.chains[v].contains(&q) {
                 self.usage[q] -= 1;
+                self.weights[q] = self.price(q);
             } else {
                 self.chains[v].push(q);
             }
@@ -811,6 +817,9 @@ impl<'g> Search<'g> {
         for &g in &chain {
             self.usage[g] += 1;
         }
+        for &g in self.chains[v].iter().chain(&chain) {
+            self.weights[g] = self.price(g);
+        }
         self.chains[v] = chain;
     }
 
@@ -840,7 +849,13 @@ impl<'g> Search<'g> {
         (max, shared, self.chains.iter().map(Vec::len).sum())
     }
 
+    /// The weight of qubit `g` in a search now.
     fn weight(&self, g: usize) -> f64 {
+        self.weights[g]
+    }
+
+    /// The weight of qubit `g` from its usage and history under `pricing`.
+    fn price(&self, g: usize) -> f64 {
         match self.pricing {
             Pricing::Rising => {
                 self.powers[self.usage[g].min(12) as usize] * (1.0 + self.history[g])
@@ -861,6 +876,22 @@ impl<'g> Search<'g> {
                 *h += 1.0;
             }
         }
+        self.reprice();
+    }
+
+    /// Prices qubits as `pricing` says from now on.
+    fn set_pricing(&mut self, pricing: Pricing) {
+        self.pricing = pricing;
+        self.reprice();
+    }
+
+    /// Every qubit's weight afresh ([`Search::price`]).
+    fn reprice(&mut self) {
+        let mut weights = std::mem::take(&mut self.weights);
+        for (g, w) in weights.iter_mut().enumerate() {
+            *w = self.price(g);
+        }
+        self.weights = weights;
     }
 
     /// Places the chain of `v` near its placed neighbours.
@@ -898,6 +929,7 @@ impl<'g> Search<'g> {
         rng: &mut Xoshiro256PlusPlus,
         limit: f64,
     ) -> (Vec<usize>, f64) {
+        debug_assert!((0..self.usage.len()).all(|g| self.weights[g] == self.price(g)));
         let mut trees = std::mem::take(&mut self.trees);
         let t = self.usage.len();
         if trees.len() < placed.len() {
@@ -1041,7 +1073,7 @@ impl<'g> Search<'g> {
             if self.pricing == Pricing::FreeOnly {
                 tree.reached.push(s);
             } else {
-                tree.heap.push(Reverse((0.0f64.to_bits(), self.rank[s])));
+                tree.heap.push(Key::new(0.0, self.rank[s]));
             }
         }
     }
@@ -1109,32 +1141,33 @@ impl<'g> Search<'g> {
             beyond,
             ..
         } = tree;
-        beyond.retain(|&entry| {
-            let near = f64::from_bits(entry.0.0) <= radius;
+        let weights = &self.weights[..];
+        beyond.retain(|&key| {
+            let near = key.distance() <= radius;
             if near {
-                heap.push(entry);
+                heap.push(key);
             }
             !near
         });
-        while let Some(Reverse((bits, a))) = heap.pop() {
-            let (d, a) = (f64::from_bits(bits), self.by_rank[a as usize] as usize);
+        while let Some(key) = heap.pop() {
+            let (d, a) = (key.distance(), self.by_rank[key.rank() as usize] as usize);
             if d > dist[a] {
                 continue;
             }
             reached.push(a);
             for &b in &self.graph.adjacency[a] {
-                let nd = d + self.weight(b);
+                let nd = d + weights[b];
                 if nd < dist[b] {
                     if dist[b].is_infinite() {
                         touched.push(b);
                     }
                     dist[b] = nd;
                     parent[b] = a;
-                    let entry = Reverse((nd.to_bits(), self.rank[b]));
+                    let key = Key::new(nd, self.rank[b]);
                     if nd <= radius {
-                        heap.push(entry);
+                        heap.push(key);
                     } else {
-                        beyond.push(entry);
+                        beyond.push(key);
                     }
                 }
             }
@@ -1168,13 +1201,12 @@ struct Tree {
     reached: Vec<usize>,
     /// The qubits whose `dist` and `parent` the last search set.
     touched: Vec<usize>,
-    /// (distance as its bit pattern, the qubit's tie-breaking rank): distances are finite and
-    /// non-negative, whose bit patterns order as the numbers do, and integer keys compare
-    /// faster than `total_cmp` (12-15 % less time on the bench's sparse cases). Ranks fit
-    /// `u32`: the largest graphs (zephyr, pegasus) have tens of thousands of qubits.
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
-    /// Heap entries beyond the radius searched so far.
-    beyond: Vec<Reverse<(u64, u32)>>,
+    /// The qubits reached within the radius, by distance and tie-breaking rank (integer keys
+    /// compare faster than `total_cmp`: 12-15 % less time on the bench's sparse cases; ranks
+    /// fit `u32`, the largest graphs have tens of thousands of qubits).
+    heap: Frontier,
+    /// Keys found beyond the radius searched so far.
+    beyond: Vec<Key>,
     /// How many of `reached` the breadth-first search has expanded.
     expanded: usize,
 }
@@ -1186,7 +1218,7 @@ impl Tree {
             parent: vec![usize::MAX; qubits],
             reached: Vec::new(),
             touched: Vec::new(),
-            heap: BinaryHeap::new(),
+            heap: Frontier::default(),
             beyond: Vec::new(),
             expanded: 0,
         }
@@ -1325,7 +1357,7 @@ mod tests {
         search.set_chain(3, vec![28]);
         search.shuffle_ties(&mut Xoshiro256PlusPlus::seed_from_u64(3));
         for pricing in [Pricing::Rising, Pricing::FreeOnly, Pricing::Flat(1.5)] {
-            search.pricing = pricing;
+            search.set_pricing(pricing);
             let sources = search.chains[0].clone();
             for last in [1.0, 2.5, 4.0, f64::INFINITY] {
                 let mut grown = Tree::new(36);

@@ -26,6 +26,7 @@
 //! ```
 
 mod clique;
+mod frontier;
 mod heuristic;
 mod problem;
 
