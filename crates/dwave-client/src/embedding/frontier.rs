@@ -37,7 +37,12 @@ pub(crate) struct Frontier {
 impl Frontier {
     pub(crate) fn push(&mut self, key: Key) {
         self.keys.push(key);
-        let mut i = self.keys.len() - 1;
+        self.rise(self.keys.len() - 1, key);
+    }
+
+    /// Puts `key` in the hole at `i` or above it, moving the greater keys on its way down.
+    #[inline]
+    fn rise(&mut self, mut i: usize, key: Key) {
         while i > 0 {
             let parent = (i - 1) / 4;
             if self.keys[parent] <= key {
@@ -84,15 +89,7 @@ impl Frontier {
                 break;
             }
         }
-        while hole > 0 {
-            let parent = (hole - 1) / 4;
-            if self.keys[parent] <= last {
-                break;
-            }
-            self.keys[hole] = self.keys[parent];
-            hole = parent;
-        }
-        self.keys[hole] = last;
+        self.rise(hole, last);
         Some(top)
     }
 
