@@ -39,12 +39,14 @@
 //! - *Chain-length reduction* ([`Search::shorten`]): every chain in turn is re-placed (after the
 //!   same stealing) through free qubits only (searched breadth-first, every free qubit weighs
 //!   1), and the move is kept where the lengths of the chain and its neighbours, longest first,
-//!   compare no greater than before.
+//!   compare no greater than before; after the first round a chain is re-placed only if it or a
+//!   neighbour's chain moved since its last turn.
 //! - *Improvement rounds* ([`Search::improve`]), for the longest chains, which the first phase
 //!   cannot shorten when other chains box them in: each longest chain is re-placed shorter
 //!   through other chains (at [`SHARING_PRICE`] a qubit; where none is, its neighbours are
-//!   instead, and after [`WIDEN_AFTER`] failed rounds their neighbours too, then the chain
-//!   again: [`Search::make_shorter`]), the overlaps this makes are resolved by compact rounds
+//!   instead, and after [`WIDEN_AFTER`] failed rounds they are first pulled together, then
+//!   their neighbours re-placed too, then the chain again: [`Search::make_shorter`]), the
+//!   overlaps this makes are resolved by compact rounds
 //!   at prices rising afresh, and the chain-length phase runs on the chains that moved and
 //!   their neighbours. The result is kept if its (longest chain, chains that long, qubits used)
 //!   is lower, else the best embedding is restored; `chain_length_patience` rounds in a row
@@ -312,6 +314,15 @@ const REHEATS: u32 = 5;
 /// neighbours' neighbours ([`Search::make_shorter`]).
 const WIDEN_AFTER: u32 = 3;
 
+/// How far a neighbour's search may reach when it is pulled towards the other neighbours of a
+/// longest chain ([`Search::pull_together`]), in units of the longest chain's limit at
+/// [`SHARING_PRICE`]: its root's cost counts the distances to the chains it is pulled towards,
+/// which lie far (that is why the chain is long). Over seeds 0-8 of 3-regular 100 ->
+/// chimera(16), 1 lost most of the gain (median longest chain 8 against 6); 2 and 4 gave the
+/// same chains there and the same medians on the bench's other sparse cases, 2 in less time
+/// (Chimera(3,3) -> pegasus(16) 0.75 s against 1.0 s).
+const PULL_REACH: f64 = 2.0;
+
 /// The moment a search must stop (none for a timeout too large to add to now).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Deadline(Option<Instant>);
@@ -545,10 +556,13 @@ impl<'g> Search<'g> {
     }
 
     /// The improvement rounds' move for a longest chain `v`: re-placed through other chains in
-    /// at most `limit` qubits; where it cannot be, its neighbours are (each first takes the
-    /// arm `v` grew towards it), and when `wide`, its neighbours' neighbours too, then `v`
-    /// once more. (3-regular graphs of 100 nodes in chimera(16), 3 seeds: longest chain 9
-    /// with the neighbours alone, 7 with the second ring after [`WIDEN_AFTER`] failures.)
+    /// at most `limit` qubits; where it cannot be and `wide`, its neighbours are pulled
+    /// together ([`Search::pull_together`]); where that fails too (or not `wide`), its
+    /// neighbours are re-placed (each first takes the arm `v` grew towards it), and when
+    /// `wide`, its neighbours' neighbours too, then `v` once more. (3-regular graphs of 100
+    /// nodes in chimera(16), 3 seeds: longest chain 9 with the neighbours alone, 7 with the
+    /// second ring after [`WIDEN_AFTER`] failures; over seeds 0-8, median 8 without pulling
+    /// the neighbours together and 6 with it.)
     fn make_shorter(
         &mut self,
         v: usize,
@@ -562,6 +576,9 @@ impl<'g> Search<'g> {
         }
         let mut around = neighbours[v].clone();
         around.shuffle(rng);
+        if wide && self.pull_together(v, &around, neighbours, limit, rng) {
+            return;
+        }
         for u in around {
             self.reroute_through(u, neighbours, limit, rng);
         }
@@ -612,6 +629,55 @@ impl<'g> Search<'g> {
         }
     }
 
+    /// For a longest chain `v` that cannot be shorter because its neighbours' chains lie far
+    /// apart: `v`'s chain is lifted, each neighbour in `around` (in that order) re-placed with
+    /// sharing at [`SHARING_PRICE`] near its own other neighbours *and* near `v`'s other
+    /// neighbours (their searches count in the root's cost, the chain joins only its own
+    /// neighbours; at most `limit` qubits, else it keeps its chain), then `v` re-placed in at
+    /// most `limit` qubits. Where `v` cannot be, every chain is put back. Re-placing the
+    /// neighbours near their own neighbours alone leaves them where they were, as far apart.
+    fn pull_together(
+        &mut self,
+        v: usize,
+        around: &[usize],
+        neighbours: &[Vec<usize>],
+        limit: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> bool {
+        let saved = self.save(v, around);
+        self.set_chain(v, Vec::new());
+        self.set_pricing(Pricing::Flat(SHARING_PRICE));
+        let reach = SHARING_PRICE * PULL_REACH * limit as f64;
+        for &u in around {
+            // `v` has no chain now: its own neighbours are the others of `u`.
+            let own = self.placed(&neighbours[u]);
+            let mut targets = own.clone();
+            targets.extend(
+                self.placed(around)
+                    .into_iter()
+                    .filter(|w| *w != u && !own.contains(w)),
+            );
+            if own.is_empty() {
+                continue;
+            }
+            let old = self.chains[u].clone();
+            self.set_chain(u, Vec::new());
+            let (chain, cost) = self.steiner_chain_joining(&targets, own.len(), rng, reach);
+            let chain = if cost.is_finite() && chain.len() <= limit {
+                chain
+            } else {
+                old
+            };
+            self.set_chain(u, chain);
+        }
+        self.set_pricing(Pricing::Rising);
+        if self.reroute_through(v, neighbours, limit, rng) {
+            return true;
+        }
+        self.put_back(saved);
+        false
+    }
+
     /// The variables whose chains differ from `before`, and their neighbours.
     fn changed_since(&self, before: &[Vec<usize>], neighbours: &[Vec<usize>]) -> Vec<usize> {
         with_neighbours(neighbours, |v| self.chains[v] != before[v])
@@ -642,9 +708,16 @@ impl<'g> Search<'g> {
     /// its neighbours' chains the qubits they need only to reach it ([`Search::steal`]), is
     /// lifted and re-placed through free qubits only, and the chains of it and its neighbours
     /// are kept as they now are if their lengths, longest first, compare no greater than
-    /// before (else they are put back). Rounds go on until `patience` rounds pass without the
-    /// embedding's (longest chain, chains that long, qubits used) going down, or the deadline
-    /// passes (the chains are valid between placements).
+    /// before (else they are put back). After the first round, a chain is re-placed only if its
+    /// own chain or a neighbour's moved since its last turn (the others would search much the
+    /// same surroundings again); rounds go on until none is due, or
+    /// `patience` rounds pass without the embedding's (longest chain, chains that long, qubits
+    /// used) going down, or the deadline passes (the chains are valid between placements).
+    /// (Against re-placing every chain every round, with the neighbours pulled together, over
+    /// seeds 0-8 or 0-4: 3-regular 300 -> pegasus(16) 2.9 s to 2.0 s, 300 -> zephyr(12) 2.6 s
+    /// to 1.6 s, Chimera(3,3) -> pegasus(16) 0.75 s to 0.65 s, 100 -> chimera(16) 0.27 s to
+    /// 0.25 s, the same median longest chains; a 20 x 20 grid in chimera(16), seeds 0-2: 7 to
+    /// 8, in about the same time.)
     fn shorten(
         &mut self,
         mut order: Vec<usize>,
@@ -656,13 +729,32 @@ impl<'g> Search<'g> {
         self.set_pricing(Pricing::FreeOnly);
         let mut best = self.chain_lengths();
         let mut stale = 0;
+        let mut due = vec![false; self.chains.len()];
+        for &v in &order {
+            due[v] = true;
+        }
         'rounds: while stale < patience {
             order.shuffle(rng);
+            let mut moved = false;
             for &v in &order {
                 if deadline.passed() {
                     break 'rounds;
                 }
+                if !std::mem::take(&mut due[v]) {
+                    continue;
+                }
+                let before = self.save(v, &neighbours[v]);
                 self.reroute(v, &neighbours[v], neighbours, rng);
+                for (u, chain) in &before {
+                    if self.chains[*u] != *chain {
+                        moved = true;
+                        due[*u] = true;
+                        neighbours[*u].iter().for_each(|&w| due[w] = true);
+                    }
+                }
+            }
+            if !moved {
+                break;
             }
             let score = self.chain_lengths();
             if score < best {
@@ -929,13 +1021,25 @@ impl<'g> Search<'g> {
         rng: &mut Xoshiro256PlusPlus,
         limit: f64,
     ) -> (Vec<usize>, f64) {
+        self.steiner_chain_joining(placed, placed.len(), rng, limit)
+    }
+
+    /// [`Search::steiner_chain`] whose root is chosen by its cost to every chain of `placed`
+    /// and whose chain joins only the first `joined` of them (the rest pull it towards them).
+    fn steiner_chain_joining(
+        &mut self,
+        placed: &[usize],
+        joined: usize,
+        rng: &mut Xoshiro256PlusPlus,
+        limit: f64,
+    ) -> (Vec<usize>, f64) {
         debug_assert!((0..self.usage.len()).all(|g| self.weights[g] == self.price(g)));
         let mut trees = std::mem::take(&mut self.trees);
         let t = self.usage.len();
         if trees.len() < placed.len() {
             trees.resize_with(placed.len(), || Tree::new(t));
         }
-        let found = self.steiner_chain_in(&mut trees[..placed.len()], placed, rng, limit);
+        let found = self.steiner_chain_in(&mut trees[..placed.len()], (placed, joined), rng, limit);
         self.trees = trees;
         found
     }
@@ -944,7 +1048,7 @@ impl<'g> Search<'g> {
     fn steiner_chain_in(
         &self,
         trees: &mut [Tree],
-        placed: &[usize],
+        (placed, joined): (&[usize], usize),
         rng: &mut Xoshiro256PlusPlus,
         limit: f64,
     ) -> (Vec<usize>, f64) {
@@ -970,7 +1074,8 @@ impl<'g> Search<'g> {
                     return (Vec::new(), f64::INFINITY);
                 }
                 let root = roots[rng.random_range(0..roots.len())];
-                return (self.chain_from(root, placed, trees, radius), total);
+                let chain = self.chain_from(root, &placed[..joined], &trees[..joined], radius);
+                return (chain, total);
             }
             if radius >= limit {
                 return (Vec::new(), f64::INFINITY);
@@ -1321,6 +1426,38 @@ mod tests {
             search.chain_from(0, &placed, &trees, f64::INFINITY),
             vec![0, 1, 2, 3]
         );
+    }
+
+    #[test]
+    fn a_pulled_chain_is_rooted_towards_the_pull_and_joins_only_its_own_neighbours() {
+        // A's chain is qubit 0, B's qubit 4, on the line 0-1-2-3-4 (5 hangs off 2); free
+        // qubits weigh 1. Joining A alone, the best root is 1 (cost 1). Pulled towards B too,
+        // roots 1, 2 and 3 all cost 3 (1 + 3, 2 + 2, 3 + 1, less the root's own weight once),
+        // and the chain is the root's path to A only: never B's qubit or the branch.
+        let graph = line_with_branch();
+        let mut search = Search::new(&graph, 3, true);
+        search.set_chain(0, vec![0]);
+        search.set_chain(1, vec![4]);
+        search.set_pricing(Pricing::FreeOnly);
+        let mut roots = Vec::new();
+        for seed in 0..20 {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            assert_eq!(
+                search.steiner_chain(&[0], &mut rng, f64::INFINITY),
+                (vec![1], 1.0)
+            );
+            let (chain, cost) = search.steiner_chain_joining(&[0, 1], 1, &mut rng, f64::INFINITY);
+            assert_eq!(cost, 3.0, "seed {seed}");
+            assert!(
+                [vec![1], vec![1, 2], vec![1, 2, 3]].contains(&chain),
+                "seed {seed}: {chain:?}"
+            );
+            roots.push(chain.len());
+        }
+        // The tie between the three roots goes every way over 20 seeds.
+        for length in 1..=3 {
+            assert!(roots.contains(&length), "{roots:?}");
+        }
     }
 
     /// A 6 x 6 grid of qubits, 4-connected.
