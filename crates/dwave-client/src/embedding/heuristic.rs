@@ -419,6 +419,7 @@ impl<'g> Search<'g> {
             usage: vec![0; graph.qubits.len()],
             history: vec![0.0; graph.qubits.len()],
             pricing: Pricing::Rising,
+            // No chains and no history yet: every qubit costs `alpha^0 = 1`.
             weights: vec![1.0; graph.qubits.len()],
             trees: Vec::new(),
             rank: (0..graph.qubits.len() as u32).collect(),
@@ -651,15 +652,15 @@ impl<'g> Search<'g> {
         for &u in around {
             // `v` has no chain now: its own neighbours are the others of `u`.
             let own = self.placed(&neighbours[u]);
+            if own.is_empty() {
+                continue;
+            }
             let mut targets = own.clone();
             targets.extend(
                 self.placed(around)
                     .into_iter()
                     .filter(|w| *w != u && !own.contains(w)),
             );
-            if own.is_empty() {
-                continue;
-            }
             let old = self.chains[u].clone();
             self.set_chain(u, Vec::new());
             let (chain, cost) = self.steiner_chain_joining(&targets, own.len(), rng, reach);
@@ -743,14 +744,10 @@ impl<'g> Search<'g> {
                 if !std::mem::take(&mut due[v]) {
                     continue;
                 }
-                let before = self.save(v, &neighbours[v]);
-                self.reroute(v, &neighbours[v], neighbours, rng);
-                for (u, chain) in &before {
-                    if self.chains[*u] != *chain {
-                        moved = true;
-                        due[*u] = true;
-                        neighbours[*u].iter().for_each(|&w| due[w] = true);
-                    }
+                for u in self.reroute(v, &neighbours[v], neighbours, rng) {
+                    moved = true;
+                    due[u] = true;
+                    neighbours[u].iter().for_each(|&w| due[w] = true);
                 }
             }
             if !moved {
@@ -774,17 +771,18 @@ impl<'g> Search<'g> {
         (longest, at_longest, self.chains.iter().map(Vec::len).sum())
     }
 
-    /// One move of the chain-length phase for `v` (see [`Search::shorten`]).
+    /// One move of the chain-length phase for `v` (see [`Search::shorten`]): the variables
+    /// (`v` and its neighbours) whose chains it changed.
     fn reroute(
         &mut self,
         v: usize,
         adjacent: &[usize],
         neighbours: &[Vec<usize>],
         rng: &mut Xoshiro256PlusPlus,
-    ) {
+    ) -> Vec<usize> {
         let placed = self.placed(adjacent);
         if placed.is_empty() {
-            return;
+            return Vec::new();
         }
         let saved = self.save(v, &placed);
         let lengths = |search: &Self| {
@@ -809,7 +807,13 @@ impl<'g> Search<'g> {
         self.set_chain(v, chain);
         if lengths(self) > before {
             self.put_back(saved);
+            return Vec::new();
         }
+        saved
+            .into_iter()
+            .filter(|(u, chain)| self.chains[*u] != *chain)
+            .map(|(u, _)| u)
+            .collect()
     }
 
     /// Moves into `v`'s chain the qubits of neighbour `u`'s chain that `u` needs only to reach
