@@ -643,7 +643,8 @@ fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m25
     // SAFETY: the callers are compiled with AVX2 and FMA (all of this module's are).
     unsafe {
         let x = _mm256_mul_pd(beta, delta);
-        let uphill = _mm256_cmp_pd::<_CMP_GT_OQ>(delta, _mm256_setzero_pd());
+        // Not uphill: `dE <= 0`, or NaN (which only a flat or downhill move can give).
+        let flat_or_downhill = _mm256_cmp_pd::<_CMP_NGT_UQ>(delta, _mm256_setzero_pd());
         // `clamped_probability`: the approximation at `min(x, 37.5)`, 0 from 745 on (and for
         // NaN, which only a flat or downhill move can give).
         let p = exp_neg(_mm256_min_pd(x, _mm256_set1_pd(37.5)));
@@ -656,11 +657,9 @@ fn decide_lanes(delta: __m256d, beta: __m256d, bits: __m256i) -> (__m256d, __m25
         );
         let below = _mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_mul_pd(p, _mm256_set1_pd(1.0 - BAND)));
         let within = _mm256_cmp_pd::<_CMP_LT_OQ>(u, _mm256_mul_pd(p, _mm256_set1_pd(1.0 + BAND)));
-        let accept = _mm256_or_pd(
-            _mm256_andnot_pd(uphill, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
-            below,
-        );
-        let unsure = _mm256_and_pd(uphill, _mm256_andnot_pd(below, within));
+        let accept = _mm256_or_pd(flat_or_downhill, below);
+        // Uphill, not below and within: `within` and not accepted.
+        let unsure = _mm256_andnot_pd(accept, within);
         (accept, unsure)
     }
 }
@@ -733,12 +732,14 @@ fn exp_neg(x: __m256d) -> __m256d {
     let p23 = _mm256_fmadd_pd(z, splat(1.0 / 6.0), splat(0.5));
     let q0 = _mm256_fmadd_pd(p23, z2, p01);
     let poly = _mm256_fmadd_pd(_mm256_mul_pd(z2, z2), splat(1.0 / 24.0), q0);
-    // 2^-k in the exponent bits: k, an integer in 0..=55, sits in the low bits of `shifted`.
-    let octaves = _mm256_and_si256(_mm256_castpd_si256(shifted), _mm256_set1_epi64x(0xff));
-    let scale = _mm256_sub_epi64(
-        _mm256_set1_epi64x(0x3ff0_0000_0000_0000),
-        _mm256_slli_epi64::<52>(octaves),
+    // 2^-k in the exponent bits: k, an integer in 0..=55, is `shifted`'s bits less those of
+    // `rounding`, so the exponent field `1023 - k` is `rounding's bits + 1023 - shifted's
+    // bits` (mod 2^12: the shift drops the rest).
+    let exponent = _mm256_sub_epi64(
+        _mm256_set1_epi64x(6_755_399_441_055_744f64.to_bits().wrapping_add(1023) as i64),
+        _mm256_castpd_si256(shifted),
     );
+    let scale = _mm256_slli_epi64::<52>(exponent);
     _mm256_mul_pd(_mm256_castsi256_pd(scale), poly)
 }
 
