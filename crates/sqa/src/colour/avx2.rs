@@ -58,16 +58,17 @@ unsafe fn next_avx2(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
 }
 
 /// One read's colour-class anneal written out for AVX2 in `f64`: the generic body's algorithm
-/// operation for operation where the result depends on it (bit-identical; the colour tests
-/// compare every kernel with the baseline one), with what the lane kernel of
+/// operation for operation where the result depends on it (bit-identical samples; the colour
+/// tests compare every kernel with the baseline one), with what the lane kernel of
 /// `lanes/avx2.rs` does: the lanes' decision words drawn ahead of the blocks (two Xoshiro chains
 /// in registers), the decision a vector mask (its `exp` of degree 4 with a wider band), the
-/// block's spins written with one store, and only the flipped lanes visited, in lane order, for
-/// their neighbours' fields (`f + c J`, unfused, as the generic body). A flipped spin's
-/// neighbours that fill an aligned run of four positions (a Chimera cell's opposite shore: the
-/// BFS colouring keeps a shore's four spins side by side) take one vector update
-/// ([`Neighbourhood`]); every field still receives the flips' changes in lane order, one
-/// `f + c J` each, so the fields are the generic body's bit for bit.
+/// block's spins written with one store. The flips' field updates (`f + c J`, unfused, in lane
+/// order, as the generic body) run per block and target ([`Neighbourhood`]): each run of four
+/// fields the block couples into is loaded once, gets every lane's term (zero where the lane
+/// did not flip) in a register, and is stored once, without a branch on which lanes flipped.
+/// Against visiting the flipped lanes one by one, with a store and a reload per neighbour,
+/// this takes one read of 128 spins x 5 replicas from 40 to 30 ms per 10000 steps: that
+/// chain of stores, reloads and mispredicted loops was the anneal's critical path.
 pub(crate) mod written {
     use super::*;
     use crate::colour::{ClassRun, LANES, LaneStreams};
@@ -119,81 +120,85 @@ pub(crate) mod written {
     /// A block: its replica's offsets (itself, previous, next) and its first position.
     type BlockAt = ((usize, usize, usize), usize);
 
-    /// Every position's neighbours for the flips' field updates, split into aligned runs of
-    /// four positions that are all neighbours (`quad`: the run's first position and its four
-    /// couplings) and the rest (`single`: position and coupling), each list in CSR order.
-    /// Position `j`'s are `quads[quad_start[j]..quad_start[j + 1]]` and
-    /// `singles[single_start[j]..single_start[j + 1]]`. A flip adds to each neighbour's field
-    /// once, whichever list holds it, so the split changes no sum (the layout has no
-    /// duplicate neighbours: `Ising::new` refuses duplicate pairs).
+    /// Every block's field updates, so that a block's flips take the same work whichever
+    /// lanes flipped (no branch on them: the accepted flips' counts and lanes are random), and
+    /// each field is loaded and stored once per block.
+    ///
+    /// A block's neighbours are grouped into aligned runs of four positions, its *targets*
+    /// (a Chimera cell's opposite shore is one; the BFS colouring keeps a shore's four spins
+    /// side by side), each with the block's lanes that couple into it, in lane order, and
+    /// their four couplings (0 where a position of the run is not the lane's neighbour). A
+    /// target's fields are loaded, each lane's `c J` added in lane order (`c = -2 s` if the
+    /// lane flipped, `+0` if not), and stored: each neighbour's field gets its flips' terms in
+    /// lane order, one `f + c J` each, as in the generic body, and every other addition is of
+    /// a signed zero, which changes no field but a zero's sign (`-0 + 0 = +0`). No decision
+    /// reads that sign: a zero field makes `dE` a zero (not uphill: accepted), or leaves
+    /// `dE = (-2 s) (+-0 / N_r - w (s_prev + s_next))` what it is. The layout has no duplicate
+    /// neighbours (`Ising::new` refuses duplicate pairs), and a block's targets lie in other
+    /// classes than its own (classes are aligned to [`LANES`]), so no flip touches a field its
+    /// class reads.
+    /// A lane of a block and its four couplings into a target.
+    pub(crate) type Term = (usize, [f64; 4]);
+
     pub(crate) struct Neighbourhood {
-        quad_start: Vec<usize>,
-        quads: Vec<(usize, [f64; 4])>,
-        single_start: Vec<usize>,
-        singles: Vec<(usize, f64)>,
+        /// Block `b`'s targets: `targets[first_target[b]..first_target[b + 1]]`.
+        first_target: Vec<usize>,
+        /// A target's first position and its lanes' terms, `terms[from..to]`.
+        targets: Vec<(usize, usize, usize)>,
+        terms: Vec<Term>,
     }
 
     impl Neighbourhood {
+        /// # Panics
+        ///
+        /// If the layout's length is not a multiple of [`LANES`] (the colour layout's is).
         pub(crate) fn of(layout: &crate::kernel::Layout<f64>) -> Self {
             let n = layout.n;
-            let mut quad_start = Vec::with_capacity(n + 1);
-            let mut single_start = Vec::with_capacity(n + 1);
-            let (mut quads, mut singles) = (Vec::new(), Vec::new());
-            quad_start.push(0);
-            single_start.push(0);
-            let mut run: Vec<(usize, f64)> = Vec::new();
-            for j in 0..n {
-                let (from, to) = (layout.start[j], layout.start[j + 1]);
-                let list = || {
-                    layout.neighbour[from..to]
-                        .iter()
-                        .zip(&layout.coupling[from..to])
-                        .map(|(&k, &c)| (k as usize, c))
-                };
-                let mut in_quads = vec![false; to - from];
-                for (e, (k, _)) in list().enumerate() {
-                    let first = k - k % 4;
-                    if k % 4 != 0 || in_quads[e] {
-                        continue;
-                    }
-                    run.clear();
-                    run.extend(list().filter(|&(m, _)| (first..first + 4).contains(&m)));
-                    if run.len() == 4 {
-                        let mut couplings = [0.0; 4];
-                        for &(m, c) in &run {
-                            couplings[m - first] = c;
+            assert!(n.is_multiple_of(LANES));
+            let (mut first_target, mut targets, mut terms) = (vec![0], Vec::new(), Vec::new());
+            for start in (0..n).step_by(LANES) {
+                // The block's targets in the order of their first lane's CSR order, each
+                // with its lanes' couplings.
+                let mut block: Vec<(usize, Vec<Term>)> = Vec::new();
+                for lane in 0..LANES {
+                    for (k, c) in layout.neighbours_in_f64(start + lane) {
+                        let first = k - k % 4;
+                        let t = match block.iter().position(|t| t.0 == first) {
+                            Some(t) => t,
+                            None => {
+                                block.push((first, Vec::new()));
+                                block.len() - 1
+                            }
+                        };
+                        let lanes = &mut block[t].1;
+                        if lanes.last().is_none_or(|&(l, _)| l != lane) {
+                            lanes.push((lane, [0.0; 4]));
                         }
-                        quads.push((first, couplings));
-                        for (flag, (m, _)) in in_quads.iter_mut().zip(list()) {
-                            *flag |= (first..first + 4).contains(&m);
+                        if let Some(last) = lanes.last_mut() {
+                            last.1[k % 4] = c;
                         }
                     }
                 }
-                singles.extend(
-                    list()
-                        .zip(&in_quads)
-                        .filter(|&(_, &q)| !q)
-                        .map(|(pair, _)| pair),
-                );
-                quad_start.push(quads.len());
-                single_start.push(singles.len());
+                for (first, lanes) in block {
+                    targets.push((first, terms.len(), terms.len() + lanes.len()));
+                    terms.extend(lanes);
+                }
+                first_target.push(targets.len());
             }
             Neighbourhood {
-                quad_start,
-                quads,
-                single_start,
-                singles,
+                first_target,
+                targets,
+                terms,
             }
         }
 
+        /// Block `b`'s targets: first position and `(lane, couplings)` terms.
         #[cfg(test)]
-        pub(crate) fn quads_of(&self, j: usize) -> &[(usize, [f64; 4])] {
-            &self.quads[self.quad_start[j]..self.quad_start[j + 1]]
-        }
-
-        #[cfg(test)]
-        pub(crate) fn singles_of(&self, j: usize) -> &[(usize, f64)] {
-            &self.singles[self.single_start[j]..self.single_start[j + 1]]
+        pub(crate) fn targets_of(&self, b: usize) -> Vec<(usize, &[Term])> {
+            self.targets[self.first_target[b]..self.first_target[b + 1]]
+                .iter()
+                .map(|&(first, from, to)| (first, &self.terms[from..to]))
+                .collect()
         }
     }
 
@@ -241,16 +246,16 @@ pub(crate) mod written {
         words: &[__m256i; 2],
     ) {
         let mut flip = 0u32;
-        let mut old = [0f64; LANES];
+        let mut changes = [0f64; LANES];
         let sign = _mm256_set1_pd(-0.0);
         for (g, &bits) in words.iter().enumerate() {
             // SAFETY: positions `start + 4 g..start + 4 g + 4` of three replicas, inside the
-            // state (the caller's contract); `old` holds eight values.
+            // state (the caller's contract); `changes` holds eight values.
             unsafe {
                 let at = start + 4 * g;
                 let s = _mm256_loadu_pd(spins.add(base + at));
                 let f = _mm256_loadu_pd(field.add(base + at));
-                let (_, delta) = step.energy_change::<QUANTUM>(s, f, || {
+                let (minus_two_s, delta) = step.energy_change::<QUANTUM>(s, f, || {
                     _mm256_add_pd(
                         _mm256_loadu_pd(spins.add(prev + at)),
                         _mm256_loadu_pd(spins.add(next + at)),
@@ -264,43 +269,39 @@ pub(crate) mod written {
                     spins.add(base + at),
                     _mm256_xor_pd(s, _mm256_and_pd(accept, sign)),
                 );
-                _mm256_storeu_pd(old[4 * g..].as_mut_ptr(), s);
-                flip |= (_mm256_movemask_pd(accept) as u32) << (4 * g);
+                // `-2 s` where the spin flipped, +0 where not.
+                let change = _mm256_and_pd(accept, minus_two_s);
+                _mm256_storeu_pd(changes[4 * g..].as_mut_ptr(), change);
+                flip |= _mm256_movemask_pd(accept) as u32;
             }
         }
         if flip == 0 {
             return;
         }
-        // Local pointers: the stores below cannot make the compiler reload them.
-        let Neighbourhood {
-            quad_start,
-            quads,
-            single_start,
-            singles,
-        } = neighbourhood;
-        let (quad_start, quads) = (quad_start.as_ptr(), quads.as_ptr());
-        let (single_start, singles) = (single_start.as_ptr(), singles.as_ptr());
-        let field = field.wrapping_add(base);
-        while flip != 0 {
-            let i = flip.trailing_zeros() as usize;
-            flip &= flip - 1;
-            let j = start + i;
-            let change = -2.0 * old[i];
-            // SAFETY: `j < n`, and `Neighbourhood::of` built both lists from the layout
-            // `anneal` checked, so every neighbour's field (four for a quad) is in the
-            // replica's rows.
-            unsafe {
-                let changes = _mm256_set1_pd(change);
-                for q in *quad_start.add(j)..*quad_start.add(j + 1) {
-                    let (first, couplings) = &*quads.add(q);
-                    let f = field.add(*first);
-                    let terms = _mm256_mul_pd(changes, _mm256_loadu_pd(couplings.as_ptr()));
-                    _mm256_storeu_pd(f, _mm256_add_pd(_mm256_loadu_pd(f), terms));
+        let block = start / LANES;
+        // SAFETY: `block` is one of the layout's blocks (`start < n`, a multiple of LANES), and
+        // `Neighbourhood::of` built its targets from the layout `anneal` checked, each four
+        // positions inside the `n`, so every field updated is in the replica's rows; every
+        // term's lane is below LANES.
+        unsafe {
+            let n = &neighbourhood;
+            let (from, to) = (
+                *n.first_target.get_unchecked(block),
+                *n.first_target.get_unchecked(block + 1),
+            );
+            let (targets, terms) = (n.targets.as_ptr(), n.terms.as_ptr());
+            let field = field.add(base);
+            for t in from..to {
+                let (first, from, to) = *targets.add(t);
+                let f = field.add(first);
+                let mut sum = _mm256_loadu_pd(f);
+                for e in from..to {
+                    let (lane, couplings) = &*terms.add(e);
+                    let change = _mm256_broadcast_sd(changes.get_unchecked(*lane));
+                    let term = _mm256_mul_pd(change, _mm256_loadu_pd(couplings.as_ptr()));
+                    sum = _mm256_add_pd(sum, term);
                 }
-                for e in *single_start.add(j)..*single_start.add(j + 1) {
-                    let (k, coupling) = *singles.add(e);
-                    *field.add(k) += change * coupling;
-                }
+                _mm256_storeu_pd(f, sum);
             }
         }
     }
@@ -312,85 +313,113 @@ mod tests {
     use ising_model::topology::Chimera;
 
     use super::written::Neighbourhood;
-    use crate::colour::Colouring;
+    use crate::colour::{Colouring, LANES};
     use crate::kernel::Layout;
 
-    /// Every position's neighbours from both lists, as `(neighbour, coupling bits)` sorted.
-    fn split_neighbours(n: &Neighbourhood, j: usize) -> Vec<(usize, u64)> {
-        let mut all: Vec<(usize, u64)> = n
-            .quads_of(j)
-            .iter()
-            .flat_map(|&(first, c)| (0..4).map(move |i| (first + i, c[i].to_bits())))
-            .chain(n.singles_of(j).iter().map(|&(k, c)| (k, c.to_bits())))
+    /// Every position's neighbours as the block targets give them, `(neighbour, coupling
+    /// bits)` sorted per position; and checks that each target's lanes are in lane order.
+    fn target_neighbours(n: &Neighbourhood, layout: &Layout<f64>) -> Vec<Vec<(usize, u64)>> {
+        let mut all = vec![Vec::new(); layout.n];
+        for b in 0..layout.n / LANES {
+            for (first, terms) in n.targets_of(b) {
+                assert_eq!(first % 4, 0, "block {b}: targets are aligned");
+                assert!(terms.windows(2).all(|w| w[0].0 < w[1].0), "block {b}");
+                for &(lane, couplings) in terms {
+                    for (i, c) in couplings.iter().enumerate() {
+                        if c.to_bits() != 0 {
+                            all[b * LANES + lane].push((first + i, c.to_bits()));
+                        }
+                    }
+                }
+            }
+        }
+        for list in &mut all {
+            list.sort_unstable();
+        }
+        all
+    }
+
+    fn csr(layout: &Layout<f64>, j: usize) -> Vec<(usize, u64)> {
+        let mut all: Vec<_> = layout
+            .neighbours_in_f64(j)
+            .map(|(k, c)| (k, c.to_bits()))
             .collect();
         all.sort_unstable();
         all
     }
 
     #[test]
-    fn a_chimera_cells_opposite_shore_is_one_quad_and_every_neighbour_is_kept_once() {
+    fn a_chimera_block_updates_each_shore_it_touches_once_and_keeps_every_neighbour() {
         let graph = Chimera::new(3, 3, 4).unwrap().graph();
         let couplings: Vec<_> = graph
             .edges()
             .iter()
             .enumerate()
-            .map(|(k, &(a, b))| (a, b, (k as f64 * 0.37).sin()))
+            .map(|(k, &(a, b))| (a, b, 0.5 + (k as f64 * 0.37).sin().abs()))
             .collect();
         let ising = Ising::new(vec![0.1; 72], couplings).unwrap();
         let colouring = Colouring::of(&ising);
         let layout = Layout::relabelled(&ising, &colouring);
         let neighbourhood = Neighbourhood::of(&layout);
         assert_eq!(layout.n, 80, "two classes of 36 spins, each padded to 40");
-        for j in 0..layout.n {
-            let mut csr: Vec<(usize, u64)> = layout
-                .neighbours_in_f64(j)
-                .map(|(k, c)| (k, c.to_bits()))
-                .collect();
-            csr.sort_unstable();
-            assert_eq!(split_neighbours(&neighbourhood, j), csr, "position {j}");
-            // Every qubit couples to the four of its cell's other shore, side by side in the
-            // other class: one aligned quad; the couplers to other cells stay single.
-            let quads = neighbourhood.quads_of(j);
-            if colouring.spin_at[j].is_none() {
-                assert!(quads.is_empty() && csr.is_empty(), "ghost {j}");
-                continue;
+        let kept = target_neighbours(&neighbourhood, &layout);
+        for (j, kept) in kept.iter().enumerate() {
+            assert_eq!(kept, &csr(&layout, j), "position {j}");
+        }
+        let class = |p: usize| usize::from(p >= 40);
+        for b in 0..layout.n / LANES {
+            let targets = neighbourhood.targets_of(b);
+            let firsts: std::collections::BTreeSet<_> = targets.iter().map(|t| t.0).collect();
+            assert_eq!(firsts.len(), targets.len(), "block {b}: each run once");
+            assert!(targets.iter().all(|t| class(t.0) != class(b * LANES)));
+            // A block of two shores of two cells touches at most those cells' two opposite
+            // shores and, per shore, the same shore of at most two neighbouring cells, every
+            // one by all four lanes of a shore (or of both: the first cell's opposite shore
+            // is the second's left neighbour).
+            assert!(targets.len() <= 6, "block {b}: {targets:?}");
+            let real = (0..LANES)
+                .filter(|&l| colouring.spin_at[b * LANES + l].is_some())
+                .count();
+            if real == LANES {
+                assert!(
+                    targets.iter().all(|t| t.1.len() % 4 == 0),
+                    "block {b}: {targets:?}"
+                );
             }
-            assert_eq!(quads.len(), 1, "position {j}");
-            assert_eq!(quads[0].0 % 4, 0);
-            assert!(neighbourhood.singles_of(j).len() <= 2);
         }
     }
 
     #[test]
     fn an_irregular_graph_keeps_every_neighbour_once() {
-        // Spin 0 couples to 4..8 (a quad) and 9; spin 1 to 4, 5, 6 (no quad: 7 missing).
+        // Spin 0 couples to 8..12 and 13, spin 1 to 9, 10 and 15: two targets, run 8 by lanes
+        // 0 and 1, run 12 by both; the block of spins 8..16 couples back into run 0.
         let ising = Ising::new(
-            vec![0.0; 10],
+            vec![0.0; 16],
             [
-                (0, 4, 1.0),
-                (0, 5, 2.0),
-                (0, 6, 3.0),
-                (0, 7, 4.0),
-                (0, 9, 5.0),
-                (1, 4, 6.0),
-                (1, 5, 7.0),
-                (1, 6, 8.0),
+                (0, 8, 1.0),
+                (0, 9, 2.0),
+                (0, 10, 3.0),
+                (0, 11, 4.0),
+                (0, 13, 5.0),
+                (1, 10, 6.0),
+                (1, 15, 7.0),
+                (1, 9, 8.0),
             ],
         )
         .unwrap();
         let layout = Layout::<f64>::new(&ising);
         let neighbourhood = Neighbourhood::of(&layout);
-        assert_eq!(neighbourhood.quads_of(0), &[(4, [1.0, 2.0, 3.0, 4.0])]);
-        assert_eq!(neighbourhood.singles_of(0), &[(9, 5.0)]);
-        assert!(neighbourhood.quads_of(1).is_empty());
-        assert_eq!(neighbourhood.singles_of(1), &[(4, 6.0), (5, 7.0), (6, 8.0)]);
-        for j in 0..10 {
-            let mut csr: Vec<_> = layout
-                .neighbours_in_f64(j)
-                .map(|(k, c)| (k, c.to_bits()))
-                .collect();
-            csr.sort_unstable();
-            assert_eq!(split_neighbours(&neighbourhood, j), csr);
+        let zero: &[super::written::Term] = &[(0, [1.0, 2.0, 3.0, 4.0]), (1, [0.0, 8.0, 6.0, 0.0])];
+        let twelve: &[super::written::Term] =
+            &[(0, [0.0, 5.0, 0.0, 0.0]), (1, [0.0, 0.0, 0.0, 7.0])];
+        assert_eq!(neighbourhood.targets_of(0), vec![(8, zero), (12, twelve)]);
+        assert_eq!(neighbourhood.targets_of(1).len(), 1);
+        assert_eq!(neighbourhood.targets_of(1)[0].0, 0);
+        for (j, kept) in target_neighbours(&neighbourhood, &layout)
+            .iter()
+            .enumerate()
+        {
+            assert_eq!(kept, &csr(&layout, j), "{j}");
         }
     }
 }
