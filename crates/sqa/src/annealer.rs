@@ -167,9 +167,11 @@ impl Annealer {
         let stack_len = replicas * n;
         let mut generators = Vec::with_capacity(reads);
         let mut stream = Xoshiro256PlusPlus::seed_from_u64(seed);
-        for _ in 0..reads {
+        for read in 0..reads {
             generators.push(stream.clone());
-            stream.jump();
+            if read + 1 < reads {
+                stream.jump();
+            }
         }
         let mut spins = vec![0i8; reads * stack_len];
         let schedule = (

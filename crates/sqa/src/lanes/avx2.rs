@@ -578,8 +578,17 @@ impl Xoshiro4 {
     #[inline]
     #[target_feature(enable = "avx2")]
     fn load<const L: usize>(words: &[[u64; L]; 4], g: usize) -> Self {
-        // SAFETY: four words at `4 g < L` (the callers' groups).
-        Xoshiro4(words.map(|w| unsafe { _mm256_loadu_si256(w[4 * g..4 * g + 4].as_ptr().cast()) }))
+        // By reference: `words.map` would copy all `4 L` words first (a `memcpy` per load).
+        let word = |w: &[u64; L]| {
+            // SAFETY: four words at `4 g < L` (the callers' groups).
+            unsafe { _mm256_loadu_si256(w[4 * g..4 * g + 4].as_ptr().cast()) }
+        };
+        Xoshiro4([
+            word(&words[0]),
+            word(&words[1]),
+            word(&words[2]),
+            word(&words[3]),
+        ])
     }
 
     #[inline]
