@@ -120,6 +120,9 @@ pub(crate) mod written {
     /// A block: its replica's offsets (itself, previous, next) and its first position.
     type BlockAt = ((usize, usize, usize), usize);
 
+    /// A lane of a block and its four couplings into a target.
+    pub(crate) type Term = (usize, [f64; 4]);
+
     /// Every block's field updates, so that a block's flips take the same work whichever
     /// lanes flipped (no branch on them: the accepted flips' counts and lanes are random), and
     /// each field is loaded and stored once per block.
@@ -137,9 +140,6 @@ pub(crate) mod written {
     /// neighbours (`Ising::new` refuses duplicate pairs), and a block's targets lie in other
     /// classes than its own (classes are aligned to [`LANES`]), so no flip touches a field its
     /// class reads.
-    /// A lane of a block and its four couplings into a target.
-    pub(crate) type Term = (usize, [f64; 4]);
-
     pub(crate) struct Neighbourhood {
         /// Block `b`'s targets: `targets[first_target[b]..first_target[b + 1]]`.
         first_target: Vec<usize>,
@@ -284,18 +284,18 @@ pub(crate) mod written {
         // positions inside the `n`, so every field updated is in the replica's rows; every
         // term's lane is below LANES.
         unsafe {
-            let n = &neighbourhood;
-            let (from, to) = (
-                *n.first_target.get_unchecked(block),
-                *n.first_target.get_unchecked(block + 1),
+            let block_targets = (
+                *neighbourhood.first_target.get_unchecked(block),
+                *neighbourhood.first_target.get_unchecked(block + 1),
             );
-            let (targets, terms) = (n.targets.as_ptr(), n.terms.as_ptr());
+            let targets = neighbourhood.targets.as_ptr();
+            let terms = neighbourhood.terms.as_ptr();
             let field = field.add(base);
-            for t in from..to {
-                let (first, from, to) = *targets.add(t);
+            for t in block_targets.0..block_targets.1 {
+                let (first, first_term, end) = *targets.add(t);
                 let f = field.add(first);
                 let mut sum = _mm256_loadu_pd(f);
-                for e in from..to {
+                for e in first_term..end {
                     let (lane, couplings) = &*terms.add(e);
                     let change = _mm256_broadcast_sd(changes.get_unchecked(*lane));
                     let term = _mm256_mul_pd(change, _mm256_loadu_pd(couplings.as_ptr()));
