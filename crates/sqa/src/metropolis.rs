@@ -23,7 +23,7 @@ pub(crate) fn uniform(bits: u64) -> f64 {
 }
 
 /// `1.5 * 2^52`: adding it rounds a small double to an integer held in the low mantissa bits.
-const ROUNDING: f64 = 6_755_399_441_055_744.0;
+pub(crate) const ROUNDING: f64 = 6_755_399_441_055_744.0;
 
 /// `exp(-x)` for `0 <= x <= 37.5`, relative error below `3e-10`, without branches or calls.
 /// `FMA = true` only in code compiled with the `fma` target feature.

@@ -231,11 +231,12 @@ pub(crate) mod written {
         }
     }
 
-    /// The eight spins of one block attempted at once, then the flipped ones' neighbours.
+    /// The eight spins of one block attempted at once, then, if any flipped, the fields of
+    /// every target of the block ([`Neighbourhood`]).
     ///
     /// # Safety
     ///
-    /// AVX2 and FMA; the block inside the state's rows, the CSR arrays consistent.
+    /// AVX2 and FMA; the block inside the state's rows, `neighbourhood` built from the layout.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn attempt<const QUANTUM: bool>(
@@ -245,7 +246,7 @@ pub(crate) mod written {
         step: &StepLanes,
         words: &[__m256i; 2],
     ) {
-        let mut flip = 0u32;
+        let mut flipped = 0u32;
         let mut changes = [0f64; LANES];
         let sign = _mm256_set1_pd(-0.0);
         for (g, &bits) in words.iter().enumerate() {
@@ -272,10 +273,10 @@ pub(crate) mod written {
                 // `-2 s` where the spin flipped, +0 where not.
                 let change = _mm256_and_pd(accept, minus_two_s);
                 _mm256_storeu_pd(changes[4 * g..].as_mut_ptr(), change);
-                flip |= _mm256_movemask_pd(accept) as u32;
+                flipped |= _mm256_movemask_pd(accept) as u32;
             }
         }
-        if flip == 0 {
+        if flipped == 0 {
             return;
         }
         let block = start / LANES;

@@ -40,6 +40,7 @@ use std::arch::x86_64::*;
 
 use super::Line;
 use crate::kernel::{Layout, ring};
+use crate::metropolis::ROUNDING;
 use crate::params::{Step, SweepOrder};
 
 /// Most groups of four lanes in a block (16 reads).
@@ -731,7 +732,7 @@ fn decide_with_libm<const L: usize>(
 #[target_feature(enable = "avx2,fma")]
 fn exp_neg(x: __m256d) -> __m256d {
     let splat = _mm256_set1_pd;
-    let rounding = splat(6_755_399_441_055_744.0);
+    let rounding = splat(ROUNDING);
     let y = _mm256_mul_pd(x, splat(std::f64::consts::LOG2_E));
     let shifted = _mm256_add_pd(y, rounding);
     let k = _mm256_sub_pd(shifted, rounding);
@@ -745,7 +746,7 @@ fn exp_neg(x: __m256d) -> __m256d {
     // `rounding`, so the exponent field `1023 - k` is `rounding's bits + 1023 - shifted's
     // bits` (mod 2^12: the shift drops the rest).
     let exponent = _mm256_sub_epi64(
-        _mm256_set1_epi64x(6_755_399_441_055_744f64.to_bits().wrapping_add(1023) as i64),
+        _mm256_set1_epi64x(ROUNDING.to_bits().wrapping_add(1023) as i64),
         _mm256_castpd_si256(shifted),
     );
     let scale = _mm256_slli_epi64::<52>(exponent);
