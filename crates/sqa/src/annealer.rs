@@ -443,6 +443,7 @@ impl<R: Real> ColourRun<'_, R> {
             steps: self.schedule.0,
             sweeps_per_step: self.schedule.1,
         };
+        let shared = colour::Shared::default();
         for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs) {
             let mut stream = Stream::continuing(rng);
             match self.initial {
@@ -451,7 +452,13 @@ impl<R: Real> ColourRun<'_, R> {
             }
             self.colouring.load(self.layout, &stack, &mut state);
             let mut lanes = colour::LaneStreams::seeded(&mut stream);
-            colour::anneal(self.kernel, run, &mut state, &mut lanes, observer);
+            colour::anneal(
+                self.kernel,
+                (run, &shared),
+                &mut state,
+                &mut lanes,
+                observer,
+            );
             self.colouring.write(&state, read_out);
         }
     }

@@ -222,13 +222,13 @@ impl LaneDraws for Portable {
 #[allow(unsafe_code)]
 pub(crate) fn anneal<R: Real, O: FlipObserver>(
     kernel: Kernel,
-    run: ClassRun<'_, R>,
+    (run, shared): (ClassRun<'_, R>, &Shared),
     state: &mut Replicas<R>,
     rng: &mut LaneStreams,
     observer: &mut O,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 && !O::WATCHES && written_f64(run, state, rng) {
+    if kernel == Kernel::Avx2 && !O::WATCHES && written_f64(run, shared, state, rng) {
         return;
     }
     match kernel {
@@ -247,6 +247,7 @@ pub(crate) fn anneal<R: Real, O: FlipObserver>(
 #[cfg(target_arch = "x86_64")]
 fn written_f64<R: Real>(
     run: ClassRun<'_, R>,
+    shared: &Shared,
     state: &mut Replicas<R>,
     rng: &mut LaneStreams,
 ) -> bool {
@@ -263,7 +264,7 @@ fn written_f64<R: Real>(
         steps: run.steps,
         sweeps_per_step: run.sweeps_per_step,
     };
-    avx2::written::anneal(run, state, rng);
+    avx2::written::anneal(run, state, rng, &shared.written);
     true
 }
 
@@ -287,6 +288,15 @@ fn anneal_avx512<R: Real, O: FlipObserver>(
     observer: &mut O,
 ) {
     anneal_body::<R, O, avx2::Avx2, true>(run, state, rng, observer);
+}
+
+/// What the reads of one call (one worker's) share beyond [`ClassRun`], made on the first
+/// read that needs it: the hand-written AVX2 kernel's plan (its blocks and their field
+/// updates).
+#[derive(Default)]
+pub(crate) struct Shared {
+    #[cfg(target_arch = "x86_64")]
+    written: std::cell::OnceCell<avx2::written::Plan>,
 }
 
 /// What one read's anneal reads: the padded layout, its classes, the schedule.

@@ -78,41 +78,68 @@ pub(crate) mod written {
     /// Blocks whose words are drawn ahead at a time.
     const CHUNK: usize = 32;
 
-    /// Runs the whole schedule on one read.
+    /// What the reads of one call share: the blocks of a sweep (replica by replica, class by
+    /// class) and their field updates, built, and the layout checked, by the first read.
+    pub(crate) struct Plan {
+        neighbourhood: Neighbourhood,
+        blocks: Vec<BlockAt>,
+    }
+
+    impl Plan {
+        /// # Panics
+        ///
+        /// If the layout's CSR arrays or its classes are inconsistent (the kernel indexes
+        /// without bounds checks through them).
+        fn of(run: ClassRun<'_, f64>, replicas: usize) -> Self {
+            let layout = run.layout;
+            let n = layout.n;
+            layout.assert_consistent();
+            assert!(run.classes.iter().all(|&(from, to)| {
+                from <= to && to <= n && from % LANES == 0 && to % LANES == 0
+            }));
+            let mut blocks = Vec::new();
+            for l in 0..replicas {
+                let rows = ring(l, replicas, n);
+                for &(from, to) in run.classes {
+                    blocks.extend((from..to).step_by(LANES).map(|start| (rows, start)));
+                }
+            }
+            Plan {
+                neighbourhood: Neighbourhood::of(layout),
+                blocks,
+            }
+        }
+    }
+
+    /// Runs the whole schedule on one read, with the call's `plan` (built here on the first
+    /// read).
     ///
     /// # Panics
     ///
     /// If the state or the layout's CSR arrays are inconsistent (they index without bounds
-    /// checks there), or the CPU lacks AVX2 and FMA.
-    pub(crate) fn anneal(run: ClassRun<'_, f64>, state: &mut Replicas<f64>, rng: &mut LaneStreams) {
-        let layout = run.layout;
-        let n = layout.n;
+    /// checks there), or the CPU lacks AVX2 and FMA, or `plan` was built for another layout or
+    /// replica count.
+    pub(crate) fn anneal(
+        run: ClassRun<'_, f64>,
+        state: &mut Replicas<f64>,
+        rng: &mut LaneStreams,
+        plan: &std::cell::OnceCell<Plan>,
+    ) {
+        let n = run.layout.n;
         assert!(crate::lanes::avx2());
         assert!(state.spins.len() == state.replicas * n && state.field.len() == state.spins.len());
-        layout.assert_consistent();
-        assert!(
-            run.classes.iter().all(|&(from, to)| {
-                from <= to && to <= n && from % LANES == 0 && to % LANES == 0
-            })
-        );
         if n == 0 {
             return;
         }
-        let neighbourhood = Neighbourhood::of(layout);
-        // Every block of a sweep: the replica's offsets and the block's first position.
-        let mut blocks = Vec::new();
-        for l in 0..state.replicas {
-            let rows = ring(l, state.replicas, n);
-            for &(from, to) in run.classes {
-                blocks.extend((from..to).step_by(LANES).map(|start| (rows, start)));
-            }
-        }
-        // SAFETY: AVX2 and FMA were found; the state and the CSR arrays were checked.
+        let plan = plan.get_or_init(|| Plan::of(run, state.replicas));
+        assert_eq!(plan.blocks.len(), state.replicas * n / LANES);
+        // SAFETY: AVX2 and FMA were found; the state was checked here, and the layout's CSR
+        // arrays and classes by `Plan::of`.
         unsafe {
             if state.replicas > 1 {
-                sweeps::<true>(run, &neighbourhood, state, rng, &blocks);
+                sweeps::<true>(run, &plan.neighbourhood, state, rng, &plan.blocks);
             } else {
-                sweeps::<false>(run, &neighbourhood, state, rng, &blocks);
+                sweeps::<false>(run, &plan.neighbourhood, state, rng, &plan.blocks);
             }
         }
     }
