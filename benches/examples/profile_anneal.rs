@@ -1,6 +1,7 @@
 //! One anneal of a random Chimera problem, for instruction-level profiling:
 //! `valgrind --tool=callgrind target/release/examples/profile_anneal 16 5 100`
-//! (cells per side, replicas, steps).
+//! (cells per side, replicas, steps). `CALLS=N` repeats the call N times (seeds 1..=N), for the
+//! per-call work around the sweeps.
 
 use benches::{bench_parameters, random_chimera_problem};
 use sqa::Annealer;
@@ -33,7 +34,15 @@ fn main() -> anyhow::Result<()> {
         .and_then(|t| t.parse().ok())
         .unwrap_or(1);
     let annealer = Annealer::new(params)?;
-    let samples = annealer.anneal(&ising, 1)?;
-    println!("lowest energy {:?}", samples.lowest());
+    let calls: u64 = std::env::var("CALLS")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(1);
+    for seed in 1..=calls {
+        let samples = annealer.anneal(&ising, seed)?;
+        if seed == calls {
+            println!("lowest energy {:?}", samples.lowest());
+        }
+    }
     Ok(())
 }
