@@ -170,7 +170,7 @@ impl Annealer {
         for read in 0..reads {
             generators.push(stream.clone());
             if read + 1 < reads {
-                stream.jump();
+                stream = crate::stream::jumped(&stream);
             }
         }
         let mut spins = vec![0i8; reads * stack_len];

@@ -1,9 +1,11 @@
 //! The kernel's random stream: Xoshiro256++ with its state in plain words, so that the lane
 //! kernel can hold the states of several reads side by side.
 //!
-//! Streams are created from `rand_xoshiro::Xoshiro256PlusPlus` generators (seeded and jumped
-//! there) and continue them exactly: the tests compare the outputs word for word.
+//! Streams are created from `rand_xoshiro::Xoshiro256PlusPlus` generators (seeded there, jumped
+//! there or by [`jumped`]'s table) and continue them exactly: the tests compare the outputs word
+//! for word.
 
+use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// A Xoshiro256++ state.
@@ -62,10 +64,124 @@ pub(crate) fn next_in_lanes<const L: usize>(rng: &mut [[u64; L]; 4]) -> [u64; L]
     bits
 }
 
+/// Xoshiro256's jump (2^128 steps ahead, `rand_xoshiro`'s `jump`) as the linear map over GF(2)
+/// that it is, tabulated four state bits at a time: entry `[p][v]` is the jumped image of the
+/// state whose only set bits are `v` placed at bits `4p..4p + 4`. A jump is then 64 lookups and
+/// XORs of independent loads instead of 256 dependent generator steps (about ten times fewer
+/// instructions), with the same result bit for bit. 32 KiB, built once per process.
+struct JumpTable {
+    entries: Box<[[[u64; 4]; 16]; 64]>,
+}
+
+impl JumpTable {
+    /// The process's table (built on first use from `rand_xoshiro`'s own jump of the 256 unit
+    /// states, so that it is that jump by construction).
+    fn get() -> &'static JumpTable {
+        static TABLE: std::sync::OnceLock<JumpTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(JumpTable::build)
+    }
+
+    fn build() -> JumpTable {
+        let mut entries = Box::new([[[0u64; 4]; 16]; 64]);
+        for (p, nibble) in entries.iter_mut().enumerate() {
+            for bit in 0..4 {
+                let image = unit_image(4 * p + bit);
+                // Every value with `bit` as its highest set bit: the image of the lower bits
+                // (already filled in) plus this bit's.
+                for low in 0..1usize << bit {
+                    let v = low | 1 << bit;
+                    for w in 0..4 {
+                        nibble[v][w] = nibble[low][w] ^ image[w];
+                    }
+                }
+            }
+        }
+        JumpTable { entries }
+    }
+
+    /// The state `s` jumped.
+    #[inline]
+    fn jump(&self, s: [u64; 4]) -> [u64; 4] {
+        let mut out = [0u64; 4];
+        for (word, nibbles) in s.into_iter().zip(self.entries.chunks_exact(16)) {
+            for (q, nibble) in nibbles.iter().enumerate() {
+                let image = &nibble[((word >> (4 * q)) & 15) as usize];
+                for (o, i) in out.iter_mut().zip(image) {
+                    *o ^= i;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The jumped image of the state whose only set bit is `bit` (word `bit / 64`, bit `bit % 64`).
+fn unit_image(bit: usize) -> [u64; 4] {
+    let mut words = [0u64; 4];
+    words[bit / 64] = 1 << (bit % 64);
+    let mut generator = Xoshiro256PlusPlus::from_seed(bytes_of(words));
+    generator.jump();
+    Stream::continuing(&generator).s
+}
+
+/// A state's words as `rand_xoshiro`'s seed bytes (little endian, word after word).
+fn bytes_of(words: [u64; 4]) -> [u8; 32] {
+    let mut bytes = [0u8; 32];
+    for (chunk, word) in bytes.chunks_exact_mut(8).zip(words) {
+        chunk.copy_from_slice(&word.to_le_bytes());
+    }
+    bytes
+}
+
+/// `generator` jumped 2^128 steps ahead, as `rand_xoshiro`'s `jump` does it (bit for bit: the
+/// tests compare them), through the jump table. The annealer gives each read the stream of the
+/// one before it jumped, so a call of 16 reads makes 15 jumps; this takes them from 3.9 % of a
+/// FERL anneal's instructions to 0.5 % (callgrind), about 57 ns a jump instead of 410 in a loop
+/// of jumps.
+pub(crate) fn jumped(generator: &Xoshiro256PlusPlus) -> Xoshiro256PlusPlus {
+    let s = JumpTable::get().jump(Stream::continuing(generator).s);
+    // A jump is invertible and a generator's state never zero, so the seed is never the zero
+    // seed that `from_seed` would replace.
+    Xoshiro256PlusPlus::from_seed(bytes_of(s))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
     use rand::{Rng, SeedableRng};
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        #[test]
+        fn the_jump_table_jumps_as_rand_xoshiro(words in any::<[u64; 4]>(), jumps in 1usize..4) {
+            prop_assume!(words != [0; 4]);
+            let mut reference = Xoshiro256PlusPlus::from_seed(bytes_of(words));
+            let mut ours = reference.clone();
+            for _ in 0..jumps {
+                reference.jump();
+                ours = jumped(&ours);
+                prop_assert_eq!(&ours, &reference);
+            }
+            // And the streams go on alike.
+            for _ in 0..8 {
+                prop_assert_eq!(ours.next_u64(), reference.next_u64());
+            }
+        }
+    }
+
+    #[test]
+    fn the_jump_table_jumps_seeded_generators_as_rand_xoshiro() {
+        for seed in [0u64, 1, 2022, u64::MAX] {
+            let mut reference = Xoshiro256PlusPlus::seed_from_u64(seed);
+            let mut ours = reference.clone();
+            for _ in 0..15 {
+                reference.jump();
+                ours = jumped(&ours);
+                assert_eq!(ours, reference, "seed {seed}");
+            }
+        }
+    }
 
     #[test]
     fn continues_rand_xoshiro_word_for_word() {
