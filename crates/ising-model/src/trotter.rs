@@ -188,12 +188,42 @@ impl<'a> TrotterHamiltonian<'a> {
         Ok(self.energy_unchecked(stack))
     }
 
+    /// `H_eff` of a replica stack, with each slice's classical energy `E(s_l)` written into
+    /// `slices` (one per slice, in order) on the way: what [`Self::energy`] and
+    /// [`Ising::energy`] of every slice give, bit for bit, for the work of one of them.
+    pub fn energy_and_slices(&self, stack: &[i8], slices: &mut [f64]) -> Result<f64> {
+        self.check_stack(stack)?;
+        if slices.len() != self.replicas {
+            return Err(IsingError::LengthMismatch {
+                what: "slice energies".into(),
+                got: slices.len(),
+                expected: self.replicas,
+            });
+        }
+        for (l, e) in slices.iter_mut().enumerate() {
+            *e = self.ising.energy_unchecked(self.slice(stack, l));
+        }
+        Ok(self.with_classical(stack, slices.iter().sum()))
+    }
+
     pub(crate) fn energy_unchecked(&self, stack: &[i8]) -> f64 {
-        let n = self.ising.num_spins();
-        let classical: f64 = stack
-            .chunks_exact(n.max(1))
-            .map(|slice| self.ising.energy_unchecked(slice))
+        let classical: f64 = (0..self.replicas)
+            .map(|l| self.ising.energy_unchecked(self.slice(stack, l)))
             .sum();
+        self.with_classical(stack, classical)
+    }
+
+    /// Slice `l` of a checked stack (empty, with its offset as its energy, for a problem
+    /// without spins).
+    fn slice<'s>(&self, stack: &'s [i8], l: usize) -> &'s [i8] {
+        let n = self.ising.num_spins();
+        &stack[l * n..(l + 1) * n]
+    }
+
+    /// `H_eff` from the slices' summed classical energy: that sum over `N_r` less the replica
+    /// coupling's term.
+    fn with_classical(&self, stack: &[i8], classical: f64) -> f64 {
+        let n = self.ising.num_spins();
         let mut overlap = 0i64;
         if self.replicas > 1 {
             for l in 0..self.replicas {
@@ -347,6 +377,16 @@ mod tests {
     }
 
     #[test]
+    fn a_problem_without_spins_has_its_offset_in_every_slice() {
+        let ising = Ising::new(vec![], []).unwrap().with_offset(1.5).unwrap();
+        let t = TrotterHamiltonian::new(&ising, 3, 1.0, 1.0).unwrap();
+        let mut slices = [0.0; 3];
+        assert_eq!(t.energy(&[]).unwrap(), 1.5);
+        assert_eq!(t.energy_and_slices(&[], &mut slices).unwrap(), 1.5);
+        assert_eq!(slices, [1.5; 3]);
+    }
+
+    #[test]
     fn two_replicas_count_their_pair_twice() {
         let ising = Ising::new(vec![0.0], []).unwrap();
         let t = TrotterHamiltonian::new(&ising, 2, 1.0, 1.0).unwrap();
@@ -355,6 +395,26 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn energy_and_slices_is_energy_and_each_slice_bit_for_bit(
+            (ising, _) in random_problem(),
+            replicas in 1usize..6,
+            gamma in prop_oneof![Just(0.0), 0.01f64..10.0],
+            seed_spins in proptest::collection::vec(any::<bool>(), 60),
+        ) {
+            let n = ising.num_spins();
+            let t = TrotterHamiltonian::new(&ising, replicas, 0.8, gamma).unwrap();
+            let stack: Vec<i8> = (0..replicas * n).map(|i| if seed_spins[i % 60] ^ (i % 5 == 2) { 1 } else { -1 }).collect();
+            let mut slices = vec![f64::NAN; replicas];
+            let e = t.energy_and_slices(&stack, &mut slices).unwrap();
+            prop_assert_eq!(e.to_bits(), t.energy(&stack).unwrap().to_bits());
+            for (slice, got) in stack.chunks_exact(n).zip(&slices) {
+                prop_assert_eq!(got.to_bits(), ising.energy(slice).unwrap().to_bits());
+            }
+            let err = t.energy_and_slices(&stack, &mut vec![0.0; replicas + 1]).unwrap_err();
+            prop_assert!(err.to_string().contains("slice energies"), "{}", err);
+        }
+
         #[test]
         fn flip_delta_matches_recomputation(
             (ising, _) in random_problem(),

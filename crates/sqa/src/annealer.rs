@@ -318,10 +318,7 @@ impl Annealer {
             .zip(energies)
             .zip(replica_energies.chunks_exact_mut(replicas))
         {
-            *e = trotter.energy(stack)?;
-            for (slice, r) in stack.chunks_exact(n).zip(r) {
-                *r = problem.energy(slice)?;
-            }
+            *e = trotter.energy_and_slices(stack, r)?;
         }
         Ok(())
     }
