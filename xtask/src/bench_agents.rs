@@ -1,6 +1,7 @@
 //! `cargo xtask bench-agents`: the paper's agent workloads timed end to end as the studies run
 //! them, one thread, beside the pure anneal of the same problem (the overhead ratio: agent call
-//! time over anneal time) and the same anneals by openjij and dwave-samplers in the same run
+//! time over anneal time; for a training, over the time it spent inside the annealer, measured
+//! in the same run) and the same anneals by openjij and dwave-samplers in the same run
 //! (their Python call overhead included, as a user pays it).
 //!
 //! Workloads: one FERL Q-value at the paper's setting (simulated annealing, 16 reads x 180
@@ -36,7 +37,8 @@ struct Row {
     name: String,
     /// Seconds per agent call.
     call: f64,
-    /// Seconds of pure anneals per agent call (the annealer alone on the same problems).
+    /// Seconds of pure anneals per agent call: the annealer alone on the same problem (a
+    /// Q-value), or the time the training spent inside the annealer (a training).
     anneal: f64,
     /// The anneal the peers repeat, where one applies: (problem name, case).
     peer: Option<Case>,
@@ -58,6 +60,33 @@ fn time_per_call(
         best = best.min(start.elapsed().as_secs_f64() / calls as f64);
     }
     Ok(best)
+}
+
+/// What one timed training spent: anneals, and seconds inside the sampler (the trainer's
+/// clock around every sampler call).
+struct Spent {
+    anneals: usize,
+    sampler_seconds: f64,
+}
+
+/// The fastest of `repeats` runs of the same training by `f` (after one for warm-up): its wall
+/// seconds and what it spent in the sampler, so that the overhead ratio compares the two of one
+/// run.
+fn time_training<T>(
+    repeats: usize,
+    mut f: impl FnMut() -> anyhow::Result<T>,
+) -> anyhow::Result<(f64, T)> {
+    f()?;
+    let mut best: Option<(f64, T)> = None;
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        let spent = f()?;
+        let seconds = start.elapsed().as_secs_f64();
+        if best.as_ref().is_none_or(|(b, _)| seconds < *b) {
+            best = Some((seconds, spent));
+        }
+    }
+    best.ok_or_else(|| anyhow::anyhow!("no training was timed"))
 }
 
 /// Seconds per anneal of `problem` by `annealer` alone, a new seed each call.
@@ -115,26 +144,25 @@ fn ferl_q_value(reps: (usize, usize), problems: &mut Vec<(String, Ising)>) -> an
     })
 }
 
-/// A 50-step FERL training on TT24 with the paper's annealer; the pure anneals of as many
-/// Q-values as it spent.
-fn ferl_training(repeats: usize, q_value_anneal: f64) -> anyhow::Result<Row> {
+/// A 50-step FERL training on TT24 with the paper's annealer, and the time it spent annealing.
+fn ferl_training(repeats: usize) -> anyhow::Result<Row> {
     let annealer = Annealer::new(AnnealParameters::paper_ferl_simulated_annealing())?;
     let config = FerlConfig::default().with_paper_beta();
-    let mut anneals = 0;
-    let mut run = 0;
-    let call = time_per_call(repeats, 1, || {
-        let mut rng = agent_rng(2022, run);
-        run += 1;
+    let (call, spent) = time_training(repeats, || {
+        let mut rng = agent_rng(2022, 0);
         let mut env = Tt24::paper()?;
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
         let mut trainer = Trainer::new(&mut env, 50).with_sampler(&annealer);
-        anneals = trainer.train(&mut agent, &mut rng, &mut ())?.anneals;
-        Ok(())
+        let log = trainer.train(&mut agent, &mut rng, &mut ())?;
+        Ok(Spent {
+            anneals: log.anneals,
+            sampler_seconds: log.sampler_seconds,
+        })
     })?;
     Ok(Row {
-        name: format!("FERL training, 50 steps ({anneals} anneals)"),
+        name: format!("FERL training, 50 steps ({} anneals)", spent.anneals),
         call,
-        anneal: anneals as f64 * q_value_anneal,
+        anneal: spent.sampler_seconds,
         peer: None,
     })
 }
@@ -195,19 +223,16 @@ fn sweep_name(sweep: SweepOrder) -> &'static str {
 }
 
 /// A 50-interaction training of the hybrid agent under a Study B config (its random fraction),
-/// per update; the pure anneals of as many critic Q-values as it spent.
+/// per update, and the time it spent annealing.
 fn hybrid_training(
     label: &str,
     config: &crate::study_b::StudyConfig,
     repeats: usize,
-    q_value_anneal: f64,
 ) -> anyhow::Result<Row> {
     let annealer = Annealer::new(config.annealer.clone())?;
     let interactions = 50;
-    let (mut anneals, mut updates, mut run) = (0, 0, 0);
-    let seconds = time_per_call(repeats, 1, || {
-        let mut rng = agent_rng(config.seed, run);
-        run += 1;
+    let (seconds, (spent, updates)) = time_training(repeats, || {
+        let mut rng = agent_rng(config.seed, 0);
         let mut env = Awake::new(config.awake.clone())?;
         let (dim_s, dim_a) = (
             env.observation_space().dimension(),
@@ -219,18 +244,22 @@ fn hybrid_training(
         let mut trainer = Trainer::new(&mut env, interactions).with_sampler(&annealer);
         trainer.train(&mut agent, &mut rng, &mut ())?;
         trainer.end_training(&mut agent, &mut rng)?;
-        anneals = trainer.log().anneals;
-        updates = agent.num_updates();
-        Ok(())
+        let log = trainer.log();
+        let spent = Spent {
+            anneals: log.anneals,
+            sampler_seconds: log.sampler_seconds,
+        };
+        Ok((spent, agent.num_updates()))
     })?;
     let per_update = |x: f64| x / updates.max(1) as f64;
     Ok(Row {
         name: format!(
             "hybrid A-C training update, {label} (50 interactions: {updates} updates, \
-             {anneals} anneals)"
+             {} anneals)",
+            spent.anneals
         ),
         call: per_update(seconds),
-        anneal: per_update(anneals as f64 * q_value_anneal),
+        anneal: per_update(spent.sampler_seconds),
         peer: None,
     })
 }
@@ -288,7 +317,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut problems = Vec::new();
     let mut rows = Vec::new();
     let ferl = ferl_q_value((reps, calls), &mut problems)?;
-    rows.push(ferl_training(trainings, ferl.anneal)?);
+    rows.push(ferl_training(trainings)?);
     rows.insert(0, ferl);
     let paper_text = study_b("study-b")?;
     let mut sequential = paper_text.clone();
@@ -307,7 +336,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let training = if label.contains("sequential") {
             None
         } else {
-            Some(hybrid_training(label, config, trainings, q.anneal)?)
+            Some(hybrid_training(label, config, trainings)?)
         };
         rows.push(q);
         rows.extend(training);
@@ -320,8 +349,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     print!("{}", report(&rows, &peers));
     println!(
-        "\noverhead ratio: agent call time / pure anneal time of the same problems (clamping, \
-         free energy, batching, the agent's own arithmetic); peers: the same problem, reads and \
+        "\noverhead ratio: agent call time / pure anneal time (a Q-value: the annealer alone on \
+         the same problem; a training: the time the training spent inside the annealer, in the \
+         same run), the rest being clamping, free energy, batching, the agent's own arithmetic; \
+         peers: the same problem, reads and \
          sweeps (openjij SQASampler for SQA, dwave-samplers SA otherwise), Python call included"
     );
     Ok(())
@@ -330,6 +361,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_timed_training_is_one_of_the_runs_after_the_warm_up() {
+        let mut calls = 0;
+        let (seconds, run) = time_training(3, || {
+            calls += 1;
+            Ok(calls)
+        })
+        .unwrap();
+        assert_eq!(calls, 4);
+        assert!((2..=4).contains(&run), "{run}");
+        assert!(seconds >= 0.0);
+    }
 
     #[test]
     fn the_report_names_every_workload_and_its_ratios() {
