@@ -218,6 +218,9 @@ pub struct Actor {
     online: Mlp,
     target: Mlp,
     adam: Adam,
+    /// The batch gradient of the last ascent (one entry per parameter, overwritten by each):
+    /// kept so that an update allocates and clears no parameter-sized buffer.
+    gradient: Vec<f64>,
 }
 
 impl Actor {
@@ -234,6 +237,7 @@ impl Actor {
         Ok(Actor {
             target: online.clone(),
             adam: Adam::new(online.num_params(), lr),
+            gradient: vec![0.0; online.num_params()],
             online,
         })
     }
@@ -260,11 +264,12 @@ impl Actor {
         let input: Vec<f64> = states.iter().flatten().copied().collect();
         self.online.forward(&input, states.len());
         let output_gradient: Vec<f64> = dq_da.iter().flatten().map(|g| -g / n).collect();
-        let mut gradient = vec![0.0; self.online.num_params()];
-        self.online.backward(&output_gradient, &mut gradient);
-        gradient.iter_mut().for_each(|g| *g = g.clamp(-clip, clip));
+        self.online.backward(&output_gradient, &mut self.gradient);
+        self.gradient
+            .iter_mut()
+            .for_each(|g| *g = g.clamp(-clip, clip));
         self.adam.set_lr(lr);
-        self.adam.step(self.online.params_mut(), &gradient);
+        self.adam.step(self.online.params_mut(), &self.gradient);
     }
 
     /// Moves the target towards the online network.
