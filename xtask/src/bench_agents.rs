@@ -62,31 +62,27 @@ fn time_per_call(
     Ok(best)
 }
 
-/// What one timed training spent: anneals, and seconds inside the sampler (the trainer's
-/// clock around every sampler call).
-struct Spent {
-    anneals: usize,
-    sampler_seconds: f64,
-}
-
 /// The fastest of `repeats` runs of the same training by `f` (after one for warm-up): its wall
-/// seconds and what it spent in the sampler, so that the overhead ratio compares the two of one
-/// run.
+/// seconds and what `f` returned for it (its log: anneals and the time inside the sampler), so
+/// that the overhead ratio compares the two clocks of one run.
 fn time_training<T>(
     repeats: usize,
     mut f: impl FnMut() -> anyhow::Result<T>,
 ) -> anyhow::Result<(f64, T)> {
-    f()?;
-    let mut best: Option<(f64, T)> = None;
-    for _ in 0..repeats.max(1) {
+    let mut timed = || -> anyhow::Result<(f64, T)> {
         let start = Instant::now();
-        let spent = f()?;
-        let seconds = start.elapsed().as_secs_f64();
-        if best.as_ref().is_none_or(|(b, _)| seconds < *b) {
-            best = Some((seconds, spent));
+        let value = f()?;
+        Ok((start.elapsed().as_secs_f64(), value))
+    };
+    timed()?;
+    let mut best = timed()?;
+    for _ in 1..repeats {
+        let run = timed()?;
+        if run.0 < best.0 {
+            best = run;
         }
     }
-    best.ok_or_else(|| anyhow::anyhow!("no training was timed"))
+    Ok(best)
 }
 
 /// Seconds per anneal of `problem` by `annealer` alone, a new seed each call.
@@ -148,21 +144,17 @@ fn ferl_q_value(reps: (usize, usize), problems: &mut Vec<(String, Ising)>) -> an
 fn ferl_training(repeats: usize) -> anyhow::Result<Row> {
     let annealer = Annealer::new(AnnealParameters::paper_ferl_simulated_annealing())?;
     let config = FerlConfig::default().with_paper_beta();
-    let (call, spent) = time_training(repeats, || {
+    let (call, log) = time_training(repeats, || {
         let mut rng = agent_rng(2022, 0);
         let mut env = Tt24::paper()?;
         let mut agent = FerlAgent::new(config.clone(), 1, 2, &mut rng)?;
         let mut trainer = Trainer::new(&mut env, 50).with_sampler(&annealer);
-        let log = trainer.train(&mut agent, &mut rng, &mut ())?;
-        Ok(Spent {
-            anneals: log.anneals,
-            sampler_seconds: log.sampler_seconds,
-        })
+        Ok(trainer.train(&mut agent, &mut rng, &mut ())?)
     })?;
     Ok(Row {
-        name: format!("FERL training, 50 steps ({} anneals)", spent.anneals),
+        name: format!("FERL training, 50 steps ({} anneals)", log.anneals),
         call,
-        anneal: spent.sampler_seconds,
+        anneal: log.sampler_seconds,
         peer: None,
     })
 }
@@ -231,7 +223,7 @@ fn hybrid_training(
 ) -> anyhow::Result<Row> {
     let annealer = Annealer::new(config.annealer.clone())?;
     let interactions = 50;
-    let (seconds, (spent, updates)) = time_training(repeats, || {
+    let (seconds, (log, updates)) = time_training(repeats, || {
         let mut rng = agent_rng(config.seed, 0);
         let mut env = Awake::new(config.awake.clone())?;
         let (dim_s, dim_a) = (
@@ -244,22 +236,17 @@ fn hybrid_training(
         let mut trainer = Trainer::new(&mut env, interactions).with_sampler(&annealer);
         trainer.train(&mut agent, &mut rng, &mut ())?;
         trainer.end_training(&mut agent, &mut rng)?;
-        let log = trainer.log();
-        let spent = Spent {
-            anneals: log.anneals,
-            sampler_seconds: log.sampler_seconds,
-        };
-        Ok((spent, agent.num_updates()))
+        Ok((trainer.log(), agent.num_updates()))
     })?;
     let per_update = |x: f64| x / updates.max(1) as f64;
     Ok(Row {
         name: format!(
             "hybrid A-C training update, {label} (50 interactions: {updates} updates, \
              {} anneals)",
-            spent.anneals
+            log.anneals
         ),
         call: per_update(seconds),
-        anneal: per_update(spent.sampler_seconds),
+        anneal: per_update(log.sampler_seconds),
         peer: None,
     })
 }
