@@ -136,6 +136,38 @@ struct AnswerEnvelope {
     answer: serde_json::Value,
 }
 
+/// The HTTP client every request of this crate is built on. It reads no proxy from the
+/// environment on its own: the configuration's proxy, if any, carries `https` requests only, so
+/// a plain-`http` (loopback) request never goes through one. Redirects are followed only within
+/// the same origin (scheme, host and port), so the token, which travels in a custom header that
+/// the HTTP client does not strip on redirects, is never sent to another host or over plain
+/// `http` after starting on `https`.
+fn http_client(config: &ClientConfig) -> Result<reqwest::ClientBuilder> {
+    let mut builder = reqwest::Client::builder()
+        .no_proxy()
+        .user_agent(USER_AGENT)
+        .redirect(reqwest::redirect::Policy::custom(|attempt| {
+            let same_origin = attempt
+                .previous()
+                .first()
+                .is_some_and(|first| first.origin() == attempt.url().origin());
+            if same_origin && attempt.previous().len() <= 10 {
+                attempt.follow()
+            } else {
+                attempt.stop()
+            }
+        }));
+    if let Some(proxy) = &config.proxy {
+        // The HTTP client's error text may quote the URL with its password: not shown.
+        let proxy = proxy.for_https().map_err(|_| ClientError::Config {
+            field: "proxy".into(),
+            detail: format!("{} is not usable as an https proxy", proxy.shown()),
+        })?;
+        builder = builder.proxy(proxy);
+    }
+    Ok(builder)
+}
+
 /// An async SAPI client. Cheap to clone; clones share the connection pool.
 #[derive(Clone)]
 pub struct Client {
@@ -162,9 +194,8 @@ struct Reply {
 impl Client {
     /// A client for a validated configuration.
     pub fn new(config: ClientConfig) -> Result<Self> {
-        let http = reqwest::Client::builder()
+        let http = http_client(&config)?
             .connect_timeout(config.request_timeout)
-            .user_agent(USER_AGENT)
             .build()
             .map_err(|e| ClientError::Config {
                 field: "http client".into(),
@@ -799,9 +830,9 @@ pub async fn resolve_region(config: &mut ClientConfig) -> Result<()> {
     let region = config.region.clone().unwrap_or_default();
     let url = format!("{}regions/", config.metadata_endpoint);
     let fetched = async {
-        let http = reqwest::Client::builder()
+        let http = http_client(config)
+            .map_err(|e| e.to_string())?
             .timeout(config.request_timeout)
-            .user_agent(USER_AGENT)
             .build()
             .map_err(|e| e.to_string())?;
         let response = http

@@ -8,6 +8,15 @@
 //! (default `~/.config`) and `./dwave.conf`, later files overriding earlier ones key by key, or
 //! from `DWAVE_CONFIG_FILE` alone. `endpoint` and `region` exclude each other across levels: a
 //! level that sets one clears the other from the levels below it.
+//!
+//! ## Proxies
+//!
+//! The token travels only over TLS or to loopback itself. A proxy (the `proxy` key of
+//! `dwave.conf`, `DWAVE_API_PROXY`, or else the environment's `HTTPS_PROXY` / `https_proxy` /
+//! `ALL_PROXY` / `all_proxy`, with `NO_PROXY` / `no_proxy` honoured) carries only `https`
+//! requests, as a `CONNECT` tunnel whose content the proxy cannot read. A plain-`http` endpoint
+//! (allowed only on loopback) is always reached directly: `HTTP_PROXY` and `http_proxy` are never
+//! used, so no proxy ever sees a request with the token in clear.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -113,6 +122,65 @@ pub struct ClientConfig {
     pub region: Option<String>,
     /// The Metadata API that maps regions to endpoints.
     pub metadata_endpoint: String,
+    /// The proxy for `https` requests; plain-`http` requests never use one.
+    pub proxy: Option<ProxyConfig>,
+}
+
+/// A proxy for `https` requests: its URL (whose user name and password never show in `Debug` or
+/// an error) and the hosts reached without it (`NO_PROXY`'s list).
+#[derive(Clone, PartialEq, Eq)]
+pub struct ProxyConfig {
+    url: reqwest::Url,
+    no_proxy: Option<String>,
+}
+
+impl ProxyConfig {
+    /// A proxy from its URL (`http://host:port`, `https://host:port`, optionally with
+    /// `user:password@`) and an optional `NO_PROXY` list.
+    pub fn new(url: &str, no_proxy: Option<String>) -> Result<Self> {
+        let text = url.trim();
+        let url = reqwest::Url::parse(text).map_err(|e| {
+            config(
+                "proxy",
+                format!("{:?} is not a URL: {e}", redact_userinfo(text)),
+            )
+        })?;
+        if !matches!(url.scheme(), "http" | "https") || url.host_str().is_none() {
+            return Err(config(
+                "proxy",
+                format!("{:?} is not an http(s) proxy URL", redact_userinfo(text)),
+            ));
+        }
+        Ok(ProxyConfig { url, no_proxy })
+    }
+
+    /// The proxy's URL without its user name and password.
+    pub fn shown(&self) -> String {
+        let mut url = self.url.clone();
+        // Setting either only fails for URLs that cannot have them, which a proxy URL can.
+        let _ = url.set_username("");
+        let _ = url.set_password(None);
+        url.to_string()
+    }
+
+    /// The proxy as the HTTP client takes it: for `https` requests only.
+    pub(crate) fn for_https(&self) -> std::result::Result<reqwest::Proxy, reqwest::Error> {
+        let proxy = reqwest::Proxy::https(self.url.as_str())?;
+        Ok(proxy.no_proxy(
+            self.no_proxy
+                .as_deref()
+                .and_then(reqwest::NoProxy::from_string),
+        ))
+    }
+}
+
+impl std::fmt::Debug for ProxyConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ProxyConfig")
+            .field("url", &self.shown())
+            .field("no_proxy", &self.no_proxy)
+            .finish()
+    }
 }
 
 /// Options set explicitly by the caller; every `None` falls through to the environment, the
@@ -170,6 +238,7 @@ impl ClientConfig {
             ("solver", "DWAVE_API_SOLVER"),
             ("headers", "DWAVE_API_HEADERS"),
             ("metadata_api_endpoint", "DWAVE_METADATA_API_ENDPOINT"),
+            ("proxy", "DWAVE_API_PROXY"),
         ]
         .into_iter()
         .filter_map(|(key, var)| env(var).map(|v| (key.to_string(), v)))
@@ -199,7 +268,9 @@ impl ClientConfig {
                 .map(ApiToken::new)
                 .ok_or(ClientError::MissingToken)?,
         };
-        Self::from_level(&merged, token)
+        let mut resolved = Self::from_level(&merged, token)?;
+        resolved.proxy = proxy(&merged, env)?;
+        Ok(resolved)
     }
 
     fn from_level(level: &Level, token: ApiToken) -> Result<Self> {
@@ -285,6 +356,7 @@ impl ClientConfig {
             compress,
             region,
             metadata_endpoint,
+            proxy: None,
         })
     }
 
@@ -348,33 +420,66 @@ pub fn region_endpoint(region: &str) -> Result<String> {
     }
 }
 
+/// The proxy for `https` requests: the configured `proxy` (file or `DWAVE_API_PROXY`), else the
+/// environment's `HTTPS_PROXY`, `https_proxy`, `ALL_PROXY`, `all_proxy`, in that order (the
+/// `http` ones are never read: see the module's docs).
+fn proxy(level: &Level, env: &dyn Fn(&str) -> Option<String>) -> Result<Option<ProxyConfig>> {
+    let url = level.get("proxy").cloned().or_else(|| {
+        ["HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"]
+            .into_iter()
+            .find_map(env)
+    });
+    let no_proxy = env("NO_PROXY").or_else(|| env("no_proxy"));
+    url.map(|url| ProxyConfig::new(&url, no_proxy)).transpose()
+}
+
+/// `text` with whatever sits between `scheme://` and an `@` before the path replaced by `***`, so
+/// that an error about a URL never echoes a user name or password, even one the parser refused.
+pub fn redact_userinfo(text: &str) -> String {
+    let Some(start) = text.find("://").map(|i| i + 3) else {
+        return text.to_string();
+    };
+    let authority_end = text[start..]
+        .find(['/', '?', '#'])
+        .map_or(text.len(), |i| start + i);
+    match text[start..authority_end].rfind('@') {
+        Some(at) => format!("{}***{}", &text[..start], &text[start + at..]),
+        None => text.to_string(),
+    }
+}
+
 /// Parses `endpoint` as the HTTP client will, appends the trailing `/` to its path and refuses
 /// plain http unless the parsed host is loopback (`localhost`, `127.0.0.0/8`, `[::1]`). The
 /// decision is on the host of the parsed URL, never on the text: in `http://evil.example?@localhost/`
-/// and `http://evil.example\@localhost/` the host is `evil.example`. Returns the URL as parsed.
+/// and `http://evil.example\@localhost/` the host is `evil.example`. An endpoint with a user
+/// name or password is refused (the token authenticates), and no error echoes them. Returns the
+/// URL as parsed.
 pub fn check_endpoint(endpoint: &str) -> Result<String> {
     let text = endpoint.trim();
+    let shown = redact_userinfo(text);
     let mut url = reqwest::Url::parse(text)
-        .map_err(|e| config("endpoint", format!("{text:?} is not a URL: {e}")))?;
+        .map_err(|e| config("endpoint", format!("{shown:?} is not a URL: {e}")))?;
     match url.scheme() {
         "https" => {}
         "http" if is_loopback(url.host_str()) => {}
-        "http" => {
-            return Err(ClientError::InsecureEndpoint {
-                endpoint: text.into(),
-            });
-        }
+        "http" => return Err(ClientError::InsecureEndpoint { endpoint: shown }),
         _ => {
             return Err(config(
                 "endpoint",
-                format!("{text:?} is not an http(s) URL"),
+                format!("{shown:?} is not an http(s) URL"),
             ));
         }
+    }
+    if !url.username().is_empty() || url.password().is_some() {
+        return Err(config(
+            "endpoint",
+            format!("{shown:?} must not carry a user name or password (the token authenticates)"),
+        ));
     }
     if url.query().is_some() || url.fragment().is_some() {
         return Err(config(
             "endpoint",
-            format!("{text:?} must not have a query or fragment"),
+            format!("{shown:?} must not have a query or fragment"),
         ));
     }
     if !url.path().ends_with('/') {
@@ -513,7 +618,7 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
 
-    fn env_of(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+    fn env_of(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> + use<> {
         let map: BTreeMap<String, String> = pairs
             .iter()
             .map(|(k, v)| (k.to_string(), v.to_string()))
@@ -613,7 +718,6 @@ endpoint = http://127.0.0.1:9000/sapi/v2
         assert!(check_endpoint("http://[::1]:80/sapi/").is_ok());
         // Forms a URL parser reads differently from a naive split on '@' or '/'.
         assert!(check_endpoint("HTTP://LOCALHOST:8080/sapi").is_ok());
-        assert!(check_endpoint("http://user:pw@127.0.0.1/").is_ok());
         assert_eq!(
             check_endpoint("http://127.0.0.1:8080/sapi/v2").unwrap(),
             "http://127.0.0.1:8080/sapi/v2/"
@@ -640,6 +744,70 @@ endpoint = http://127.0.0.1:9000/sapi/v2
             );
         }
         assert!(check_endpoint("ftp://x/").is_err());
+    }
+
+    #[test]
+    fn an_endpoints_user_name_and_password_are_refused_and_never_echoed() {
+        for bad in [
+            "http://user:pw@evil.example/",
+            "https://user:pw@cloud.dwavesys.com/sapi/",
+            "http://user:pw@127.0.0.1/",
+            "https://user:pw@host/sapi?x=1",
+            "http://user:pw@[not a host/",
+            "gopher://user:pw@host/",
+        ] {
+            let err = check_endpoint(bad).unwrap_err().to_string();
+            assert!(
+                !err.contains("user:") && !err.contains("pw@"),
+                "{bad}: {err}"
+            );
+            assert!(err.contains("***@"), "{bad}: {err}");
+        }
+        assert_eq!(
+            redact_userinfo("https://a:b@host:1/p@q"),
+            "https://***@host:1/p@q"
+        );
+        assert_eq!(redact_userinfo("https://host/p@q"), "https://host/p@q");
+        assert_eq!(redact_userinfo("no scheme@x"), "no scheme@x");
+    }
+
+    #[test]
+    fn a_proxy_carries_https_only_and_its_password_never_shows() {
+        let base = [("DWAVE_API_TOKEN", "t")];
+        let resolve = |pairs: &[(&str, &str)], files: &[(String, String)]| {
+            let env = env_of(&[&base[..], pairs].concat());
+            ClientConfig::resolve(ConfigOptions::default(), &env, files).unwrap()
+        };
+        // HTTP_PROXY and http_proxy are never read: they would carry plain-http requests.
+        let cfg = resolve(
+            &[
+                ("HTTP_PROXY", "http://proxy:1"),
+                ("http_proxy", "http://proxy:2"),
+            ],
+            &[],
+        );
+        assert!(cfg.proxy.is_none());
+        // Ocean's `proxy` key, then DWAVE_API_PROXY above it, then the environment's https ones.
+        let file = vec![(
+            "x.conf".to_string(),
+            "[p]\nproxy = http://me:secret@file-proxy:3128\n".to_string(),
+        )];
+        let cfg = resolve(&[("HTTPS_PROXY", "http://env-proxy:1")], &file);
+        let proxy = cfg.proxy.as_ref().unwrap();
+        assert_eq!(proxy.shown(), "http://file-proxy:3128/");
+        for text in [format!("{cfg:?}"), format!("{proxy:?}")] {
+            assert!(!text.contains("secret") && !text.contains("me:s"), "{text}");
+        }
+        let cfg = resolve(&[("DWAVE_API_PROXY", "http://dwave-proxy:8")], &file);
+        assert_eq!(cfg.proxy.unwrap().shown(), "http://dwave-proxy:8/");
+        for var in ["HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"] {
+            let cfg = resolve(&[(var, "http://env-proxy:9")], &[]);
+            assert_eq!(cfg.proxy.unwrap().shown(), "http://env-proxy:9/", "{var}");
+        }
+        let env = env_of(&[&base[..], &[("HTTPS_PROXY", "socks9://u:hidden@x")]].concat());
+        let err = ClientConfig::resolve(ConfigOptions::default(), &env, &[]).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("proxy") && !text.contains("hidden"), "{text}");
     }
 
     #[test]

@@ -40,7 +40,8 @@ pub mod timing;
 pub use client::{Client, Job, ProblemStatus, Region, decode_answer, resolve_region};
 pub use config::{
     ApiToken, ClientConfig, ConfigOptions, DEFAULT_ENDPOINT, DEFAULT_METADATA_ENDPOINT,
-    DEFAULT_REGION, KNOWN_REGIONS, PollStrategy, RetryPolicy, check_endpoint, region_endpoint,
+    DEFAULT_REGION, KNOWN_REGIONS, PollStrategy, ProxyConfig, RetryPolicy, check_endpoint,
+    redact_userinfo, region_endpoint,
 };
 pub use error::{ClientError, Result};
 pub use sampler::{AnswerMode, DWaveSampler, DWaveSamplerConfig};
