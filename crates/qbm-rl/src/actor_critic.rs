@@ -47,7 +47,9 @@ pub enum LrClock {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActorCriticConfig {
-    /// Hidden layer widths of the actor (ReLU; tanh output).
+    /// Hidden layer widths of the actor (ReLU; tanh output). Empty is meant and allowed: a
+    /// linear actor `tanh(W s + b)` with no hidden layer, the shape of a linear correction such
+    /// as AWAKE's SVD baseline (an ablation of the paper's 400-300 actor, not a mistake).
     pub actor_layers: Vec<usize>,
     /// Actor learning rate (Adam) at the start and at the end of training (linear decay).
     pub actor_lr_start: f64,

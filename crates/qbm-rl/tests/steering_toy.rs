@@ -95,6 +95,47 @@ fn ddpg_learns_the_inverse_response() {
     }
 }
 
+/// `actor_layers = []` is allowed on purpose: a linear actor `tanh(W s + b)`, the shape of a
+/// linear correction. Its `atanh(mu(s))` is affine in `s` (to rounding: 1e-9 on values of order
+/// 1), which any hidden ReLU layer would break across `s = 0` for almost every initialisation.
+#[test]
+fn an_actor_without_hidden_layers_is_linear_before_its_tanh() {
+    let config = DdpgConfig {
+        agent: ActorCriticConfig {
+            actor_layers: vec![],
+            ..DdpgConfig::default().agent
+        },
+        ..DdpgConfig::default()
+    };
+    for seed in 0..3 {
+        let mut rng = agent_rng(37, seed);
+        let mut agent = Ddpg::ddpg(config.clone(), 1, 1, &mut rng).unwrap();
+        let mut z = |x: f64| agent.policy(&[x])[0].atanh();
+        let (left, mid, right) = (z(-0.4), z(0.0), z(0.4));
+        assert!(
+            (right - mid - (mid - left)).abs() < 1e-9,
+            "seed {seed}: {left} {mid} {right}"
+        );
+        assert!((right - mid).abs() > 1e-6, "seed {seed}: a constant actor");
+    }
+    // The same check tells a hidden layer apart.
+    let hidden = DdpgConfig {
+        agent: ActorCriticConfig {
+            actor_layers: vec![8],
+            ..DdpgConfig::default().agent
+        },
+        ..DdpgConfig::default()
+    };
+    let bent = (0..3).any(|seed| {
+        let mut rng = agent_rng(37, seed);
+        let mut agent = Ddpg::ddpg(hidden.clone(), 1, 1, &mut rng).unwrap();
+        let mut z = |x: f64| agent.policy(&[x])[0].atanh();
+        let (left, mid, right) = (z(-0.4), z(0.0), z(0.4));
+        (right - mid - (mid - left)).abs() > 1e-6
+    });
+    assert!(bent, "the check cannot tell a hidden layer from none");
+}
+
 /// The paper code's critic sampler, shortened: one replica run as SA, one read, kT from 20 down
 /// a log schedule, here 30 steps of sequential sweeps (16 hidden units).
 fn critic_sampler() -> Annealer {

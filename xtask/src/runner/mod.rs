@@ -18,7 +18,9 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+mod lock;
 pub mod shard;
+pub use lock::{FolderLock, LOCK_FILE};
 use shard::claim_shard;
 pub use shard::{Shard, merge};
 
@@ -48,6 +50,11 @@ pub trait Study: Sync {
     fn describe(outcome: &Self::Outcome) -> String;
     /// Writes the study's report (summary, figures) from every finished job, sorted by key.
     fn report(&self, out: &Path, outcomes: &[Self::Outcome]) -> anyhow::Result<()>;
+    /// The fields of a finished job's record that measure the machine rather than the result
+    /// (wall times): two records of one job that differ only there are the same result.
+    fn wall_clock_fields() -> &'static [&'static str] {
+        &[]
+    }
     /// The QPU access time a finished job reported, s (0: none, as from the built-in annealer).
     fn qpu_seconds(outcome: &Self::Outcome) -> f64 {
         let _ = outcome;
@@ -130,11 +137,19 @@ pub fn run_with<S: Study>(
     launch: &Launch,
 ) -> anyhow::Result<Vec<S::Outcome>> {
     let keys = distinct_jobs(study)?;
-    claim(out, &study.resolved_config()?, launch.foreign)?;
-    claim_shard(out, study.name(), launch.shard)?;
+    // Held until this function returns: one writer for the folder's whole run.
+    let lock = FolderLock::take(out)?;
+    let claimed = study
+        .resolved_config()
+        .and_then(|resolved| claim(out, &resolved, launch.foreign))
+        .and_then(|()| claim_shard(out, study.name(), launch.shard));
+    if let Err(refused) = claimed {
+        lock.abandon();
+        return Err(refused);
+    }
     let runs_path = out.join("runs.jsonl");
     cut_torn_tail(&runs_path)?;
-    let mut outcomes = finished::<S::Outcome>(&runs_path)?;
+    let mut outcomes = finished_once::<S>(&runs_path)?;
     let done: BTreeSet<S::Key> = outcomes.iter().map(S::key).collect();
     let jobs: Vec<S::Key> = keys
         .into_iter()
@@ -163,6 +178,8 @@ pub fn run_with<S: Study>(
     for o in &mut observers {
         o.stopped();
     }
+    // The lock is held until the report is written (dropped when this function returns).
+    let _lock = lock;
     let fresh = fresh.context("a study run failed; finished runs are kept in runs.jsonl")?;
     let left = jobs.len() - fresh.len();
     outcomes.extend(fresh);
@@ -381,17 +398,44 @@ pub(crate) fn cut_torn_tail(path: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("cutting the torn tail of {}", path.display()))
 }
 
-/// Reads the jobs already in `runs.jsonl` (a line that does not parse is ignored: its job runs
-/// again).
-fn finished<O: DeserializeOwned>(path: &Path) -> anyhow::Result<Vec<O>> {
-    match std::fs::read_to_string(path) {
-        Ok(text) => Ok(text
-            .lines()
-            .filter_map(|l| serde_json::from_str(l).ok())
-            .collect()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
-        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+/// The jobs already in `runs.jsonl`, each once: a key found twice with equal records (two runs
+/// of one config that wrote the folder together, before it was locked; equal but for the study's
+/// [wall-clock fields](Study::wall_clock_fields)) keeps its first record; a key found twice with
+/// different results is refused, naming it, since which one is right cannot be told.
+pub(crate) fn finished_once<S: Study>(path: &Path) -> anyhow::Result<Vec<S::Outcome>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    let mut by_key: std::collections::BTreeMap<S::Key, (serde_json::Value, S::Outcome)> =
+        std::collections::BTreeMap::new();
+    // A line that does not parse is ignored, as `finished` does: its job runs again.
+    let parsed = text.lines().filter_map(|line| {
+        let mut value = serde_json::from_str::<serde_json::Value>(line).ok()?;
+        let outcome = serde_json::from_str::<S::Outcome>(line).ok()?;
+        if let Some(fields) = value.as_object_mut() {
+            for field in S::wall_clock_fields() {
+                fields.remove(*field);
+            }
+        }
+        Some((value, outcome))
+    });
+    for (value, outcome) in parsed {
+        let key = S::key(&outcome);
+        match by_key.get(&key) {
+            Some((kept, _)) if *kept == value => {}
+            Some(_) => bail!(
+                "{} holds two different records of job {key}: remove the wrong line (or the \
+                 folder) and run again",
+                path.display()
+            ),
+            None => {
+                by_key.insert(key, (value, outcome));
+            }
+        }
     }
+    Ok(by_key.into_values().map(|(_, outcome)| outcome).collect())
 }
 
 /// FNV-1a of a resolved config's text: its fingerprint in `config.hash`.
@@ -451,7 +495,9 @@ pub fn claim_ignoring(
                 .with_context(|| format!("reading {}", out.display()))?
                 .filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
-                .find(|name| name != "config.hash" && !own.contains(&name.as_str()));
+                .find(|name| {
+                    name != "config.hash" && name != LOCK_FILE && !own.contains(&name.as_str())
+                });
             if let Some(name) = found.filter(|_| foreign == ForeignFiles::Refuse) {
                 bail!(
                     "{} is not empty ({name}) and is no result folder of this tool (no \
@@ -539,7 +585,7 @@ mod tests {
             err.contains("squares job 3") && err.contains("asked to fail"),
             "{err}"
         );
-        let kept = finished::<Square>(&out.join("runs.jsonl")).unwrap();
+        let kept = finished_once::<Squares>(&out.join("runs.jsonl")).unwrap();
         assert!(kept.iter().all(|s| s.x != 3));
         // The resume runs only what is missing; every job's seed is its key's.
         let all = run(
@@ -597,6 +643,10 @@ mod tests {
             "my notes"
         );
         assert!(!out.join("config.toml").exists());
+        assert!(
+            !out.join(LOCK_FILE).exists(),
+            "the refused run left its lock file"
+        );
         // Unless told to write into it (`--force`): the user's other files stay.
         std::fs::write(out.join("notes.txt"), "keep me").unwrap();
         let squares = Squares {
@@ -650,6 +700,42 @@ mod tests {
         let mut xs: Vec<u64> = parsed.iter().map(|s| s.x).collect();
         xs.sort_unstable();
         assert_eq!(xs, vec![0, 1, 2, 3]);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn a_job_recorded_twice_is_kept_once_when_equal_and_refused_when_not() {
+        let out = std::env::temp_dir().join(format!("xtask-runner-twice-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let study = Squares {
+            n: 3,
+            fail_at: None,
+        };
+        run(&study, &out).unwrap();
+        let path = out.join("runs.jsonl");
+        let text = std::fs::read_to_string(&path).unwrap();
+        // Two runs that wrote the folder together: every record twice.
+        std::fs::write(&path, format!("{text}{text}")).unwrap();
+        let all = run(&study, &out).unwrap();
+        assert_eq!(all.iter().map(|s| s.x).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert!(
+            std::fs::read_to_string(out.join("report.txt"))
+                .unwrap()
+                .lines()
+                .count()
+                == 3
+        );
+        // The same key with another result: which one is right cannot be told.
+        let first = text.lines().next().unwrap();
+        let mut other: serde_json::Value = serde_json::from_str(first).unwrap();
+        other["square"] = serde_json::json!(99);
+        std::fs::write(&path, format!("{text}{other}\n")).unwrap();
+        let err = format!("{:#}", run(&study, &out).unwrap_err());
+        let job = other["x"].as_u64().unwrap();
+        assert!(
+            err.contains(&format!("two different records of job {job}")),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&out);
     }
 

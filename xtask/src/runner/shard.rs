@@ -15,7 +15,8 @@ use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    ForeignFiles, Study, claim, distinct_jobs, fingerprint, finished, job_seed, write_report,
+    FolderLock, ForeignFiles, Study, claim, distinct_jobs, fingerprint, finished_once, job_seed,
+    write_report,
 };
 
 /// One of `count` shards of a study's jobs: `index/count` on the command line.
@@ -159,7 +160,7 @@ pub fn merge<S: Study>(
     let count = found.values().next().map_or(0, |(s, _)| s.count);
     let mut by_key: BTreeMap<S::Key, S::Outcome> = BTreeMap::new();
     for (shard, dir) in found.values() {
-        for outcome in finished::<S::Outcome>(&dir.join("runs.jsonl"))? {
+        for outcome in finished_once::<S>(&dir.join("runs.jsonl"))? {
             let key = S::key(&outcome);
             if !shard.holds(&key.to_string()) {
                 bail!(
@@ -190,7 +191,11 @@ pub fn merge<S: Study>(
             out.display()
         );
     }
-    claim(out, &resolved, foreign)?;
+    let lock = FolderLock::take(out)?;
+    if let Err(refused) = claim(out, &resolved, foreign) {
+        lock.abandon();
+        return Err(refused);
+    }
     let mut text = String::new();
     for outcome in by_key.values() {
         text.push_str(&serde_json::to_string(outcome)?);

@@ -35,8 +35,9 @@ pub struct StudyConfig {
     pub training_steps: Vec<usize>,
     /// States of the optimality grid.
     pub optimality_states: usize,
-    /// Worker threads (0: all cores).
-    #[serde(default)]
+    /// Worker threads (0: all cores). Not part of the resolved config: the numbers do not
+    /// depend on it, so a run may resume with another thread count.
+    #[serde(default, skip_serializing)]
     pub threads: usize,
     /// Algorithms: `ferl`, `dqn`, `ferl-NAME` for each FERL variant of `[variants]`, and
     /// `dqn-LxW` for a DQN of L hidden layers of W units.
@@ -230,9 +231,17 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> 
         );
     }
     for (name, plan) in &config.plans {
-        if !config.algorithms.iter().any(|a| a.to_string() == *name) {
+        // A plan for an algorithm the study could run but does not (`algorithms` narrowed to
+        // one) is ignored, as a variant is; a name that no algorithm could have is a typo.
+        let runnable = match name.parse::<Algorithm>() {
+            Ok(Algorithm::FerlVariant(variant)) => config.variants.contains_key(&variant),
+            Ok(_) => true,
+            Err(_) => false,
+        };
+        if !runnable {
             bail!(
-                "[plans.{name}] names no algorithm of the study (algorithms = {:?})",
+                "[plans.{name}] names no algorithm this study could run (ferl, dqn, dqn-LxW or \
+                 ferl-NAME of a [variants.NAME]; algorithms = {:?})",
                 config.algorithms
             );
         }
@@ -519,6 +528,10 @@ impl crate::runner::Study for StudyA<'_> {
 
     fn resolved_config(&self) -> anyhow::Result<String> {
         Ok(toml::to_string(self.config)?)
+    }
+
+    fn wall_clock_fields() -> &'static [&'static str] {
+        &["seconds", "sampler_seconds"]
     }
 
     fn qpu_seconds(o: &RunResult) -> f64 {
@@ -1213,6 +1226,29 @@ mod tests {
         assert!(
             err.contains("[plans.ferl-honest] training_steps = []"),
             "{err}"
+        );
+        // A plan whose name no algorithm could have is a typo; one for an algorithm the study
+        // could run but does not is ignored (narrowing `algorithms` is a user's first edit).
+        let err = bad(&|c| {
+            let plan = c.plans["ferl"].clone();
+            c.plans.insert("fern".into(), plan);
+        });
+        assert!(err.contains("[plans.fern] names no algorithm"), "{err}");
+        let err = bad(&|c| {
+            let plan = c.plans["ferl"].clone();
+            c.plans.insert("ferl-absent".into(), plan);
+        });
+        assert!(err.contains("[plans.ferl-absent]"), "{err}");
+        let mut narrowed: StudyConfig = toml::from_str(&text).unwrap();
+        narrowed.algorithms = vec![Algorithm::Ferl];
+        assert!(narrowed.plans.contains_key("ferl-honest"));
+        validate(&narrowed).unwrap();
+        // The thread count is not part of the resolved config: a resume may change it.
+        let mut threads = narrowed.clone();
+        threads.threads = narrowed.threads + 3;
+        assert_eq!(
+            toml::to_string(&narrowed).unwrap(),
+            toml::to_string(&threads).unwrap()
         );
         // The free energy's point: a stated beta that the annealer's final point contradicts
         // is refused unless named an override.

@@ -202,8 +202,8 @@ impl Search {
             let top = name.split('.').next().unwrap_or_default();
             if self.objective.reserved().contains(&top) {
                 bail!(
-                    "[tune.params] {name}: {top} is set by the search itself ([tune] algorithm, \
-                     budgets, runs)"
+                    "[tune.params] {name}: {top} is set by the search itself (its keys: {})",
+                    self.objective.reserved().join(", ")
                 );
             }
         }
@@ -933,6 +933,11 @@ mod tests {
                 "",
                 "\"runs\" = { type = \"int\", low = 1, high = 3 }",
                 "runs is set by the search",
+            ),
+            (
+                "",
+                "\"seed.x\" = { type = \"int\", low = 1, high = 3 }",
+                "its keys: seed, runs",
             ),
             (
                 "",
