@@ -45,6 +45,23 @@ pub enum EnvError {
         /// What is wrong, naming the column where it applies.
         message: String,
     },
+    /// An optics file whose elements do not make the environment's line: no BPMs or no
+    /// correctors selected, a listed name not in the file, an element selected twice, ...
+    #[error("{file}: {message}")]
+    Line {
+        /// The file.
+        file: String,
+        /// What is wrong, naming the selection or the element.
+        message: String,
+    },
+    /// An optics file that cannot be read.
+    #[error("cannot read {file}: {message}")]
+    Unreadable {
+        /// The file, as its path was given.
+        file: String,
+        /// The system's reason.
+        message: String,
+    },
     /// A linear-algebra routine failed.
     #[error("{0} did not converge")]
     NoConvergence(&'static str),

@@ -7,7 +7,9 @@
 //!   binary-observation variant, with the [`Tt24::optimality`] metric;
 //! * [`Awake`]: the AWAKE electron line (10 correctors, 10 BPMs) from its MAD-X TFS table,
 //!   nominal or with seeded machine errors ([`MachineErrors`]), and the [`SvdCorrector`]
-//!   baseline; [`tfs`] parses TFS tables.
+//!   baseline; or any line of a TFS file, its BPMs and correctors chosen by keyword, name
+//!   pattern or list ([`AwakeConfig::optics`], [`ElementSelection`]); [`tfs`] parses TFS
+//!   tables.
 //!
 //! The crate knows nothing of agents or annealing.
 //!
@@ -34,8 +36,8 @@ mod tt24;
 mod wrappers;
 
 pub use awake::{
-    Awake, AwakeConfig, AwakeLine, Element, MachineErrors, Plane, ResponseMatrix, SvdCorrector,
-    Transfer, Twiss, transfer,
+    Awake, AwakeConfig, AwakeLine, Element, ElementSelection, MachineErrors, Plane, ResponseMatrix,
+    SvdCorrector, Transfer, Twiss, transfer,
 };
 pub use env::{Action, Env, Space, Step, StepInfo};
 pub use error::{EnvError, Result};

@@ -99,6 +99,21 @@ impl TfsTable {
                     }
                     *seen = Some(line);
                     *names = parts[1..].to_vec();
+                    if marker == "*" {
+                        // Two columns of one name: which one a reader gets would be an accident.
+                        for (k, name) in names.iter().enumerate() {
+                            if let Some(first) = names[..k].iter().position(|n| n == name) {
+                                return Err(error(
+                                    line,
+                                    format!(
+                                        "column {name} appears twice (columns {} and {})",
+                                        first + 1,
+                                        k + 1
+                                    ),
+                                ));
+                            }
+                        }
+                    }
                 }
                 Some(_) => {
                     if columns.is_empty() || types.len() != columns.len() {
@@ -262,6 +277,11 @@ mod tests {
             );
         }
         assert!(table.number(7, 0).is_err() && table.number(0, 9).is_err());
+        // Two columns of one name: refused at the * line, naming both.
+        let err = TfsTable::parse(&text.replace("* NAME S BETX", "* NAME BETX BETX"), "t.tfs")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, "t.tfs:2: column BETX appears twice (columns 2 and 3)");
         assert!(
             TfsTable::parse("* A\n$ %s\n \"unterminated\n", "x")
                 .unwrap_err()

@@ -295,3 +295,23 @@ fn unphysical_or_broken_optics_are_refused_by_file_line_and_column() {
         "{err}"
     );
 }
+
+#[test]
+fn a_duplicated_column_is_refused_by_file_line_and_column() {
+    // The shipped table with its SIGMA_X column renamed BETX: two columns of one name, of which
+    // the first (the beam size, not the beta function) used to be read silently (R[0][0] 0.000174
+    // instead of 0.910).
+    let text = include_str!("../data/awake_electron_tt43_twiss.tfs");
+    let header = text.lines().nth(45).unwrap();
+    assert!(header.starts_with("* NAME") && header.contains(" SIGMA_X "));
+    let twice = text.replacen(" SIGMA_X ", " BETX    ", 1);
+    let err = TfsTable::parse(&twice, "tt43.tfs")
+        .and_then(|t| AwakeLine::from_tfs(&t, Plane::Horizontal))
+        .map(|line| line.response().get(0, 0))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        err,
+        "tt43.tfs:46: column BETX appears twice (columns 5 and 7)"
+    );
+}

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use beamline_envs::{Awake, AwakeConfig, Env, MachineErrors, StepInfo, SvdCorrector};
+use beamline_envs::{Awake, AwakeConfig, AwakeLine, Env, MachineErrors, StepInfo, SvdCorrector};
 use qbm_rl::{Ddpg, DdpgConfig, HybridActorCritic, HybridConfig, Trainer, agent_rng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
@@ -55,8 +55,9 @@ pub struct StudyConfig {
     pub random_fraction: f64,
     /// Evaluation episodes per instance (the paper: 500), the same initial states for all.
     pub evaluation_episodes: usize,
-    /// Worker threads (0: all cores).
-    #[serde(default)]
+    /// Worker threads (0: all cores). Not part of the resolved config: the numbers do not
+    /// depend on it, so a run may resume with another thread count.
+    #[serde(default, skip_serializing)]
     pub threads: usize,
     /// Algorithms: `hybrid`, `ddpg`.
     pub algorithms: Vec<Algorithm>,
@@ -168,11 +169,48 @@ fn bin(value: f64, (width, bins): (f64, usize)) -> usize {
 /// Checks a whole config as a run does before anything is written (a search's trial points,
 /// the config fuzz tests).
 pub(crate) fn validate(config: &StudyConfig) -> anyhow::Result<()> {
-    check(config)
+    check(config).map(drop)
 }
 
-/// Checks the whole config before anything is written.
-fn check(config: &StudyConfig) -> anyhow::Result<()> {
+/// The `[awake]` line, read once for the whole study: the shipped TT43 line, or the line of the
+/// `optics` file (relative to the working directory), whose bytes identify the run.
+#[derive(Debug, Clone)]
+struct Line {
+    line: AwakeLine,
+    /// For an `optics` file: a comment line of the resolved config with its size and FNV-1a,
+    /// so that a folder of runs on one version of the file is not resumed with another.
+    stamp: Option<String>,
+}
+
+/// Reads and checks the `[awake]` line, naming `optics` and the file in errors.
+fn load_line(awake: &AwakeConfig) -> anyhow::Result<Line> {
+    let Some(path) = &awake.optics else {
+        let line = AwakeLine::from_config(awake).context("the [awake] settings")?;
+        return Ok(Line { line, stamp: None });
+    };
+    let file = path.display().to_string();
+    let field = || format!("[awake] optics = {file:?}");
+    let bytes = std::fs::read(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {file}: {e}"))
+        .with_context(field)?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|e| anyhow::anyhow!("{file} is not UTF-8 text: {e}"))
+        .with_context(field)?;
+    let line = AwakeLine::from_text(text, &file, awake.plane, &awake.bpms, &awake.correctors)
+        .with_context(field)?;
+    let stamp = format!(
+        "# [awake] optics {file:?}: {} bytes, FNV-1a {}\n",
+        bytes.len(),
+        crate::runner::fingerprint(text)
+    );
+    Ok(Line {
+        line,
+        stamp: Some(stamp),
+    })
+}
+
+/// Checks the whole config before anything is written; the `[awake]` line it read.
+fn check(config: &StudyConfig) -> anyhow::Result<Line> {
     if let Some(b) = config.qpu_time_budget_s
         && !(b.is_finite() && b > 0.0)
     {
@@ -206,9 +244,10 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
             config.random_fraction
         );
     }
-    let env = Awake::new(config.awake.clone()).context("the [awake] settings")?;
-    for (k, line) in config.real.iter().enumerate() {
-        Awake::new(real_line(&config.awake, line))
+    let line = load_line(&config.awake)?;
+    let env = Awake::with_line(config.awake.clone(), &line.line).context("the [awake] settings")?;
+    for (k, errors) in config.real.iter().enumerate() {
+        Awake::with_line(real_line(&config.awake, errors), &line.line)
             .with_context(|| format!("[[real]] line {k} (from 0)"))?;
     }
     let (dim_s, dim_a) = (
@@ -233,7 +272,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<()> {
             .resolve(&format!("{:?}", config.sampler), reported)
             .context("the [hybrid.critic] settings")?;
     }
-    Ok(())
+    Ok(line)
 }
 
 /// The environment of a sim-to-real line: the study's with those machine errors.
@@ -247,6 +286,8 @@ fn real_line(awake: &AwakeConfig, errors: &MachineErrors) -> AwakeConfig {
 /// Study B as the runner runs it.
 pub struct StudyB<'c> {
     config: &'c StudyConfig,
+    /// The `[awake]` line, read once.
+    line: Line,
     source: Option<SampleSource>,
     /// The evaluation's initial states, the same for every instance.
     starts: Vec<u64>,
@@ -278,20 +319,24 @@ impl<'c> StudyB<'c> {
     /// The study checked but without its sampler started: enough to list its jobs and report
     /// them (`merge`), with no connection to a QPU; a hybrid job fails.
     pub fn unstarted(config: &'c StudyConfig) -> anyhow::Result<Self> {
-        check(config)?;
+        let line = check(config)?;
         // One seed per evaluation episode, from the study seed alone.
         let starts = (0..config.evaluation_episodes)
             .map(|i| crate::runner::job_seed(config.seed, &format!("evaluation|{i}")))
             .collect();
         Ok(StudyB {
             config,
+            line,
             source: None,
             starts,
         })
     }
 
     fn env(&self) -> anyhow::Result<Awake> {
-        Ok(Awake::new(self.config.awake.clone())?)
+        Ok(Awake::with_line(
+            self.config.awake.clone(),
+            &self.line.line,
+        )?)
     }
 
     /// The nominal line and then every `[[real]]` line.
@@ -323,7 +368,7 @@ impl<'c> StudyB<'c> {
         line: &AwakeConfig,
         mut act: impl FnMut(&Awake, &[f64]) -> anyhow::Result<beamline_envs::Action>,
     ) -> anyhow::Result<Evaluation> {
-        let mut env = Awake::new(line.clone())?;
+        let mut env = Awake::with_line(line.clone(), &self.line.line)?;
         let max_steps = self.config.awake.max_steps;
         let mut steps_counts = vec![0; max_steps + 2];
         let mut final_counts = vec![0; FINAL_BINS.1 + 1];
@@ -458,8 +503,21 @@ impl crate::runner::Study for StudyB<'_> {
         self.config.threads
     }
 
+    /// The config as TOML; with an `optics` file, a last comment line with the file's size
+    /// and FNV-1a (a comment, so that `config.toml` still loads as a config).
     fn resolved_config(&self) -> anyhow::Result<String> {
-        Ok(toml::to_string(self.config)?)
+        let mut text = toml::to_string(self.config)?;
+        if let Some(stamp) = &self.line.stamp {
+            if !text.ends_with('\n') {
+                text.push('\n');
+            }
+            text.push_str(stamp);
+        }
+        Ok(text)
+    }
+
+    fn wall_clock_fields() -> &'static [&'static str] {
+        &["seconds", "sampler_seconds"]
     }
 
     fn qpu_seconds(o: &RunResult) -> f64 {
@@ -847,6 +905,11 @@ pub(crate) mod tests {
         assert!(bad(&|c| c.random_fraction = 1.5).contains("random_fraction = 1.5"));
         assert!(bad(&|c| c.hybrid.agent.tau_actor = 2.0).contains("tau_actor"));
         assert!(bad(&|c| c.ddpg.agent.batch_size = 0).contains("[ddpg]"));
+        let err = bad(&|c| c.awake.optics = Some("no/such/line.tfs".into()));
+        assert!(
+            err.contains("[awake] optics = \"no/such/line.tfs\": cannot read no/such/line.tfs"),
+            "{err}"
+        );
         let err = bad(&|c| c.hybrid.critic.free_energy_point = qbm_rl::PointSource::Sampler);
         assert!(err.contains("free_energy_beta"), "{err}");
         let text = std::fs::read_to_string(config_path("study-b")).unwrap();
@@ -856,5 +919,83 @@ pub(crate) mod tests {
         .unwrap_err()
         .to_string();
         assert!(err.contains("clips"), "{err}");
+    }
+
+    /// `[awake] optics = ...` with a selection: the line is read and checked with the config,
+    /// its bytes go into the resolved config, and a file missing or without BPMs is refused by
+    /// the field's name and the file's.
+    #[test]
+    fn an_optics_file_of_ones_own_loads_and_identifies_the_run() {
+        let dir = temp("optics");
+        std::fs::create_dir_all(&dir).unwrap();
+        let derived = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../crates/beamline-envs/tests/data/tt43_first_half_twiss.tfs");
+        let original = std::fs::read_to_string(derived).unwrap();
+        let file = dir.join("line.tfs");
+        std::fs::write(&file, &original).unwrap();
+        let text = std::fs::read_to_string(config_path("study-b")).unwrap();
+        assert!(text.contains("[awake]\nplane = \"horizontal\"\n"));
+        let with = |keys: &str| -> Result<StudyConfig, String> {
+            toml::from_str(&text.replace(
+                "[awake]\nplane = \"horizontal\"\n",
+                &format!("[awake]\n{keys}\n"),
+            ))
+            .map_err(|e| e.to_string())
+        };
+        let keys = format!(
+            "optics = {:?}\nplane = \"vertical\"\nbpms = {{ name = \"BPM.*\" }}\n\
+             correctors = {{ keyword = \"KICKER\" }}",
+            file.display().to_string()
+        );
+        let config = with(&keys).unwrap();
+        let study = StudyB::unstarted(&config).unwrap();
+        let env = study.env().unwrap();
+        assert_eq!(env.observation_space().dimension(), 5);
+        assert_eq!(env.action_space().dimension(), 5);
+        let resolved = crate::runner::Study::resolved_config(&study).unwrap();
+        let stamp = format!(
+            "# [awake] optics {:?}: {} bytes, FNV-1a {}\n",
+            file.display().to_string(),
+            original.len(),
+            crate::runner::fingerprint(&original)
+        );
+        assert!(resolved.ends_with(&stamp), "{resolved}");
+        // The stored config loads again as the same config (the stamp is a comment).
+        assert_eq!(toml::from_str::<StudyConfig>(&resolved).unwrap(), config);
+        // The file edited under the same path: another resolved config, so another run.
+        std::fs::write(&file, original.replace("\"TWISS\"", "\"TWISS2\"")).unwrap();
+        let edited =
+            crate::runner::Study::resolved_config(&StudyB::unstarted(&config).unwrap()).unwrap();
+        assert_ne!(edited, resolved);
+        // The shipped line: nothing added, so earlier results folders resume.
+        let shipped = load(&config_path("study-b")).unwrap();
+        let plain =
+            crate::runner::Study::resolved_config(&StudyB::unstarted(&shipped).unwrap()).unwrap();
+        assert_eq!(plain, toml::to_string(&shipped).unwrap());
+        assert!(!plain.contains("optics") && !plain.contains("bpms"));
+        // A missing file, a file without BPMs, an unknown selection: refused by name.
+        let missing = with("optics = \"no/such/line.tfs\"").unwrap();
+        let err = format!("{:#}", validate(&missing).unwrap_err());
+        assert!(
+            err.starts_with("[awake] optics = \"no/such/line.tfs\": cannot read no/such/line.tfs:"),
+            "{err}"
+        );
+        let no_bpms: String = original
+            .lines()
+            .filter(|l| !l.contains("\"MONITOR\""))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(&file, no_bpms).unwrap();
+        let err = format!("{:#}", validate(&config).unwrap_err());
+        assert!(
+            err.contains(&format!(
+                "{}: no BPMs selected: no element's name matches BPM.*",
+                file.display()
+            )),
+            "{err}"
+        );
+        let err = with("bpms = { pattern = \"BPM.*\" }").unwrap_err();
+        assert!(err.contains("pattern"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

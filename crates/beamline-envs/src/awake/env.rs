@@ -4,16 +4,16 @@
 //! (`R` the line's response, with quadrupole errors when set; `g_c` corrector calibrations);
 //! the BPMs read `g_b . x + noise`. Observation: the readings divided by
 //! [`Awake::observation_scale_m`] (the largest reading reachable from initial settings, so
-//! initial observations lie in [-1, 1]) and clipped to [-1, 1]. Action: `a` in [-1, 1]^10 adds
-//! `a * max_kick` to the settings. Reward: `-rms(readings)` in mm (scale factor 1). The episode
-//! terminates when the rms falls below the objective or rises above `loss_factor` times it, and
-//! is truncated after `max_steps` (10) steps.
+//! initial observations lie in [-1, 1]) and clipped to [-1, 1]. Action: `a` in [-1, 1]^n (n
+//! correctors: 10 on TT43) adds `a * max_kick` to the settings. Reward: `-rms(readings)` in mm
+//! (scale factor 1). The episode terminates when the rms falls below the objective or rises
+//! above `loss_factor` times it, and is truncated after `max_steps` (10) steps.
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use super::optics::{AwakeLine, Plane, ResponseMatrix};
+use super::optics::{AwakeLine, ElementSelection, Plane, ResponseMatrix};
 use crate::env::{Action, Env, Space, Step, StepInfo, continuous};
 use crate::error::{EnvError, Result, invalid};
 use crate::wrappers::StepLimit;
@@ -35,11 +35,24 @@ pub struct MachineErrors {
 }
 
 /// Settings of the AWAKE environment (TOML-loadable, unknown keys rejected).
+///
+/// `optics`, `bpms` and `correctors` are left out of the serialized form while they are the
+/// defaults, so that a config that does not name them writes what it wrote before they existed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AwakeConfig {
     /// Plane.
     pub plane: Plane,
+    /// A MAD-X TWISS table (TFS) of the line to steer, read by [`Awake::new`] (a relative path
+    /// is relative to the working directory); `None`: the shipped TT43 table.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub optics: Option<std::path::PathBuf>,
+    /// The line's BPMs (default: every `MONITOR`).
+    #[serde(skip_serializing_if = "ElementSelection::is_monitors")]
+    pub bpms: ElementSelection,
+    /// The line's correctors (default: every `KICKER`).
+    #[serde(skip_serializing_if = "ElementSelection::is_kickers")]
+    pub correctors: ElementSelection,
     /// Success when the rms trajectory is below this, mm (the paper: 1.6; hardware study: 2.0).
     pub objective_mm: f64,
     /// Beam lost when the rms exceeds this multiple of the objective.
@@ -58,6 +71,9 @@ impl Default for AwakeConfig {
     fn default() -> Self {
         AwakeConfig {
             plane: Plane::Horizontal,
+            optics: None,
+            bpms: ElementSelection::monitors(),
+            correctors: ElementSelection::kickers(),
             objective_mm: 1.6,
             loss_factor: 15.0,
             max_kick_urad: 300.0,
@@ -104,8 +120,27 @@ pub struct Awake {
 }
 
 impl Awake {
-    /// The TT43 line with these settings (validated); machine errors are drawn here.
+    /// The line these settings name (the shipped TT43 line unless `optics` names a file; see
+    /// [`AwakeLine::from_config`]) with these settings (validated); machine errors are drawn
+    /// here.
     pub fn new(config: AwakeConfig) -> Result<Self> {
+        let line = AwakeLine::from_config(&config)?;
+        Self::with_line(config, &line)
+    }
+
+    /// As [`Awake::new`] on a line already built from `config` (by [`AwakeLine::from_config`],
+    /// or from the same file's text once by [`AwakeLine::from_text`]): environments made
+    /// this way share one reading of the file. `config`'s `optics`, `bpms` and `correctors`
+    /// are not consulted; its `plane` must be the line's.
+    pub fn with_line(config: AwakeConfig, line: &AwakeLine) -> Result<Self> {
+        let name = |p: Plane| format!("{p:?}").to_lowercase();
+        if config.plane != line.plane() {
+            return Err(invalid(
+                "plane",
+                &format!("must be the line's plane ({})", name(line.plane())),
+                name(config.plane),
+            ));
+        }
         for (field, value) in [
             ("objective_mm", config.objective_mm),
             ("max_kick_urad", config.max_kick_urad),
@@ -136,7 +171,6 @@ impl Awake {
             }
         }
         let limit = StepLimit::new("max_steps", config.max_steps)?;
-        let line = AwakeLine::tt43(config.plane)?;
         let nominal = line.response();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(e.seed);
         let quad_errors: Vec<f64> = (0..line.num_quadrupoles())
