@@ -21,6 +21,11 @@ use crate::error::{ClientError, Result};
 use crate::media::{self, MediaType};
 use crate::solver::{SolverDescription, SolverFilter, SolverIdentity};
 
+/// Jobs per `POST problems/`: a larger submission goes as several, as D-Wave's own client
+/// batches its submissions (20 a request); SAPI's API layer and the local server refuse more
+/// than 1000 problems in one request.
+pub const SUBMIT_BATCH: usize = 20;
+
 const USER_AGENT: &str = concat!("qbm-rl-dwave-client/", env!("CARGO_PKG_VERSION"));
 
 /// One problem of a submission: the problem, its sampling parameters and an optional label.
@@ -252,8 +257,11 @@ impl Client {
         }
     }
 
-    /// Submits `jobs` to `solver` in one POST, after checking each problem and its parameters
-    /// locally. One result per job, in order: its status, or the error item SAPI returned.
+    /// Submits `jobs` to `solver`, after checking and encoding every problem and its
+    /// parameters locally (a bad job fails the call before anything is sent), in POSTs of at
+    /// most [`SUBMIT_BATCH`] jobs. One result per job, in order: its status, or the error item
+    /// SAPI returned. When a POST after the first fails, the jobs already submitted keep their
+    /// statuses (their problems run, and may be billed) and every later job gets the error.
     pub async fn submit(
         &self,
         solver: &SolverDescription,
@@ -274,7 +282,27 @@ impl Client {
                 label,
             });
         }
-        let body = serde_json::to_vec(&wire).map_err(|e| ClientError::Codec {
+        let mut items: Vec<Result<ProblemStatus>> = Vec::with_capacity(jobs.len());
+        for (batch, labels) in wire.chunks(SUBMIT_BATCH).zip(labels.chunks(SUBMIT_BATCH)) {
+            match self.submit_batch(batch, labels).await {
+                Ok(statuses) => items.extend(statuses),
+                Err(e) if items.is_empty() => return Err(e),
+                Err(e) => {
+                    items.extend((items.len()..jobs.len()).map(|_| Err(e.clone())));
+                    break;
+                }
+            }
+        }
+        Ok(items)
+    }
+
+    /// One `POST problems/` of encoded jobs, reconciled by label when it fails in transit.
+    async fn submit_batch(
+        &self,
+        wire: &[WireJob<'_>],
+        labels: &[String],
+    ) -> Result<Vec<Result<ProblemStatus>>> {
+        let body = serde_json::to_vec(wire).map_err(|e| ClientError::Codec {
             field: "problems".into(),
             detail: e.to_string(),
         })?;
@@ -287,7 +315,7 @@ impl Client {
             Ok(items) => Ok(items),
             Err(err @ ClientError::Transport { .. }) => {
                 warn!(error = %err, "submission failed in transit; reconciling by label");
-                self.reconcile(&labels, body).await
+                self.reconcile(labels, body).await
             }
             Err(e) => Err(e),
         }

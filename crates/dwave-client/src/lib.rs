@@ -37,7 +37,7 @@ pub mod server;
 mod solver;
 pub mod timing;
 
-pub use client::{Client, Job, ProblemStatus, Region, decode_answer, resolve_region};
+pub use client::{Client, Job, ProblemStatus, Region, SUBMIT_BATCH, decode_answer, resolve_region};
 pub use config::{
     ApiToken, ClientConfig, ConfigOptions, DEFAULT_ENDPOINT, DEFAULT_METADATA_ENDPOINT,
     DEFAULT_REGION, KNOWN_REGIONS, PollStrategy, ProxyConfig, RetryPolicy, check_endpoint,

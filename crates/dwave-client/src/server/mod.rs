@@ -5,6 +5,10 @@
 //! (PENDING -> IN_PROGRESS -> COMPLETED / FAILED / CANCELLED) behind a job queue, long-polls,
 //! cancels, lists problems by label, and injects faults on demand ([`ArmedFault`]). It also
 //! answers the Metadata API's region list (`/metadata/v1/regions/`) with itself for every region.
+//! A request costs it a small multiple of its size: a submission, cancellation or status query
+//! holds at most 1000 items (413, or 400 for a query, beyond), a body whose parsed JSON would
+//! take more than 8 times its size (plus 4 MiB) is refused with 413, and an error message
+//! repeats at most 64 characters of what it names.
 //!
 //! ```
 //! # #[tokio::main(flavor = "current_thread")] async fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -16,6 +20,7 @@
 //! ```
 
 mod anneal;
+mod batch;
 mod faults;
 mod routes;
 mod state;

@@ -19,6 +19,7 @@ use crate::codec::{ProblemType, QpData, decode_problem};
 use crate::media::{self, MediaType};
 
 use super::anneal::{Sampling, solve};
+use super::batch::{self, MAX_BATCH, Refusal, echo};
 use super::faults::{Fault, Route};
 use super::state::{Lifecycle, Record, now_iso8601};
 use super::{Served, Shared, next};
@@ -336,18 +337,18 @@ async fn one_solver(State(shared): App, headers: HeaderMap, Path(name): Path<Str
 /// problems, about 0.5 MB of JSON each).
 pub(crate) const MAX_INFLATED_BODY: u64 = 64 << 20;
 
-/// The request body, inflated where it says `deflate`; an error answer (SAPI's JSON form)
-/// where it cannot be, or inflates beyond [`MAX_INFLATED_BODY`] (413).
-fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, Response> {
+/// The request body (not copied), inflated where it says `deflate`; an error answer (SAPI's
+/// JSON form) where it cannot be, or inflates beyond [`MAX_INFLATED_BODY`] (413).
+fn inflate(headers: &HeaderMap, body: &Bytes) -> Result<Bytes, Response> {
     let encoding = headers
         .get(header::CONTENT_ENCODING)
         .and_then(|v| v.to_str().ok())
         .unwrap_or("identity");
     match encoding.trim().to_ascii_lowercase().as_str() {
-        "identity" => Ok(body.to_vec()),
+        "identity" => Ok(body.clone()),
         "deflate" => {
             let mut out = Vec::new();
-            flate2::read::ZlibDecoder::new(body)
+            flate2::read::ZlibDecoder::new(&body[..])
                 .take(MAX_INFLATED_BODY + 1)
                 .read_to_end(&mut out)
                 .map_err(|e| {
@@ -365,7 +366,7 @@ fn inflate(headers: &HeaderMap, body: &[u8]) -> Result<Vec<u8>, Response> {
                     ),
                 ));
             }
-            Ok(out)
+            Ok(Bytes::from(out))
         }
         other => Err(error(
             StatusCode::BAD_REQUEST,
@@ -382,13 +383,10 @@ async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> R
     if let Err(r) = json_content_type(&headers) {
         return r;
     }
+    // At most MAX_BATCH jobs, their trees built under the body's budget: a batch past either
+    // bound is refused before any job is looked at.
     let jobs: Vec<Value> = match inflate(&headers, &body).and_then(|b| {
-        serde_json::from_slice(&b).map_err(|e| {
-            error(
-                StatusCode::BAD_REQUEST,
-                &format!("body is not a JSON array: {e}"),
-            )
-        })
+        batch::jobs(&b).map_err(|r| refused(r, "body is not a JSON array", "problems"))
     }) {
         Ok(jobs) => jobs,
         Err(answer) => return answer,
@@ -410,13 +408,29 @@ async fn post_problems(State(shared): App, headers: HeaderMap, body: Bytes) -> R
                 let _ = shared.queue.send(id);
                 status
             }
-            Err(message) => json!({"error_code": 400, "error_msg": message}),
+            Err(message) => json!({"error_code": 400, "error_msg": batch::message(&message)}),
         })
         .collect();
     reply(media::PROBLEMS, &json!(items), &fault)
 }
 
-/// Validates one job and makes its record.
+/// The answer to a batch body that was not read: 400 with `malformed` and the parser's reason
+/// where it is not JSON of the expected shape, 413 where it is past a bound (of so many
+/// `items`, or of its parsed size).
+fn refused(refusal: Refusal, malformed: &str, items: &str) -> Response {
+    match refusal {
+        Refusal::Malformed(_) => error(
+            StatusCode::BAD_REQUEST,
+            &format!("{malformed}: {}", refusal.describe(items)),
+        ),
+        Refusal::TooMany | Refusal::TooLarge => {
+            error(StatusCode::PAYLOAD_TOO_LARGE, &refusal.describe(items))
+        }
+    }
+}
+
+/// Validates one job and makes its record. Every message repeats at most [`batch::ECHO_CHARS`]
+/// characters of what the job held.
 fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record, String> {
     let name = match &job["solver"] {
         Value::String(s) => s.clone(),
@@ -429,19 +443,26 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
         .solvers
         .iter()
         .find(|s| s.description.name() == name)
-        .ok_or_else(|| format!("Solver {name:?} not found"))?;
+        .ok_or_else(|| format!("Solver {} not found", echo(format_args!("{name:?}"))))?;
     let label = match &job["label"] {
         Value::Null => None,
         Value::String(l) => Some(l.clone()),
-        other => return Err(format!("label {other}: not a string")),
+        other => return Err(format!("label {}: not a string", echo(other))),
     };
     let problem_type = match job["type"].as_str() {
         Some("ising") => ProblemType::Ising,
         Some("qubo") => ProblemType::Qubo,
-        Some(other) => return Err(format!("unsupported problem type {other:?}")),
-        None => return Err(format!("problem type {}: not a string", job["type"])),
+        Some(other) => {
+            return Err(format!(
+                "unsupported problem type {}",
+                echo(format_args!("{other:?}"))
+            ));
+        }
+        None => {
+            return Err(format!("problem type {}: not a string", echo(&job["type"])));
+        }
     };
-    let data: QpData = serde_json::from_value(job["data"].clone())
+    let data = <QpData as serde::Deserialize>::deserialize(&job["data"])
         .map_err(|e| format!("data is not a qp problem: {e}"))?;
     let properties = &served.description.properties;
     let problem = decode_problem(
@@ -453,7 +474,7 @@ fn accept(shared: &Shared, job: &Value, fault: &Option<Fault>) -> Result<Record,
     .map_err(|e| e.to_string())?;
     let params: BTreeMap<String, Value> = match &job["params"] {
         Value::Null => BTreeMap::new(),
-        v => serde_json::from_value(v.clone()).map_err(|e| format!("params: {e}"))?,
+        v => serde::Deserialize::deserialize(v).map_err(|e| format!("params: {e}"))?,
     };
     let sampling = sampling(shared, served, &params)?;
     let (fail_with, delay) = match fault {
@@ -492,40 +513,48 @@ fn sampling(
 ) -> Result<Sampling, String> {
     let known = &served.description.properties.parameters;
     if let Some(name) = params.keys().find(|k| !known.contains_key(*k)) {
-        return Err(format!("Unknown parameter {name:?}"));
+        return Err(format!(
+            "Unknown parameter {}",
+            echo(format_args!("{name:?}"))
+        ));
     }
     let num_reads = match params.get("num_reads") {
         None => 1,
         Some(v) => v
             .as_u64()
             .filter(|n| (1..=10_000).contains(n))
-            .ok_or_else(|| format!("num_reads = {v} is outside [1, 10000]"))?
+            .ok_or_else(|| format!("num_reads = {} is outside [1, 10000]", echo(v)))?
             as usize,
     };
     let histogram = match params.get("answer_mode") {
         None => true,
         Some(Value::String(m)) if m == "histogram" => true,
         Some(Value::String(m)) if m == "raw" => false,
-        Some(other) => return Err(format!("answer_mode {other} is not raw or histogram")),
+        Some(other) => {
+            return Err(format!(
+                "answer_mode {} is not raw or histogram",
+                echo(other)
+            ));
+        }
     };
     let auto_scale = match params.get("auto_scale") {
         None => true,
         Some(v) => v
             .as_bool()
-            .ok_or_else(|| format!("auto_scale = {v} is not a boolean"))?,
+            .ok_or_else(|| format!("auto_scale = {} is not a boolean", echo(v)))?,
     };
     let seed = match params.get("x_seed") {
         None => next(&shared.next_seed),
         Some(v) => v
             .as_u64()
-            .ok_or_else(|| format!("x_seed = {v} is not an unsigned integer"))?,
+            .ok_or_else(|| format!("x_seed = {} is not an unsigned integer", echo(v)))?,
     };
     let annealing_time_us = match params.get("annealing_time") {
         None => served.solver.timing.default_annealing_time,
         Some(v) => v
             .as_f64()
             .filter(|t| (0.5..=2000.0).contains(t))
-            .ok_or_else(|| format!("annealing_time = {v} is outside [0.5, 2000]"))?,
+            .ok_or_else(|| format!("annealing_time = {} is outside [0.5, 2000]", echo(v)))?,
     };
     let microseconds = |name: &str| -> Result<Option<f64>, String> {
         match params.get(name) {
@@ -534,14 +563,17 @@ fn sampling(
                 .as_f64()
                 .filter(|t| (0.0..=10_000.0).contains(t))
                 .map(Some)
-                .ok_or_else(|| format!("{name} = {v} is outside [0, 10000]")),
+                .ok_or_else(|| format!("{name} = {} is outside [0, 10000]", echo(v))),
         }
     };
     let reduce_intersample_correlation = match params.get("reduce_intersample_correlation") {
         None => false,
-        Some(v) => v
-            .as_bool()
-            .ok_or_else(|| format!("reduce_intersample_correlation = {v} is not a boolean"))?,
+        Some(v) => v.as_bool().ok_or_else(|| {
+            format!(
+                "reduce_intersample_correlation = {} is not a boolean",
+                echo(v)
+            )
+        })?,
     };
     Ok(Sampling {
         num_reads,
@@ -591,6 +623,15 @@ async fn get_problems(
         return reply(media::PROBLEMS, &json!(listed), &fault);
     };
     let ids: Vec<&str> = ids.split(',').filter(|s| !s.is_empty()).collect();
+    if ids.len() > MAX_BATCH {
+        return error(
+            StatusCode::BAD_REQUEST,
+            &format!(
+                "a status query names at most {MAX_BATCH} ids; this one names {}",
+                ids.len()
+            ),
+        );
+    }
     let wait = query
         .get("timeout")
         .and_then(|t| t.parse::<f64>().ok())
@@ -618,7 +659,9 @@ async fn get_problems(
         .iter()
         .map(|id| match shared.store.get(id) {
             Some(record) => record.status(shared.inline_answers),
-            None => json!({"error_code": 404, "error_msg": format!("Problem {id} not found")}),
+            None => {
+                json!({"error_code": 404, "error_msg": format!("Problem {} not found", echo(id))})
+            }
         })
         .collect();
     reply(media::PROBLEMS, &json!(statuses), &fault)
@@ -630,12 +673,7 @@ async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) ->
         Err(r) => return r,
     };
     let ids: Vec<String> = match inflate(&headers, &body).and_then(|b| {
-        serde_json::from_slice(&b).map_err(|e| {
-            error(
-                StatusCode::BAD_REQUEST,
-                &format!("body is not a JSON array of ids: {e}"),
-            )
-        })
+        batch::ids(&b).map_err(|r| refused(r, "body is not a JSON array of ids", "ids"))
     }) {
         Ok(ids) => ids,
         Err(answer) => return answer,
@@ -650,7 +688,10 @@ async fn delete_problems(State(shared): App, headers: HeaderMap, body: Bytes) ->
             });
             match shared.store.get(id) {
                 Some(record) if found => record.status(false),
-                _ => json!({"error_code": 404, "error_msg": format!("Problem {id} not found")}),
+                _ => json!({
+                    "error_code": 404,
+                    "error_msg": format!("Problem {} not found", echo(id)),
+                }),
             }
         })
         .collect();
