@@ -273,7 +273,7 @@ async fn the_client_splits_a_large_submission() {
         .collect();
     let statuses = client.submit(&solver, &jobs).await.unwrap();
     assert_eq!(statuses.len(), 1001);
-    assert!(dwave_client::SUBMIT_BATCH < 1000);
+    const { assert!(dwave_client::SUBMIT_BATCH < 1000) };
     let ids: std::collections::BTreeSet<String> =
         statuses.into_iter().map(|s| s.unwrap().id).collect();
     assert_eq!(ids.len(), 1001);
