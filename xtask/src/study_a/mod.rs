@@ -938,7 +938,14 @@ mod tests {
         }
         let resolved: StudyConfig =
             toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
-        assert_eq!(resolved, config);
+        // Everything but the thread count, which the numbers do not depend on.
+        assert_eq!(
+            resolved,
+            StudyConfig {
+                threads: 0,
+                ..config.clone()
+            }
+        );
         assert!(
             std::fs::read_to_string(out.join("summary.md"))
                 .unwrap()
