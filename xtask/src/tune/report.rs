@@ -329,6 +329,8 @@ fn csv(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
             .map(|k| {
                 t.params.get(*k).map_or_else(String::new, |v| match v {
                     toml::Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
+                    // An array's commas would split it: quoted as one field.
+                    toml::Value::Array(_) => format!("\"{}\"", v.to_string().replace('"', "\"\"")),
                     other => other.to_string(),
                 })
             })

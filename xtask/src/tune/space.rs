@@ -35,7 +35,8 @@ pub enum Param {
         /// Highest value.
         high: i64,
     },
-    /// One of a list of values (numbers, strings, booleans).
+    /// One of a list of values: numbers, strings, booleans, or flat arrays of them (a network's
+    /// hidden layers, `[128, 128]`).
     Categorical {
         /// The values.
         choices: Vec<toml::Value>,
@@ -69,8 +70,20 @@ impl Param {
                 bail!("[tune.params] {name}: categorical needs at least one choice")
             }
             Param::Categorical { ref choices } => {
-                if let Some(c) = choices.iter().find(|c| c.is_table() || c.is_array()) {
-                    bail!("[tune.params] {name}: choice {c} is not a number, string or boolean");
+                let scalar = |v: &toml::Value| !(v.is_table() || v.is_array());
+                let flat = |v: &toml::Value| v.as_array().is_none_or(|a| a.iter().all(scalar));
+                if let Some(c) = choices.iter().find(|c| c.is_table() || !flat(c)) {
+                    bail!(
+                        "[tune.params] {name}: choice {c} is not a number, string, boolean or \
+                         flat array of them"
+                    );
+                }
+                if let Some((k, c)) = choices
+                    .iter()
+                    .enumerate()
+                    .find(|(k, c)| choices[..*k].contains(c))
+                {
+                    bail!("[tune.params] {name}: choice {c} is listed twice (choice {k})");
                 }
                 Ok(())
             }
@@ -356,6 +369,24 @@ mod tests {
             (
                 Param::Categorical { choices: vec![] },
                 "at least one choice",
+            ),
+            (
+                Param::Categorical {
+                    choices: vec![toml::Value::Array(vec![toml::Value::Array(vec![])])],
+                },
+                "flat array",
+            ),
+            (
+                Param::Categorical {
+                    choices: vec![toml::Value::Table(toml::Table::new())],
+                },
+                "flat array",
+            ),
+            (
+                Param::Categorical {
+                    choices: vec![1i64.into(), 2i64.into(), 1i64.into()],
+                },
+                "listed twice (choice 2)",
             ),
         ] {
             let err = param.check("ferl.tau").unwrap_err().to_string();
