@@ -86,6 +86,12 @@ pub struct ActorCriticConfig {
     pub epsilon_start: f64,
     /// Epsilon at the end.
     pub epsilon_end: f64,
+    /// The share of training over which the noise and epsilon decay from their start to their
+    /// end values, in (0, 1]; they stay at the end values after it (default 1: the whole
+    /// training, as the authors' code decays them). The paper's "fraction of training period"
+    /// of exploration.
+    #[serde(skip_serializing_if = "is_whole_training")]
+    pub exploration_fraction: f64,
     /// When updates happen.
     pub updates: UpdateSchedule,
     /// Elementwise clip of the actor's batch gradient.
@@ -113,6 +119,7 @@ impl Default for ActorCriticConfig {
             noise_on_random: true,
             epsilon_start: 0.0,
             epsilon_end: 0.0,
+            exploration_fraction: 1.0,
             updates: UpdateSchedule::EpisodeEnd,
             actor_grad_clip: f64::INFINITY,
         }
@@ -151,6 +158,13 @@ impl ActorCriticConfig {
             ],
             false,
         )?;
+        if !(self.exploration_fraction > 0.0 && self.exploration_fraction <= 1.0) {
+            return Err(invalid(
+                "exploration_fraction",
+                "must be in (0, 1]",
+                self.exploration_fraction,
+            ));
+        }
         if self.actor_grad_clip.is_nan() || self.actor_grad_clip <= 0.0 {
             return Err(invalid(
                 "actor_grad_clip",
@@ -159,6 +173,22 @@ impl ActorCriticConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// Whether an exploration share is the whole training (the default, left out of configs
+/// written back so that configs from before the key existed resolve to the same text).
+fn is_whole_training(fraction: &f64) -> bool {
+    *fraction == 1.0
+}
+
+/// The steps of a training of `total` steps over which exploration decays: `fraction` of them,
+/// rounded up (exactly `total` for the whole training).
+fn exploration_span(fraction: f64, total: usize) -> usize {
+    if fraction >= 1.0 {
+        total
+    } else {
+        ((total as f64) * fraction).ceil() as usize
     }
 }
 
@@ -440,13 +470,9 @@ impl<C: Critic> Agent for ActorCritic<C> {
 
     fn act(&mut self, state: &[f64], progress: Progress, cx: &mut Context<'_>) -> Result<Action> {
         let c = &self.config;
-        let epsilon = polynomial_decay(
-            c.epsilon_start,
-            c.epsilon_end,
-            progress.step,
-            progress.total,
-        );
-        let sigma = polynomial_decay(c.noise_start, c.noise_end, progress.step, progress.total);
+        let span = exploration_span(c.exploration_fraction, progress.total);
+        let epsilon = polynomial_decay(c.epsilon_start, c.epsilon_end, progress.step, span);
+        let sigma = polynomial_decay(c.noise_start, c.noise_end, progress.step, span);
         let u: f64 = cx.rng.random();
         let random = progress.step < c.random_steps || u < epsilon;
         let mut action = if random {
@@ -596,5 +622,43 @@ impl Critic for MlpCritic {
 
     fn update_target(&mut self, tau: f64) {
         self.target.polyak_towards(&self.online, tau);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exploration_decays_over_its_share_of_training_then_stays() {
+        // The whole training: exactly the total, so the default changes no number.
+        assert_eq!(exploration_span(1.0, 150), 150);
+        assert_eq!(exploration_span(0.5, 101), 51);
+        assert_eq!(exploration_span(0.1, 7), 1);
+        let span = exploration_span(0.4, 50);
+        assert_eq!(span, 20);
+        assert_eq!(polynomial_decay(0.2, 0.0, 10, span), 0.1);
+        assert_eq!(polynomial_decay(0.2, 0.0, 20, span), 0.0);
+        assert_eq!(polynomial_decay(0.2, 0.0, 45, span), 0.0);
+        for bad in [0.0, -0.1, 1.5, f64::NAN] {
+            let config = ActorCriticConfig {
+                exploration_fraction: bad,
+                ..ActorCriticConfig::default()
+            };
+            let err = config.check().unwrap_err().to_string();
+            assert!(err.contains("exploration_fraction"), "{bad}: {err}");
+        }
+        // Left out of a config written back while it is the default.
+        let text = toml::to_string(&ActorCriticConfig::default()).unwrap();
+        assert!(!text.contains("exploration_fraction"), "{text}");
+        let config = ActorCriticConfig {
+            exploration_fraction: 0.5,
+            ..ActorCriticConfig::default()
+        };
+        assert!(
+            toml::to_string(&config)
+                .unwrap()
+                .contains("exploration_fraction = 0.5")
+        );
     }
 }

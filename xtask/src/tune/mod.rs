@@ -60,6 +60,11 @@ pub struct TuneConfig {
     /// Study A: train with replay (default) or without.
     #[serde(default = "default_true")]
     pub replay: bool,
+    /// Study B: evaluation episodes of each trained instance during the search (default: the
+    /// study's own); fewer make trials cheaper, and the final numbers come from the study run
+    /// with the tuned config.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluation_episodes: Option<usize>,
     /// The median rule on the first runs, if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prune: Option<Pruning>,
@@ -153,6 +158,7 @@ impl Search {
             budgets: tune.budgets.clone(),
             runs: tune.runs,
             replay: tune.replay,
+            evaluation_episodes: tune.evaluation_episodes,
             threads,
         };
         let search = Search {
@@ -170,6 +176,14 @@ impl Search {
         let t = &self.tune;
         if t.params.is_empty() {
             bail!("[tune.params] is empty: name at least one parameter");
+        }
+        match t.evaluation_episodes {
+            Some(_) if self.study != "study-b" => bail!(
+                "[tune] evaluation_episodes is Study B's ({} evaluates by its optimality grid)",
+                self.study
+            ),
+            Some(0) => bail!("[tune] evaluation_episodes = 0: must be at least 1"),
+            _ => {}
         }
         if t.budgets.is_empty() || t.budgets.contains(&0) {
             bail!(
@@ -962,6 +976,11 @@ mod tests {
             ("trial_timeout_s = nan", PARAMS, "trial_timeout_s = NaN"),
             ("prune = { after_runs = 2 }", PARAMS, "after_runs = 2"),
             ("algorithm = \"ferl-nope\"", PARAMS, "ferl-nope"),
+            (
+                "evaluation_episodes = 50",
+                PARAMS,
+                "evaluation_episodes is Study B's",
+            ),
         ] {
             let err = match search(&dir, extra, params) {
                 Ok(_) => panic!("{extra} {params}: accepted"),

@@ -36,6 +36,8 @@ pub struct TrialPlan {
     pub runs: usize,
     /// Study A: replay on or off.
     pub replay: bool,
+    /// Study B: evaluation episodes per instance (None: the config's).
+    pub evaluation_episodes: Option<usize>,
     /// Worker threads of a trial's runs (None: the config's).
     pub threads: Option<usize>,
 }
@@ -184,6 +186,9 @@ impl StudyB {
         config.interactions = plan.budgets.clone();
         config.real.clear();
         config.runs = runs;
+        if let Some(episodes) = plan.evaluation_episodes {
+            config.evaluation_episodes = episodes;
+        }
         if let Some(t) = plan.threads {
             config.threads = t;
         }
