@@ -138,22 +138,33 @@ impl<'de> Visitor<'de> for Jobs<'_> {
     }
 
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<Value>, A::Error> {
-        let mut jobs = Vec::new();
-        loop {
-            if jobs.len() == MAX_BATCH {
-                // One more item is skipped over, not built, to tell whether there is one.
-                return match seq.next_element::<IgnoredAny>()? {
-                    None => Ok(jobs),
-                    Some(IgnoredAny) => {
-                        self.0.outcome.too_many.set(true);
-                        Err(de::Error::custom("too many items"))
-                    }
-                };
-            }
-            match seq.next_element_seed(Tree(self.0))? {
-                Some(job) => jobs.push(job),
-                None => return Ok(jobs),
-            }
+        bounded(&mut seq, &self.0.outcome.too_many, |seq| {
+            seq.next_element_seed(Tree(self.0))
+        })
+    }
+}
+
+/// At most [`MAX_BATCH`] items of `seq`, each read by `next`; one more item is skipped over,
+/// not built, to tell whether there is one (then `too_many` is set and the read fails).
+fn bounded<'de, A: SeqAccess<'de>, T>(
+    seq: &mut A,
+    too_many: &Cell<bool>,
+    mut next: impl FnMut(&mut A) -> Result<Option<T>, A::Error>,
+) -> Result<Vec<T>, A::Error> {
+    let mut items = Vec::new();
+    loop {
+        if items.len() == MAX_BATCH {
+            return match seq.next_element::<IgnoredAny>()? {
+                None => Ok(items),
+                Some(IgnoredAny) => {
+                    too_many.set(true);
+                    Err(de::Error::custom("too many items"))
+                }
+            };
+        }
+        match next(seq)? {
+            Some(item) => items.push(item),
+            None => return Ok(items),
         }
     }
 }
@@ -177,22 +188,9 @@ impl<'de> Visitor<'de> for Strings<'_> {
     }
 
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<String>, A::Error> {
-        let mut ids = Vec::new();
-        loop {
-            if ids.len() == MAX_BATCH {
-                return match seq.next_element::<IgnoredAny>()? {
-                    None => Ok(ids),
-                    Some(IgnoredAny) => {
-                        self.0.too_many.set(true);
-                        Err(de::Error::custom("too many items"))
-                    }
-                };
-            }
-            match seq.next_element::<String>()? {
-                Some(id) => ids.push(id),
-                None => return Ok(ids),
-            }
-        }
+        bounded(&mut seq, &self.0.too_many, |seq| {
+            seq.next_element::<String>()
+        })
     }
 }
 
