@@ -238,13 +238,7 @@ async fn a_submission_holds_at_most_1000_problems() {
     // A valid submission is still accepted.
     let client = common::client(&server);
     let solver = client.solver("sim_chimera_2").await.unwrap();
-    let problem = dwave_client::codec::StructuredProblem::new(
-        dwave_client::codec::ProblemType::Ising,
-        [(0, 0.5)],
-        [(0, 4, -1.0)],
-        0.0,
-    )
-    .unwrap();
+    let problem = common::small_problem();
     let job = dwave_client::Job::new(problem);
     let statuses = client.submit(&solver, &[job]).await.unwrap();
     assert!(statuses[0].is_ok(), "{statuses:?}");
@@ -259,13 +253,7 @@ async fn the_client_splits_a_large_submission() {
     let solver = client.solver("sim_chimera_2").await.unwrap();
     let jobs: Vec<dwave_client::Job> = (0..1001)
         .map(|k| {
-            let problem = dwave_client::codec::StructuredProblem::new(
-                dwave_client::codec::ProblemType::Ising,
-                [(0, 0.5)],
-                [(0, 4, -1.0)],
-                0.0,
-            )
-            .unwrap();
+            let problem = common::small_problem();
             dwave_client::Job::new(problem)
                 .param("num_reads", 1)
                 .label(format!("job-{k}"))

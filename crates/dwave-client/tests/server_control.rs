@@ -53,13 +53,7 @@ impl Raw {
     async fn submit(&self, label: &str) -> String {
         let client = common::client_of(&self.base);
         let solver = client.solver("sim_chimera_2").await.unwrap();
-        let problem = dwave_client::codec::StructuredProblem::new(
-            dwave_client::codec::ProblemType::Ising,
-            [(0, 0.5)],
-            [(0, 4, -1.0)],
-            0.0,
-        )
-        .unwrap();
+        let problem = common::small_problem();
         let job = dwave_client::Job::new(problem)
             .label(label)
             .param("num_reads", 3);

@@ -33,3 +33,14 @@ pub fn client_of(base: &str) -> Client {
     config.poll_wait = std::time::Duration::from_secs(1);
     Client::new(config).unwrap()
 }
+
+/// One small Ising problem on sim_chimera_2's qubits 0 and 4 (one field, one coupler).
+pub fn small_problem() -> dwave_client::codec::StructuredProblem {
+    dwave_client::codec::StructuredProblem::new(
+        dwave_client::codec::ProblemType::Ising,
+        [(0, 0.5)],
+        [(0, 4, -1.0)],
+        0.0,
+    )
+    .unwrap()
+}
