@@ -1,0 +1,68 @@
+//! The Python package's pytest suite (`crates/python/tests/*.py`) as part of `cargo test`.
+//!
+//! The suite runs against the extension module this build made (`lib_native.so` beside the
+//! test binary's folder, staged with the package's Python sources under the target folder) in
+//! the interpreter named by `QBM_RL_PYTHON`, which must have pytest, dimod, dwave-system and
+//! gymnasium installed (`.ci/run` makes one such virtual environment; `crates/python/README.md`
+//! says how to make your own). Without `QBM_RL_PYTHON` the test says that it skipped the suite
+//! and passes; with it, every pytest failure fails this test.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[test]
+fn the_python_package_passes_its_pytest_suite() {
+    let Some(python) = std::env::var_os("QBM_RL_PYTHON") else {
+        eprintln!(
+            "skipped: QBM_RL_PYTHON is not set (a Python with pytest, dimod, dwave-system and \
+             gymnasium; see crates/python/README.md)"
+        );
+        return;
+    };
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let stage = stage_package(crate_dir);
+    let output = Command::new(&python)
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .arg(crate_dir.join("tests"))
+        .env("PYTHONPATH", &stage)
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", PathBuf::from(&python).display()));
+    let report = format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    println!("{report}");
+    assert!(output.status.success(), "pytest failed:\n{report}");
+}
+
+/// Copies the package's Python sources and this build's extension module into a fresh folder
+/// under the target folder, laid out as an installed package (`qbm_rl/_native.abi3.so`).
+fn stage_package(crate_dir: &Path) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    // target/<profile>/deps/<this test> -> target/<profile>/lib_native.so
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("the test binary sits in <target>/<profile>/deps");
+    let library = profile_dir.join("lib_native.so");
+    assert!(
+        library.is_file(),
+        "{} is missing: the extension module is built with the tests (`cargo test -p qbm-rl-python`)",
+        library.display()
+    );
+    let stage = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("python-package");
+    let package = stage.join("qbm_rl");
+    let _ = std::fs::remove_dir_all(&stage);
+    std::fs::create_dir_all(&package).expect("create the staging folder");
+    for entry in std::fs::read_dir(crate_dir.join("python/qbm_rl")).expect("the package sources") {
+        let path = entry.expect("a package source").path();
+        if path.extension().is_some_and(|e| e == "py") {
+            let name = path.file_name().expect("a file name");
+            std::fs::copy(&path, package.join(name)).expect("copy a package source");
+        }
+    }
+    std::fs::copy(&library, package.join("_native.abi3.so")).expect("copy the extension module");
+    stage
+}
