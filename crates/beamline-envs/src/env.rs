@@ -50,7 +50,7 @@ impl std::fmt::Display for Space {
 }
 
 /// An action: an index for a discrete space, a vector for a box.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Action {
     /// For [`Space::Discrete`].
     Discrete(usize),

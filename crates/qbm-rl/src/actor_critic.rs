@@ -94,8 +94,15 @@ pub struct ActorCriticConfig {
     pub exploration_fraction: f64,
     /// When updates happen.
     pub updates: UpdateSchedule,
-    /// Elementwise clip of the actor's batch gradient.
+    /// Elementwise clip of the actor's batch gradient (`inf`: none; in JSON, which has no
+    /// infinity, `null` reads as `inf`).
+    #[serde(deserialize_with = "infinite_if_null")]
     pub actor_grad_clip: f64,
+}
+
+/// A number, or `null` (JSON's only way to write the infinite clip) as infinity.
+fn infinite_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
 }
 
 impl Default for ActorCriticConfig {
@@ -245,7 +252,7 @@ pub trait Critic {
 }
 
 /// A deterministic policy network `s -> tanh(...)` in `[-1, 1]^dim(A)`, its target and Adam.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Actor {
     online: Mlp,
     target: Mlp,
@@ -312,7 +319,7 @@ impl Actor {
 
 /// An actor-critic agent: an [`Actor`], a [`Critic`], replay, exploration and the update
 /// schedule of [`ActorCriticConfig`]. It implements [`Agent`] for continuous actions.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ActorCritic<C> {
     config: ActorCriticConfig,
     actor: Actor,
@@ -521,7 +528,7 @@ impl<C: Critic> Agent for ActorCritic<C> {
 }
 
 /// DDPG's critic: an MLP on `concat(s, a)`, Adam, mean squared TD error, a target copy.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct MlpCritic {
     online: Mlp,
     target: Mlp,

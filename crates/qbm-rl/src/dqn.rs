@@ -92,7 +92,7 @@ impl DqnConfig {
 
 /// A DQN agent for discrete actions; it implements [`Agent`] (train it with a
 /// [`Trainer`](crate::Trainer)).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DqnAgent {
     config: DqnConfig,
     q: Mlp,

@@ -208,7 +208,7 @@ impl FerlConfig {
 
 /// A FERL Q-learning agent for discrete actions; it implements [`Agent`] (train it with a
 /// [`Trainer`](crate::Trainer)).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct FerlAgent {
     config: FerlConfig,
     online: ClampedQbm,

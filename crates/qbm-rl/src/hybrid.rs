@@ -108,7 +108,7 @@ impl QbmCriticConfig {
 
 /// The hybrid agent's critic: `Q(s, a)` is the free energy of a clamped QBM whose visible units
 /// are the state and the action, estimated from the sampler's anneals.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct QbmCritic {
     config: QbmCriticConfig,
     online: ClampedQbm,

@@ -43,7 +43,7 @@ impl Activation {
 }
 
 /// A fully connected network `sizes[0] -> ... -> sizes[L]` with one activation per layer.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Mlp {
     sizes: Vec<usize>,
     activations: Vec<Activation>,
@@ -274,7 +274,7 @@ impl Mlp {
 }
 
 /// Adam (Kingma and Ba) with PyTorch's defaults, its moment buffers allocated once.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Adam {
     lr: f64,
     beta1: f64,

@@ -25,7 +25,7 @@ pub enum CouplingPattern {
 }
 
 /// The shape of a clamped QBM: its hidden graph and which visible unit couples where.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QbmLayout {
     hidden: usize,
     /// `(visible, hidden)` pairs with a weight, in weight order.
@@ -115,7 +115,7 @@ impl QbmLayout {
 }
 
 /// A clamped QBM: a layout and its weights.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClampedQbm {
     layout: QbmLayout,
     weights: Vec<f64>,

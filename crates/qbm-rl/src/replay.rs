@@ -5,7 +5,7 @@ use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// One environment transition.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Transition {
     /// Observation before the action.
     pub state: Vec<f64>,
@@ -23,7 +23,7 @@ pub struct Transition {
 }
 
 /// A bounded buffer; once full, the oldest transition is overwritten.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ReplayBuffer {
     capacity: usize,
     items: Vec<Transition>,
