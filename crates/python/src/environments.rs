@@ -109,6 +109,11 @@ impl Environment {
 }
 
 impl Environment {
+    /// The Rust environment inside, for the trainer (`agents`).
+    pub(crate) fn env_mut(&mut self) -> &mut dyn Env {
+        self.env.as_mut()
+    }
+
     fn new(env: Box<dyn Env + Send + Sync>) -> Self {
         Environment {
             env,
