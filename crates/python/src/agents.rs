@@ -19,6 +19,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use sqa::{AnnealParameters, Annealer};
 
+use crate::dimod_sampler::DimodSampler;
 use crate::environments::Environment;
 use crate::errors::value_error;
 
@@ -67,6 +68,8 @@ struct Saved {
 pub(crate) struct Agent {
     saved: Saved,
     annealer: Option<Annealer>,
+    /// A dimod sampler given from Python, in the annealer's place (not saved).
+    dimod: Option<DimodSampler>,
 }
 
 #[pymethods]
@@ -154,8 +157,12 @@ impl Agent {
         box_bounds: Option<(Vec<f64>, Vec<f64>)>,
     ) -> PyResult<()> {
         let mut env = PythonEnv::new(env, native, self.spaces(), box_bounds);
-        let Agent { saved, annealer } = self;
-        let sampler = annealer.as_ref().map(|a| a as &dyn Sampler);
+        let Agent {
+            saved,
+            annealer,
+            dimod,
+        } = self;
+        let sampler = chosen_sampler(dimod, annealer);
         let result = py.detach(|| {
             let mut trainer = Trainer::new(&mut env, steps);
             if let Some(sampler) = sampler {
@@ -183,8 +190,12 @@ impl Agent {
                 self.saved.state_dim
             )));
         }
-        let Agent { saved, annealer } = self;
-        let sampler = annealer.as_ref().map(|a| a as &dyn Sampler);
+        let Agent {
+            saved,
+            annealer,
+            dimod,
+        } = self;
+        let sampler = chosen_sampler(dimod, annealer);
         let action = py
             .detach(|| {
                 saved
@@ -197,6 +208,29 @@ impl Agent {
             Action::Discrete(a) => Ok(a.into_pyobject(py)?.into_any().unbind()),
             Action::Continuous(v) => Ok(v.into_pyobject(py)?.into_any().unbind()),
         }
+    }
+
+    /// Anneals with `sampler` (a dimod sampler) from now on, `parameters` given to each of
+    /// its calls, `replicas` consecutive rows stacked as one read; `None` goes back to the
+    /// built-in annealer.
+    #[pyo3(signature = (sampler, parameters, replicas))]
+    fn use_sampler(
+        &mut self,
+        py: Python<'_>,
+        sampler: Option<Py<PyAny>>,
+        parameters: Py<pyo3::types::PyDict>,
+        replicas: usize,
+    ) -> PyResult<()> {
+        if self.saved.annealer.is_none() {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "sampler: a classical agent anneals nothing",
+            ));
+        }
+        self.dimod = match sampler {
+            Some(sampler) => Some(DimodSampler::new(py, sampler, parameters, replicas)?),
+            None => None,
+        };
+        Ok(())
     }
 
     /// Steps trained so far (over every `learn`).
@@ -347,7 +381,11 @@ impl Agent {
             ),
             None => None,
         };
-        Ok(Agent { saved, annealer })
+        Ok(Agent {
+            saved,
+            annealer,
+            dimod: None,
+        })
     }
 
     /// The spaces the agent was built for.
@@ -358,6 +396,17 @@ impl Agent {
             Learner::Hybrid(_) | Learner::Ddpg(_) => Space::unit_box(self.saved.actions),
         };
         (observation, action)
+    }
+}
+
+/// What anneals: the dimod sampler if one was given, else the built-in annealer.
+fn chosen_sampler<'a>(
+    dimod: &'a Option<DimodSampler>,
+    annealer: &'a Option<Annealer>,
+) -> Option<&'a dyn Sampler> {
+    match dimod {
+        Some(d) => Some(d),
+        None => annealer.as_ref().map(|a| a as &dyn Sampler),
     }
 }
 

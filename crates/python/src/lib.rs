@@ -25,6 +25,7 @@
 //! ```
 
 mod agents;
+mod dimod_sampler;
 mod environments;
 mod errors;
 mod sampling;

@@ -97,9 +97,9 @@ class BadShape(Centre):
 
 def test_bad_input_is_a_python_exception_naming_it():
     awake = qbm_rl.AwakeEnv()
-    with pytest.raises(TypeError, match="unknown argument.*learning_rate"):
+    with pytest.raises(TypeError, match="unknown field `learning_rate`"):
         qbm_rl.Ddpg(awake, learning_rate=1e-3)
-    with pytest.raises(ValueError, match="unknown field `actor_lr`"):
+    with pytest.raises(TypeError, match="unknown field `actor_lr`"):
         qbm_rl.Ddpg(awake, agent={"actor_lr": 1e-3})
     with pytest.raises(TypeError, match="needs a Discrete space"):
         qbm_rl.DqnAgent(awake)
@@ -123,3 +123,30 @@ def test_the_discrete_agents_train_on_tt24():
         agent = cls(gym.make("qbm_rl/TT24-v0"), seed=1).learn(20)
         action, _ = agent.predict([0.5])
         assert action in (0, 1)
+
+
+def test_a_dimod_sampler_in_the_annealers_place():
+    # This package's SqaSampler set to the hybrid's default annealer (1 read of 5 slices, 100
+    # steps of colour-class sweeps at beta 5, Gamma 25 -> 0.5), every slice a row, 5 rows one
+    # read: the same anneals through dimod, so the same training number for number.
+    env = qbm_rl.AwakeEnv(initial_worse_than_objective=True)
+    built_in = qbm_rl.HybridActorCritic(env, seed=4, agent=AGENT).learn(15)
+    sampler = qbm_rl.SqaSampler(
+        num_reads=1, num_replicas=5, num_sweeps=100, beta=5.0, gamma_range=(25.0, 0.5),
+        sweep="colour-classes", num_threads=1, return_slices=True,
+    )
+    env = qbm_rl.AwakeEnv(initial_worse_than_objective=True)
+    through_dimod = qbm_rl.HybridActorCritic(env, seed=4, agent=AGENT, sampler=sampler, sampler_replicas=5).learn(15)
+    assert [through_dimod.predict(p)[0].tolist() for p in PROBES] == [built_in.predict(p)[0].tolist() for p in PROBES]
+    # A foreign sampler (dwave-samplers' SA, one replica per read) runs too; the free energy
+    # needs a point, which dwave-samplers does not report: the config names it.
+    from dwave.samplers import SimulatedAnnealingSampler
+
+    ferl = qbm_rl.FerlAgent(
+        qbm_rl.Tt24Env(), seed=1, sampler=SimulatedAnnealingSampler(),
+        sample_kwargs={"num_reads": 16, "num_sweeps": 180},
+        free_energy_point="override", free_energy_beta=0.746, free_energy_gamma=0.0,
+    ).learn(10)
+    assert ferl.predict([0.5])[0] in (0, 1)
+    with pytest.raises(TypeError, match="anneals nothing"):
+        qbm_rl.Ddpg(env, sampler=sampler)

@@ -10,7 +10,10 @@ environment.
 (``qbm_rl::FerlConfig``, ``DqnConfig``; for the actor-critics the sections ``agent=`` and
 ``critic=`` of ``HybridConfig`` / ``DdpgConfig``), the studies' defaults where not given;
 ``annealer`` (the QBM agents) is a dict of ``sqa::AnnealParameters`` (the studies' annealer by
-default). ``learn(total_timesteps)`` trains for that many environment steps, the agent's
+default); or ``sampler=`` any dimod sampler (this package's, dwave-samplers', ``dwave.system``'s
+composites over a QPU or the local SAPI server), called with ``sample_kwargs`` (and ``seed``
+where it takes one), ``sampler_replicas`` consecutive rows stacked as one read's replicas (as
+the paper's code did on hardware). ``learn(total_timesteps)`` trains for that many environment steps, the agent's
 schedules spanning them (as in Stable-Baselines3, each ``learn`` starts its schedules anew);
 ``predict(observation)`` returns ``(action, None)``, the greedy action; ``save(path)`` /
 ``Agent.load(path, env=None)`` keep everything (weights, optimiser state, replay, generator), so
@@ -74,18 +77,21 @@ class _Agent:
     _discrete = True
     _anneals = False
 
-    def __init__(self, env, *, seed: int = 0, annealer: dict | None = None, **config):
+    def __init__(
+        self,
+        env,
+        *,
+        seed: int = 0,
+        annealer: dict | None = None,
+        sampler=None,
+        sampler_replicas: int = 1,
+        sample_kwargs: dict | None = None,
+        **config,
+    ):
         if env is None:
             raise TypeError(f"{type(self).__name__}: env: an environment is needed to build the agent")
         self.env = env
         state_dim, actions = self._check_spaces(env)
-        defaults = json.loads(_native.default_config(self._kind))
-        unknown = set(config) - set(defaults)
-        if unknown:
-            raise TypeError(
-                f"{type(self).__name__}: unknown argument(s) {', '.join(sorted(unknown))}; "
-                f"known: seed, annealer, {', '.join(sorted(defaults))}"
-            )
         if annealer is not None and not self._anneals:
             raise TypeError(f"{type(self).__name__}: annealer: a classical agent anneals nothing")
         annealer_json = None
@@ -93,7 +99,23 @@ class _Agent:
             annealer_json = _json(annealer) if annealer is not None else _native.default_annealer(self._kind)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
             raise TypeError(f"seed: expected an int in 0..2**64, got {seed!r}")
-        self._agent = _native.Agent(self._kind, _json(config), annealer_json, state_dim, actions, int(seed))
+        try:
+            self._agent = _native.Agent(self._kind, _json(config), annealer_json, state_dim, actions, int(seed))
+        except ValueError as e:
+            # The Rust config names the unknown field and every known one.
+            if str(e).startswith("config: unknown field"):
+                raise TypeError(f"{type(self).__name__}: {e}") from None
+            raise
+        self._use_sampler(sampler, sampler_replicas, sample_kwargs)
+
+    def _use_sampler(self, sampler, replicas, kwargs):
+        if sampler is None:
+            return
+        if not self._anneals:
+            raise TypeError(f"{type(self).__name__}: sampler: a classical agent anneals nothing")
+        if isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)):
+            raise TypeError(f"sampler_replicas: expected an int, got {replicas!r}")
+        self._agent.use_sampler(sampler, dict(kwargs or {}), int(replicas))
 
     @classmethod
     def _check_spaces(cls, env):
@@ -160,8 +182,9 @@ class _Agent:
         os.replace(tmp, path)
 
     @classmethod
-    def load(cls, path, env=None):
-        """An agent saved by `save`, on `env` (needed to go on learning)."""
+    def load(cls, path, env=None, sampler=None, sampler_replicas: int = 1, sample_kwargs: dict | None = None):
+        """An agent saved by `save`, on `env` (needed to go on learning); a dimod `sampler` is
+        not saved and is given again here (else the saved annealer anneals)."""
         with open(path) as f:
             data = json.load(f)
         if data.get("class") != cls.__name__:
@@ -171,6 +194,7 @@ class _Agent:
         agent.env = env
         if env is not None:
             cls._check_spaces(env)
+        agent._use_sampler(sampler, sampler_replicas, sample_kwargs)
         return agent
 
 
