@@ -30,12 +30,10 @@ from . import _native
 __all__ = ["Tt24Env", "Tt24BinaryEnv", "AwakeEnv", "register_environments"]
 
 
-def _space(description):
+def _space(description, dtype=np.float64):
     kind, low, high, n = description
     if kind == "box":
-        return spaces.Box(
-            low=np.asarray(low, dtype=np.float64), high=np.asarray(high, dtype=np.float64), dtype=np.float64
-        )
+        return spaces.Box(low=np.asarray(low, dtype=dtype), high=np.asarray(high, dtype=dtype), dtype=dtype)
     if kind == "discrete":
         return spaces.Discrete(n)
     return spaces.MultiBinary(n)
@@ -62,7 +60,9 @@ class BeamlineEnv(gym.Env):
         self.render_mode = None
         self._env = native
         self.observation_space = _space(native.observation_space())
-        self.action_space = _space(native.action_space())
+        # Actions in float32 as Stable-Baselines3 recommends (the bounds +-1 are exact; the
+        # environment computes in float64); observations in the environment's float64.
+        self.action_space = _space(native.action_space(), np.float32)
         self._seeded = False
 
     def reset(self, *, seed=None, options=None):
