@@ -2,12 +2,14 @@
 //!
 //! One module per command: [`experiment`] (the studies of the paper), [`bench_peers`] (the
 //! annealer against the samplers people use today), [`bench_agents`] (the agents' own workloads
-//! end to end), [`bench_embedding`] (the minor embedder against minorminer) and [`sapi_serve`] (the local SAPI server);
+//! end to end), [`bench_embedding`] (the minor embedder against minorminer), [`bench_python`] (the Python
+//! package's samplers against their Python peers) and [`sapi_serve`] (the local SAPI server);
 //! [`source`] starts the sampler a study's config names, for every study.
 
 mod bench_agents;
 mod bench_embedding;
 mod bench_peers;
+mod bench_python;
 #[cfg(test)]
 mod config_fuzz;
 mod experiment;
@@ -50,6 +52,8 @@ enum Command {
     BenchPeers(bench_peers::Args),
     /// Time the agents' own workloads (FERL, the hybrid critic) end to end, with peers.
     BenchAgents(bench_agents::Args),
+    /// Time the Python package's samplers against openjij's and dwave-samplers' through dimod.
+    BenchPython(bench_python::Args),
     /// Time the minor embedder against minorminer on the same graphs, one thread.
     BenchEmbedding(bench_embedding::Args),
     /// Serve a local SAPI-compatible endpoint on 127.0.0.1 that anneals with sqa.
@@ -72,6 +76,7 @@ fn main() -> anyhow::Result<()> {
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
         Some(Command::BenchAgents(args)) => bench_agents::run(&args),
         Some(Command::BenchEmbedding(args)) => bench_embedding::run(&args),
+        Some(Command::BenchPython(args)) => bench_python::run(&args),
         Some(Command::SapiServe(args)) => sapi_serve::run(&args),
         Some(Command::CriticTerms(args)) => study_b::critic_terms::run(&args),
     }
