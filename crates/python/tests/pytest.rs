@@ -1,7 +1,7 @@
 //! The Python package's pytest suite (`crates/python/tests/*.py`) as part of `cargo test`.
 //!
 //! The suite runs against the extension module this build made (`lib_native.so` beside the
-//! test binary's folder, staged with the package's Python sources under the target folder) in
+//! test binary, staged with the package's Python sources under the target folder) in
 //! the interpreter named by `QBM_RL_PYTHON`, which must have pytest, dimod, dwave-system and
 //! gymnasium installed (`.ci/run` makes one such virtual environment; `crates/python/README.md`
 //! says how to make your own). Without `QBM_RL_PYTHON` the test says that it skipped the suite
@@ -41,17 +41,23 @@ fn the_python_package_passes_its_pytest_suite() {
 /// under the target folder, laid out as an installed package (`qbm_rl/_native.abi3.so`).
 fn stage_package(crate_dir: &Path) -> PathBuf {
     let exe = std::env::current_exe().expect("the test binary's path");
-    // target/<profile>/deps/<this test> -> target/<profile>/lib_native.so
-    let profile_dir = exe
+    // The library this test build made sits beside the test binary (target/<profile>/deps/,
+    // where cargo leaves a library built for an integration test); a `cargo build` leaves one
+    // in target/<profile>/, which may be older.
+    let deps = exe
         .parent()
-        .and_then(Path::parent)
         .expect("the test binary sits in <target>/<profile>/deps");
-    let library = profile_dir.join("lib_native.so");
-    assert!(
-        library.is_file(),
-        "{} is missing: the extension module is built with the tests (`cargo test -p qbm-rl-python`)",
-        library.display()
-    );
+    let library = [deps, deps.parent().unwrap_or(deps)]
+        .iter()
+        .map(|dir| dir.join("lib_native.so"))
+        .find(|path| path.is_file())
+        .unwrap_or_else(|| {
+            panic!(
+                "no lib_native.so in {}: the extension module is built with the tests \
+                 (`cargo test -p qbm-rl-python`)",
+                deps.display()
+            )
+        });
     let stage = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("python-package");
     let package = stage.join("qbm_rl");
     let _ = std::fs::remove_dir_all(&stage);
