@@ -5,7 +5,8 @@
 //! the interpreter named by `QBM_RL_PYTHON`, which must have pytest, dimod, dwave-system and
 //! gymnasium installed (`.ci/run` makes one such virtual environment; `crates/python/README.md`
 //! says how to make your own). Without `QBM_RL_PYTHON` the test says that it skipped the suite
-//! and passes; with it, every pytest failure fails this test.
+//! and passes; with it, every pytest failure fails this test. Where the build has made
+//! `target/<profile>/xtask`, `QBM_RL_XTASK` names it for the test that starts a local SAPI server.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -21,10 +22,17 @@ fn the_python_package_passes_its_pytest_suite() {
     };
     let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
     let stage = stage_package(crate_dir);
-    let output = Command::new(&python)
+    let mut pytest = Command::new(&python);
+    pytest
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(crate_dir.join("tests"))
-        .env("PYTHONPATH", &stage)
+        .env("PYTHONPATH", &stage);
+    // The local SAPI server for the test that trains through D-Wave's own client: this build's
+    // xtask, where the workspace's test build made one.
+    if let Some(xtask) = xtask_binary() {
+        pytest.env("QBM_RL_XTASK", xtask);
+    }
+    let output = pytest
         .env("PYTHONDONTWRITEBYTECODE", "1")
         .output()
         .unwrap_or_else(|e| panic!("cannot run {}: {e}", PathBuf::from(&python).display()));
@@ -35,6 +43,13 @@ fn the_python_package_passes_its_pytest_suite() {
     );
     println!("{report}");
     assert!(output.status.success(), "pytest failed:\n{report}");
+}
+
+/// `target/<profile>/xtask`, if this build has one.
+fn xtask_binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let path = exe.parent()?.parent()?.join("xtask");
+    path.is_file().then_some(path)
 }
 
 /// Copies the package's Python sources and this build's extension module into a fresh folder
