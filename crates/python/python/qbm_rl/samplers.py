@@ -45,15 +45,30 @@ class _Problem:
         self.h = linear.tolist()
         self.couplings = list(zip(row.tolist(), col.tolist(), quadratic.tolist()))
         self.offset = float(offset)
-        # Energy scales for the default schedules: each spin's largest possible field, and the
-        # smallest non-zero bias.
-        field = np.abs(linear).copy()
-        np.add.at(field, row, np.abs(quadratic))
-        np.add.at(field, col, np.abs(quadratic))
-        self.max_field = float(field.max()) if len(field) else 0.0
-        magnitudes = np.concatenate([np.abs(linear), np.abs(quadratic)])
-        nonzero = magnitudes[magnitudes > 0]
-        self.min_bias = float(nonzero.min()) if len(nonzero) else 0.0
+        self._arrays = (linear, row, col, quadratic)
+        self._scales = None
+
+    def scales(self) -> tuple[float, float]:
+        """Energy scales for the default schedules (computed only when one is needed): each
+        spin's largest possible field, and the smallest non-zero bias."""
+        if self._scales is None:
+            linear, row, col, quadratic = self._arrays
+            field = np.abs(linear)
+            np.add.at(field, row, np.abs(quadratic))
+            np.add.at(field, col, np.abs(quadratic))
+            max_field = float(field.max()) if len(field) else 0.0
+            magnitudes = np.concatenate([np.abs(linear), np.abs(quadratic)])
+            nonzero = magnitudes[magnitudes > 0]
+            self._scales = (max_field, float(nonzero.min()) if len(nonzero) else 0.0)
+        return self._scales
+
+    @property
+    def max_field(self) -> float:
+        return self.scales()[0]
+
+    @property
+    def min_bias(self) -> float:
+        return self.scales()[1]
 
     def default_betas(self) -> tuple[float, float]:
         """Hot and cold inverse temperatures: at the hot end a flip of the largest possible
@@ -67,6 +82,8 @@ class _Problem:
 
 
 def _check_finite(labels, linear, row, col, quadratic, offset):
+    if np.isfinite(linear).all() and np.isfinite(quadratic).all() and math.isfinite(offset):
+        return
     bad = np.flatnonzero(~np.isfinite(linear))
     if len(bad):
         v = labels[bad[0]]
