@@ -13,31 +13,24 @@
 //!
 //! Speed: every spin's local field is cached, so a rejected attempt costs O(1); the Metropolis
 //! test uses a fast `exp` approximation with libm as the referee in a narrow band, so every
-//! decision is exactly `u < exp(-x)`; with sequential sweeps, reads run 16 at a time in vector
-//! lanes (a hand-written AVX-512 kernel where the CPU has it, else the compiler's AVX2 or
-//! scalar code), bit-identical to the scalar kernel. On one core of the development machine
-//! with AVX-512 that is about 1.4-1.6 ns per spin update for SQA in `f64` (1.0 ns in `f32`),
-//! against about 20 ns for openjij's sparse SQASampler and 15 ns for dwave-samplers' SA
-//! (`cargo xtask-release bench-peers` measures it); on the AVX2 one (Zen 3) 3.1-3.6 ns against
-//! 28 and 18. Random-site sweeps (the paper's SA) also run in lanes, at about 6-9 ns per update
-//! on AVX-512 (14-17 ns in the scalar kernel) and, on an AVX2 CPU with 8 or more reads, about
-//! 7.7 ns against the scalar kernel's 16 (16 reads of 128 spins).
+//! decision is exactly `u < exp(-x)`; with sequential and random-site sweeps, reads run 8 or 16
+//! at a time in vector lanes (hand-written AVX-512 and AVX2 kernels where the CPU has them, else
+//! the compiler's code), bit-identical to the scalar kernel. Measurements against openjij and
+//! dwave-samplers, per machine and date: `docs/PERFORMANCE.md` (`cargo xtask-release
+//! bench-peers`).
 //!
 //! One read of a sparse problem (a clamped QBM critic: 1 read of 72-128 spins) leaves the read
 //! lanes idle; `SweepOrder::ColourClasses` vectorises within the read instead: the spins of a
 //! replica in classes of mutually uncoupled spins (two for Chimera), each class attempted
-//! eight spins at a time with a stream per lane. Same equilibrium, its own chain; on an AVX2
-//! CPU (no AVX-512) about 7 ns per update for one read of 128 spins x 5 replicas, against 27 ns
-//! for the sequential order's single read (`SWEEP=colour-classes READS=1
-//! target/release/examples/profile_anneal 4 5 10000` under `perf stat`).
+//! eight spins at a time with a stream per lane. Same equilibrium, its own chain, several times
+//! faster than the sequential order's single read.
 //!
 //! Kernels: every call runs the fastest code path this CPU has ([`Kernel::best`]); the
 //! environment variable `SQA_KERNEL` (`scalar`, `baseline`, `avx2`, `avx512`) or
 //! [`Annealer::with_kernel`] forces one, for checks and benchmarks. All of them give the same
 //! numbers bit for bit (the tests compare every kernel the CPU runs with the scalar one). On
 //! an AVX2 CPU, hand-written AVX2 kernels run `f64` random sites (the paper's FERL anneal, 16
-//! reads of 16 spins: about 180 us, against 340 us in the compiler's AVX2 code), sequential
-//! sweeps in blocks of 8 reads and colour classes (docs/PERFORMANCE.md).
+//! reads of 16 spins), sequential sweeps in blocks of 8 reads and colour classes.
 //!
 //! Precision: `precision = "f64"` (the default) or `"f32"` ([`Precision`]). In `f32` the spins,
 //! cached fields and energy changes are single precision (about 1.5 times faster); decisions
