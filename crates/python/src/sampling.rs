@@ -7,24 +7,48 @@ use sqa::{AnnealParameters, Annealer};
 
 use crate::errors::value_error;
 
-/// Anneals the Ising problem `h`, `couplings` (`(i, j, J_ij)`, spins `0..len(h)`) plus `offset`
-/// with the annealer that `parameters` describes (JSON of `sqa::AnnealParameters`: unknown keys
-/// refused, every value checked), from seed `seed`, the interpreter released meanwhile.
+/// Anneals the Ising problem `h` (one `f64` per spin, little-endian bytes) with couplings
+/// `J[row[k], col[k]] = value[k]` (`i64` and `f64` little-endian bytes, spins `0..len(h)`) plus
+/// `offset`, with the annealer that `parameters` describes (JSON of `sqa::AnnealParameters`:
+/// unknown keys refused, every value checked), from seed `seed`, the interpreter released
+/// meanwhile. (Bytes, not lists: a model of thousands of couplings crosses without a Python
+/// object per number.)
 ///
 /// Returns a dict: `spins` (bytes of `int8`, `reads x replicas x spins`, read-major),
-/// `num_reads`, `num_replicas`, `num_spins`, `energies` (each replica slice's classical energy,
-/// the offset included, in the same order), `effective_energies` (each read's `H_eff`),
-/// `kernel` (the kernel that ran), `final_point` (`(beta, gamma)` at the last step) and
-/// `anneal_us` (the call's time in the annealer).
+/// `num_reads`, `num_replicas`, `num_spins`, `energies` (bytes of `f64`: each replica slice's
+/// classical energy, the offset included, in the same order), `kernel` (the kernel that ran),
+/// `final_point` (`(beta, gamma)` at the last step) and `anneal_us` (the call's time in the
+/// annealer).
 #[pyfunction]
+#[pyo3(signature = (h, row, col, value, offset, parameters, seed))]
+#[allow(clippy::too_many_arguments)] // a Python function's arguments, each named at the call
 pub(crate) fn anneal<'py>(
     py: Python<'py>,
-    h: Vec<f64>,
-    couplings: Vec<(usize, usize, f64)>,
+    h: &[u8],
+    row: &[u8],
+    col: &[u8],
+    value: &[u8],
     offset: f64,
     parameters: &str,
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let h = f64s("h", h)?;
+    let (row, col, value) = (i64s("row", row)?, i64s("col", col)?, f64s("value", value)?);
+    if row.len() != value.len() || col.len() != value.len() {
+        return Err(value_error(format!(
+            "couplings: {} rows, {} columns, {} values",
+            row.len(),
+            col.len(),
+            value.len()
+        )));
+    }
+    let index = |i: i64| usize::try_from(i).unwrap_or(usize::MAX);
+    let couplings: Vec<(usize, usize, f64)> = row
+        .iter()
+        .zip(&col)
+        .zip(&value)
+        .map(|((&i, &j), &v)| (index(i), index(j), v))
+        .collect();
     let params: AnnealParameters = serde_json::from_str(parameters).map_err(value_error)?;
     let annealer = Annealer::new(params).map_err(value_error)?;
     let ising = Ising::new(h, couplings)
@@ -45,12 +69,40 @@ pub(crate) fn anneal<'py>(
     out.set_item("num_reads", samples.num_reads())?;
     out.set_item("num_replicas", samples.num_replicas())?;
     out.set_item("num_spins", samples.num_spins())?;
-    out.set_item("energies", energies)?;
-    out.set_item("effective_energies", samples.energies().to_vec())?;
+    let energy_bytes: Vec<u8> = energies.iter().flat_map(|e| e.to_le_bytes()).collect();
+    out.set_item("energies", PyBytes::new(py, &energy_bytes))?;
     out.set_item("kernel", annealer.kernel().to_string())?;
     out.set_item("final_point", annealer.final_point())?;
     out.set_item("anneal_us", elapsed.as_secs_f64() * 1e6)?;
     Ok(out)
+}
+
+/// Little-endian `f64`s from bytes.
+fn f64s(name: &str, bytes: &[u8]) -> PyResult<Vec<f64>> {
+    if bytes.len() % 8 != 0 {
+        return Err(value_error(format!(
+            "{name}: {} bytes, not whole f64s",
+            bytes.len()
+        )));
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+        .collect())
+}
+
+/// Little-endian `i64`s from bytes.
+fn i64s(name: &str, bytes: &[u8]) -> PyResult<Vec<i64>> {
+    if bytes.len() % 8 != 0 {
+        return Err(value_error(format!(
+            "{name}: {} bytes, not whole i64s",
+            bytes.len()
+        )));
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+        .collect())
 }
 
 /// Every replica slice's classical energy (offset included), read by read.

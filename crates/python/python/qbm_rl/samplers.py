@@ -42,8 +42,9 @@ class _Problem:
         linear, (row, col, quadratic), offset = spin.to_numpy_vectors(variable_order=self.labels)
         linear, quadratic = linear.astype(np.float64), quadratic.astype(np.float64)
         _check_finite(self.labels, linear, row, col, quadratic, offset)
-        self.h = linear.tolist()
-        self.couplings = list(zip(row.tolist(), col.tolist(), quadratic.tolist()))
+        # Little-endian bytes for the native call: no Python object per number.
+        self.h = linear.astype("<f8").tobytes()
+        self.couplings = (row.astype("<i8").tobytes(), col.astype("<i8").tobytes(), quadratic.astype("<f8").tobytes())
         self.offset = float(offset)
         self._arrays = (linear, row, col, quadratic)
         self._scales = None
@@ -175,15 +176,13 @@ class _Annealer(dimod.Sampler):
                 [], bqm.vartype, energy=[], info={"seed": seed}
             )
         config, keep_slices = self._config(problem, values)
-        result = _native.anneal(
-            problem.h, problem.couplings, problem.offset, json.dumps(config), seed
-        )
+        result = _native.anneal(problem.h, *problem.couplings, problem.offset, json.dumps(config), seed)
         return self._sampleset(problem, result, config, seed, keep_slices)
 
     def _sampleset(self, problem, result, config, seed, keep_slices) -> dimod.SampleSet:
         n, replicas = result["num_spins"], result["num_replicas"]
         spins = np.frombuffer(result["spins"], dtype=np.int8).reshape(-1, replicas, n)
-        energies = np.asarray(result["energies"], dtype=np.float64).reshape(-1, replicas)
+        energies = np.frombuffer(result["energies"], dtype="<f8").reshape(-1, replicas)
         if keep_slices:
             spins = spins.reshape(-1, n)
             energies = energies.ravel()
@@ -204,12 +203,13 @@ class _Annealer(dimod.Sampler):
             "final_point": {"beta": beta, "gamma": gamma},
             "timing": {"anneal_us": result["anneal_us"]},
         }
-        return dimod.SampleSet.from_samples(
-            (np.ascontiguousarray(spins), problem.labels),
-            problem.vartype,
-            energy=energies,
-            info=info,
-        )
+        # The record built directly (dimod's own layout: sample, energy, num_occurrences):
+        # `SampleSet.from_samples` would check and copy what is known to be right here.
+        record = np.empty(len(energies), dtype=[("sample", np.int8, (n,)), ("energy", np.float64), ("num_occurrences", np.intc)])
+        record["sample"] = spins
+        record["energy"] = energies
+        record["num_occurrences"] = 1
+        return dimod.SampleSet(record.view(np.recarray), problem.labels, info, problem.vartype)
 
     @staticmethod
     def _common(values, steps: int, replicas: int) -> dict:
