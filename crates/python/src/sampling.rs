@@ -79,7 +79,7 @@ pub(crate) fn anneal<'py>(
 
 /// Little-endian `f64`s from bytes.
 fn f64s(name: &str, bytes: &[u8]) -> PyResult<Vec<f64>> {
-    if bytes.len() % 8 != 0 {
+    if !bytes.len().is_multiple_of(8) {
         return Err(value_error(format!(
             "{name}: {} bytes, not whole f64s",
             bytes.len()
@@ -93,7 +93,7 @@ fn f64s(name: &str, bytes: &[u8]) -> PyResult<Vec<f64>> {
 
 /// Little-endian `i64`s from bytes.
 fn i64s(name: &str, bytes: &[u8]) -> PyResult<Vec<i64>> {
-    if bytes.len() % 8 != 0 {
+    if !bytes.len().is_multiple_of(8) {
         return Err(value_error(format!(
             "{name}: {} bytes, not whole i64s",
             bytes.len()
