@@ -157,12 +157,7 @@ impl Agent {
         box_bounds: Option<(Vec<f64>, Vec<f64>)>,
     ) -> PyResult<()> {
         let mut env = PythonEnv::new(env, native, self.spaces(), box_bounds);
-        let Agent {
-            saved,
-            annealer,
-            dimod,
-        } = self;
-        let sampler = chosen_sampler(dimod, annealer);
+        let (saved, sampler) = self.split();
         let result = py.detach(|| {
             let mut trainer = Trainer::new(&mut env, steps);
             if let Some(sampler) = sampler {
@@ -190,12 +185,7 @@ impl Agent {
                 self.saved.state_dim
             )));
         }
-        let Agent {
-            saved,
-            annealer,
-            dimod,
-        } = self;
-        let sampler = chosen_sampler(dimod, annealer);
+        let (saved, sampler) = self.split();
         let action = py
             .detach(|| {
                 saved
@@ -338,42 +328,51 @@ pub(crate) fn reference_awake_training(
         if let Some(sampler) = sampler {
             trainer = trainer.with_sampler(sampler);
         }
-        let mut actions = Vec::new();
         match kind {
             "hybrid" => {
                 let config: HybridConfig = serde_json::from_str(config).map_err(value_error)?;
-                let mut agent = HybridActorCritic::hybrid(config, dim_s, dim_a, &mut rng)
+                let agent = HybridActorCritic::hybrid(config, dim_s, dim_a, &mut rng)
                     .map_err(value_error)?;
-                trainer
-                    .train(&mut agent, &mut rng, &mut ())
-                    .map_err(value_error)?;
-                trainer
-                    .end_training(&mut agent, &mut rng)
-                    .map_err(value_error)?;
-                actions.extend(probes.iter().map(|p| agent.policy(p)));
+                train_and_probe(agent, &mut trainer, &mut rng, &probes)
             }
             "ddpg" => {
                 let config: DdpgConfig = serde_json::from_str(config).map_err(value_error)?;
-                let mut agent = Ddpg::ddpg(config, dim_s, dim_a, &mut rng).map_err(value_error)?;
-                trainer
-                    .train(&mut agent, &mut rng, &mut ())
-                    .map_err(value_error)?;
-                trainer
-                    .end_training(&mut agent, &mut rng)
-                    .map_err(value_error)?;
-                actions.extend(probes.iter().map(|p| agent.policy(p)));
+                let agent = Ddpg::ddpg(config, dim_s, dim_a, &mut rng).map_err(value_error)?;
+                train_and_probe(agent, &mut trainer, &mut rng, &probes)
             }
-            other => {
-                return Err(value_error(format!(
-                    "kind: {other:?} is not an actor-critic"
-                )));
-            }
+            other => Err(value_error(format!(
+                "kind: {other:?} is not an actor-critic"
+            ))),
         }
-        Ok(actions)
     })
 }
 
+/// Trains `agent` to the trainer's horizon (a cut last episode still gets its updates, as in
+/// Study B) and returns its actor's actions in `probes`.
+fn train_and_probe<C: qbm_rl::Critic>(
+    mut agent: qbm_rl::ActorCritic<C>,
+    trainer: &mut Trainer<'_>,
+    rng: &mut Xoshiro256PlusPlus,
+    probes: &[Vec<f64>],
+) -> PyResult<Vec<Vec<f64>>> {
+    trainer
+        .train(&mut agent, rng, &mut ())
+        .map_err(value_error)?;
+    trainer.end_training(&mut agent, rng).map_err(value_error)?;
+    Ok(probes.iter().map(|p| agent.policy(p)).collect())
+}
+
 impl Agent {
+    /// The agent's state, and what anneals for it: the dimod sampler if one was given, else
+    /// the built-in annealer.
+    fn split(&mut self) -> (&mut Saved, Option<&dyn Sampler>) {
+        let sampler = match &self.dimod {
+            Some(d) => Some(d as &dyn Sampler),
+            None => self.annealer.as_ref().map(|a| a as &dyn Sampler),
+        };
+        (&mut self.saved, sampler)
+    }
+
     fn from_saved(saved: Saved) -> PyResult<Self> {
         let annealer = match &saved.annealer {
             Some(params) => Some(
@@ -396,17 +395,6 @@ impl Agent {
             Learner::Hybrid(_) | Learner::Ddpg(_) => Space::unit_box(self.saved.actions),
         };
         (observation, action)
-    }
-}
-
-/// What anneals: the dimod sampler if one was given, else the built-in annealer.
-fn chosen_sampler<'a>(
-    dimod: &'a Option<DimodSampler>,
-    annealer: &'a Option<Annealer>,
-) -> Option<&'a dyn Sampler> {
-    match dimod {
-        Some(d) => Some(d),
-        None => annealer.as_ref().map(|a| a as &dyn Sampler),
     }
 }
 

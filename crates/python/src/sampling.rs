@@ -32,8 +32,10 @@ pub(crate) fn anneal<'py>(
     parameters: &str,
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let h = f64s("h", h)?;
-    let (row, col, value) = (i64s("row", row)?, i64s("col", col)?, f64s("value", value)?);
+    let h = words("h", h, f64::from_le_bytes)?;
+    let row = words("row", row, i64::from_le_bytes)?;
+    let col = words("col", col, i64::from_le_bytes)?;
+    let value = words("value", value, f64::from_le_bytes)?;
     if row.len() != value.len() || col.len() != value.len() {
         return Err(value_error(format!(
             "couplings: {} rows, {} columns, {} values",
@@ -77,31 +79,17 @@ pub(crate) fn anneal<'py>(
     Ok(out)
 }
 
-/// Little-endian `f64`s from bytes.
-fn f64s(name: &str, bytes: &[u8]) -> PyResult<Vec<f64>> {
+/// Little-endian 8-byte words from bytes, each read by `word`.
+fn words<T>(name: &str, bytes: &[u8], word: fn([u8; 8]) -> T) -> PyResult<Vec<T>> {
     if !bytes.len().is_multiple_of(8) {
         return Err(value_error(format!(
-            "{name}: {} bytes, not whole f64s",
+            "{name}: {} bytes, not whole 8-byte numbers",
             bytes.len()
         )));
     }
     Ok(bytes
         .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-        .collect())
-}
-
-/// Little-endian `i64`s from bytes.
-fn i64s(name: &str, bytes: &[u8]) -> PyResult<Vec<i64>> {
-    if !bytes.len().is_multiple_of(8) {
-        return Err(value_error(format!(
-            "{name}: {} bytes, not whole i64s",
-            bytes.len()
-        )));
-    }
-    Ok(bytes
-        .chunks_exact(8)
-        .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+        .map(|c| word(c.try_into().unwrap_or([0; 8])))
         .collect())
 }
 

@@ -134,6 +134,15 @@ def _count(name: str, value, minimum: int = 1) -> int:
     return int(value)
 
 
+def _steps(values: dict, per_name: str) -> tuple[int, int]:
+    """Sweeps per annealing step and the annealing steps, from ``num_sweeps`` and `per_name`."""
+    per = _count(per_name, values[per_name])
+    sweeps = _count("num_sweeps", values["num_sweeps"])
+    if sweeps % per:
+        raise ValueError(f"num_sweeps: {sweeps} is not a multiple of {per_name} ({per})")
+    return per, sweeps // per
+
+
 class _Annealer(dimod.Sampler):
     """What both samplers share: parameters checked, the call, the sample set."""
 
@@ -273,11 +282,7 @@ class SqaSampler(_Annealer):
     }
 
     def _config(self, problem: _Problem, values: dict):
-        per = _count("num_sweeps_per_gamma", values["num_sweeps_per_gamma"])
-        sweeps = _count("num_sweeps", values["num_sweeps"])
-        if sweeps % per:
-            raise ValueError(f"num_sweeps: {sweeps} is not a multiple of num_sweeps_per_gamma ({per})")
-        steps = sweeps // per
+        per, steps = _steps(values, "num_sweeps_per_gamma")
         beta = values["beta"]
         if beta is None:
             beta = problem.default_betas()[1]
@@ -326,11 +331,7 @@ class SaSampler(_Annealer):
     }
 
     def _config(self, problem: _Problem, values: dict):
-        per = _count("num_sweeps_per_beta", values["num_sweeps_per_beta"])
-        sweeps = _count("num_sweeps", values["num_sweeps"])
-        if sweeps % per:
-            raise ValueError(f"num_sweeps: {sweeps} is not a multiple of num_sweeps_per_beta ({per})")
-        steps = sweeps // per
+        per, steps = _steps(values, "num_sweeps_per_beta")
         beta_range = values["beta_range"]
         if beta_range is None:
             beta_range = problem.default_betas()
