@@ -81,14 +81,23 @@ impl FolderLock {
     }
 }
 
-/// The holder's line from its lock file; empty while it is between its lock and its write.
+/// The holder's line from its lock file. A holder writes it right after taking the lock, so an
+/// empty file is read again for up to half a second before the message settles for "a run that
+/// is starting" (two runs started together met that window in CI, and the refusal then named
+/// nobody).
 fn holder_of(file: &mut File) -> String {
-    let mut holder = String::new();
-    let _ = file.read_to_string(&mut holder);
-    match holder.trim() {
-        "" => "a run that is starting".to_string(),
-        text => text.to_string(),
+    for _ in 0..50 {
+        let mut holder = String::new();
+        let _ = file
+            .rewind()
+            .and_then(|()| file.read_to_string(&mut holder));
+        let text = holder.trim();
+        if !text.is_empty() {
+            return text.to_string();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
     }
+    "a run that is starting".to_string()
 }
 
 /// Whether `path` still names the open `file` (the same inode on the same device).
