@@ -230,16 +230,6 @@ impl CliqueEmbedder {
             }
             Embedding::new(by_variable, problem, &self.graph)
         };
-        let found: Vec<Embedding> = [(left, right), (right, left)]
-            .into_iter()
-            .filter_map(|(vertical, horizontal)| {
-                let shape = Shape::Biclique(vertical.len(), horizontal.len());
-                self.embed_shape(shape, deadline, |chains| {
-                    place(vertical, horizontal, chains)
-                })
-                .ok()
-            })
-            .collect();
         let score = |e: &Embedding| {
             let chains = e.chains();
             (
@@ -247,13 +237,24 @@ impl CliqueEmbedder {
                 chains.iter().map(Vec::len).sum::<usize>(),
             )
         };
-        match found.into_iter().min_by_key(score) {
-            Some(embedding) => Ok(embedding),
-            None => self.embed_shape(
-                Shape::Biclique(left.len(), right.len()),
-                deadline,
-                |chains| place(left, right, chains),
-            ),
+        // Both orientations; the first's error is the answer when neither holds.
+        let (mut best, mut first_error): (Option<Embedding>, Option<EmbeddingError>) = (None, None);
+        for (vertical, horizontal) in [(left, right), (right, left)] {
+            let shape = Shape::Biclique(vertical.len(), horizontal.len());
+            match self.embed_shape(shape, deadline, |chains| {
+                place(vertical, horizontal, chains)
+            }) {
+                Ok(e) if best.as_ref().is_none_or(|b| score(&e) < score(b)) => best = Some(e),
+                Ok(_) => {}
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        match (best, first_error) {
+            (Some(embedding), _) => Ok(embedding),
+            (None, Some(error)) => Err(error),
+            (None, None) => unreachable!("two orientations were tried"),
         }
     }
 
