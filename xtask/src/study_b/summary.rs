@@ -586,6 +586,7 @@ fn table(
     text
 }
 
-fn plot<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+/// A plotting error as the figures' error (every figure of Study B's report).
+pub(super) fn plot<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing a figure: {e:?}")
 }

@@ -4,9 +4,9 @@
 
 use std::fmt::Write as _;
 
-use anyhow::anyhow;
 use plotters::prelude::*;
 
+use super::summary::plot;
 use super::{Algorithm, RunResult, TrainingEpisode};
 
 /// The recorded trainings, one per algorithm, in the config's order.
@@ -57,10 +57,6 @@ pub fn section(algorithms: &[Algorithm], results: &[RunResult], objective_mm: f6
         );
     }
     text
-}
-
-fn plot<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("drawing the training figure: {e:?}")
 }
 
 /// `training.svg`: per recorded algorithm a row of two panels, the steps of each episode and
