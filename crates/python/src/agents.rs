@@ -249,19 +249,6 @@ impl Agent {
     }
 }
 
-/// The Rust defaults of `kind`'s config, as JSON (every field named).
-#[pyfunction]
-pub(crate) fn default_config(kind: &str) -> PyResult<String> {
-    let text = match kind {
-        "ferl" => serde_json::to_string(&FerlConfig::default()),
-        "dqn" => serde_json::to_string(&DqnConfig::default()),
-        "hybrid" => serde_json::to_string(&HybridConfig::default()),
-        "ddpg" => serde_json::to_string(&DdpgConfig::default()),
-        other => return Err(value_error(format!("kind: unknown agent {other:?}"))),
-    };
-    text.map_err(value_error)
-}
-
 /// The studies' annealer for `kind`'s QBM, as JSON: FERL's is the paper code's simulated
 /// annealing (`AnnealParameters::paper_ferl_simulated_annealing`), the hybrid critic's Study B's
 /// (`configs/study-b.toml`: 1 read, 5 replicas, 100 steps of colour-class sweeps, beta 5, the

@@ -40,7 +40,6 @@ fn _native(module: &Bound<'_, PyModule>) -> PyResult<()> {
     module.add_function(wrap_pyfunction!(topology::hardware_graph, module)?)?;
     module.add_class::<environments::Environment>()?;
     module.add_class::<agents::Agent>()?;
-    module.add_function(wrap_pyfunction!(agents::default_config, module)?)?;
     module.add_function(wrap_pyfunction!(agents::default_annealer, module)?)?;
     module.add_function(wrap_pyfunction!(agents::reference_awake_training, module)?)?;
     module.add("BEST_KERNEL", sqa::Kernel::best().to_string())?;

@@ -118,11 +118,35 @@ def test_bad_input_is_a_python_exception_naming_it():
         agent.learn(0)
 
 
-def test_the_discrete_agents_train_on_tt24():
-    for cls in (qbm_rl.FerlAgent, qbm_rl.DqnAgent):
-        agent = cls(gym.make("qbm_rl/TT24-v0"), seed=1).learn(20)
-        action, _ = agent.predict([0.5])
-        assert action in (0, 1)
+def test_a_file_that_is_not_a_saved_agent_is_refused_naming_it(tmp_path):
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"class": "Ddpg", "agent": {"format": "qbm-rl agent"')
+    with pytest.raises(ValueError, match="broken.json: not a saved qbm_rl agent"):
+        qbm_rl.Ddpg.load(broken)
+    other = tmp_path / "other.json"
+    other.write_text('{"class": "Ddpg", "agent": {"format": "something else", "version": 1}}')
+    with pytest.raises(ValueError, match="not a saved qbm-rl agent"):
+        qbm_rl.Ddpg.load(other)
+    with pytest.raises(FileNotFoundError, match="missing.json"):
+        qbm_rl.Ddpg.load(tmp_path / "missing.json")
+
+
+def test_ferl_learns_tt24_in_twenty_steps_and_dqn_trains():
+    # Study A: FERL is reliable from 20 steps. Kicking towards the centre is action 1 for a
+    # positive observation (beamline-envs' own example). Seeds 0 to 3 all reached every probe
+    # while this test was written; seed 1's untrained QBM gets every probe wrong.
+    probes = [x for x in np.linspace(-1.0, 1.0, 21) if abs(x) > 0.15]
+
+    def right(agent):
+        return float(np.mean([agent.predict([x])[0] == int(x > 0) for x in probes]))
+
+    ferl = qbm_rl.FerlAgent(gym.make("qbm_rl/TT24-v0"), seed=1)
+    assert right(ferl) <= 0.5
+    ferl.learn(20)
+    assert right(ferl) >= 0.9
+    # DQN needs about 80 steps (Study A): here only that its path trains and acts.
+    dqn = qbm_rl.DqnAgent(gym.make("qbm_rl/TT24-v0"), seed=1).learn(20)
+    assert dqn.num_timesteps == 20 and dqn.predict([0.5])[0] in (0, 1)
 
 
 def test_a_dimod_sampler_in_the_annealers_place():

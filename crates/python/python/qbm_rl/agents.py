@@ -186,7 +186,12 @@ class _Agent:
         """An agent saved by `save`, on `env` (needed to go on learning); a dimod `sampler` is
         not saved and is given again here (else the saved annealer anneals)."""
         with open(path) as f:
-            data = json.load(f)
+            try:
+                data = json.load(f)
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}: not a saved qbm_rl agent ({e})") from None
+        if not isinstance(data, dict) or "agent" not in data:
+            raise ValueError(f"{path}: not a saved qbm_rl agent (no 'agent' entry)")
         if data.get("class") != cls.__name__:
             raise ValueError(f"{path}: holds a {data.get('class')!r}, not a {cls.__name__}")
         agent = cls.__new__(cls)
