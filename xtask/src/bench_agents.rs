@@ -96,9 +96,9 @@ fn pure_anneal(annealer: &Annealer, problem: &Ising, reps: (usize, usize)) -> an
 }
 
 /// A Study B config from `configs/`.
-fn study_b(name: &str) -> anyhow::Result<crate::study_b::StudyConfig> {
+fn study_b(name: &str) -> anyhow::Result<studies::study_b::StudyConfig> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"));
-    crate::study_b::load(&path)
+    studies::study_b::load(&path)
 }
 
 /// The peer case of a problem annealed with `params` (openjij for SQA, dwave-samplers for SA).
@@ -163,7 +163,7 @@ fn ferl_training(repeats: usize) -> anyhow::Result<Row> {
 /// problem.
 fn critic_q_value(
     label: &str,
-    config: &crate::study_b::StudyConfig,
+    config: &studies::study_b::StudyConfig,
     reps: (usize, usize),
     problems: &mut Vec<(String, Ising)>,
 ) -> anyhow::Result<Row> {
@@ -218,7 +218,7 @@ fn sweep_name(sweep: SweepOrder) -> &'static str {
 /// per update, and the time it spent annealing.
 fn hybrid_training(
     label: &str,
-    config: &crate::study_b::StudyConfig,
+    config: &studies::study_b::StudyConfig,
     repeats: usize,
 ) -> anyhow::Result<Row> {
     let annealer = Annealer::new(config.annealer.clone())?;

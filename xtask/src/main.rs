@@ -1,27 +1,19 @@
 //! Project automation: `cargo xtask <command>`.
 //!
-//! One module per command: [`experiment`] (the studies of the paper), [`bench_peers`] (the
-//! annealer against the samplers people use today), [`bench_agents`] (the agents' own workloads
-//! end to end), [`bench_embedding`] (the minor embedder against minorminer), [`bench_python`] (the Python
-//! package's samplers against their Python peers) and [`sapi_serve`] (the local SAPI server);
-//! [`source`] starts the sampler a study's config names, for every study.
+//! The command line only: the studies' commands (`experiment`, `experiments`, `merge`, `tune`,
+//! `slurm`, `critic-terms`) parse their arguments here ([`cli`]) and run in the `studies`
+//! library; the bench drivers are one module each: [`bench_peers`] (the annealer against the
+//! samplers people use today), [`bench_agents`] (the agents' own workloads end to end),
+//! [`bench_embedding`] (the minor embedder against minorminer), [`bench_python`] (the Python
+//! package's samplers against their Python peers); [`sapi_serve`] serves the local SAPI server.
 
 mod bench_agents;
 mod bench_embedding;
 mod bench_peers;
 mod bench_python;
-#[cfg(test)]
-mod config_fuzz;
-mod experiment;
+mod cli;
 mod graph_families;
-mod runner;
 mod sapi_serve;
-mod slurm;
-mod source;
-mod study_a;
-mod study_b;
-mod svg;
-mod tune;
 
 use clap::{Parser, Subcommand};
 
@@ -40,14 +32,14 @@ enum Command {
     /// List the studies `experiment` runs.
     Experiments,
     /// Run a study: `cargo xtask experiment NAME [--config configs/NAME.toml]`.
-    Experiment(experiment::Args),
+    Experiment(cli::ExperimentArgs),
     /// Search a study's hyperparameters (TPE): `cargo xtask tune STUDY --config FILE`.
-    Tune(tune::Args),
+    Tune(cli::TuneArgs),
     /// Write (and with --submit submit) a Slurm job array of a study's shards or a search's
     /// workers, and a merge job after it.
-    Slurm(slurm::Args),
+    Slurm(cli::SlurmArgs),
     /// Join the shard folders of a study run with `--shard I/N` into one result folder.
-    Merge(experiment::MergeArgs),
+    Merge(cli::MergeArgs),
     /// Time the annealer against openjij's SQASampler and dwave-samplers' SA, one thread.
     BenchPeers(bench_peers::Args),
     /// Time the agents' own workloads (FERL, the hybrid critic) end to end, with peers.
@@ -60,24 +52,26 @@ enum Command {
     SapiServe(sapi_serve::Args),
     /// Take a Study B config's hybrid critic apart: each free-energy term's signal and noise
     /// on the config's own sampler, at the free-energy points asked for.
-    CriticTerms(study_b::critic_terms::Args),
+    CriticTerms(cli::CriticTermsArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         None | Some(Command::Experiments) => {
-            experiment::list();
+            studies::experiment::list();
             Ok(())
         }
-        Some(Command::Experiment(args)) => experiment::run(&args),
-        Some(Command::Tune(args)) => tune::run(&args),
-        Some(Command::Slurm(args)) => slurm::run(&args),
-        Some(Command::Merge(args)) => experiment::merge(&args),
+        Some(Command::Experiment(args)) => studies::experiment::run(&args.into()),
+        Some(Command::Tune(args)) => studies::tune::run(&args.into()),
+        Some(Command::Slurm(args)) => studies::slurm::run(&args.into()),
+        Some(Command::Merge(args)) => {
+            studies::experiment::merge(&args.shards, &args.out, args.force)
+        }
         Some(Command::BenchPeers(args)) => bench_peers::run(&args),
         Some(Command::BenchAgents(args)) => bench_agents::run(&args),
         Some(Command::BenchEmbedding(args)) => bench_embedding::run(&args),
         Some(Command::BenchPython(args)) => bench_python::run(&args),
         Some(Command::SapiServe(args)) => sapi_serve::run(&args),
-        Some(Command::CriticTerms(args)) => study_b::critic_terms::run(&args),
+        Some(Command::CriticTerms(args)) => studies::study_b::critic_terms::run(&args.into()),
     }
 }

@@ -697,7 +697,7 @@ mod tests {
 
     fn tiny() -> StudyConfig {
         let mut config =
-            load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"))
+            load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a.toml"))
                 .unwrap();
         config.runs = 2;
         config.training_steps = vec![3, 6];
@@ -1116,7 +1116,7 @@ mod tests {
         assert!(b.qpu_evaluation_seconds >= programming);
         // One line of config switches a study over.
         let text = std::fs::read_to_string(
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a.toml"),
         )
         .unwrap();
         assert_eq!(text.matches("sampler = \"sqa\"").count(), 1);
@@ -1129,7 +1129,7 @@ mod tests {
     /// graph, the QBM placed through Chimera-in-Pegasus, QPU time accounted and reported.
     #[test]
     fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
-        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a-qpu.toml");
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a-qpu.toml");
         let mut config = load(&path).unwrap();
         assert_eq!(config.sampler, SamplerChoice::LocalSapi);
         assert_eq!(config.local_solver, LocalSolver::Pegasus(16));
@@ -1164,7 +1164,7 @@ mod tests {
 
     #[test]
     fn every_study_a_config_loads() {
-        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         let mut loaded = 0;
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
@@ -1181,7 +1181,7 @@ mod tests {
     #[test]
     fn bad_configs_are_rejected_by_name() {
         let text = std::fs::read_to_string(
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/study-a.toml"),
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a.toml"),
         )
         .unwrap();
         let err = toml::from_str::<StudyConfig>(&format!("{text}\nrunz = 3\n")).unwrap_err();

@@ -13,30 +13,27 @@ use std::process::Command;
 
 use anyhow::{Context, bail};
 
-/// Arguments of `slurm`.
-#[derive(clap::Args)]
-pub struct Args {
-    #[command(subcommand)]
-    what: What,
-    #[command(flatten)]
-    resources: Resources,
+/// What `slurm` writes (and with `submit`, submits).
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// What the array's tasks run.
+    pub what: What,
+    /// What each task asks of the cluster.
+    pub resources: Resources,
 }
 
 /// What the array runs.
-#[derive(clap::Subcommand)]
-enum What {
+#[derive(Debug, Clone)]
+pub enum What {
     /// A study, split into `--shards` shards.
     Experiment {
         /// The study's name.
         name: String,
         /// Its config file (default `configs/NAME.toml`).
-        #[arg(long)]
         config: Option<PathBuf>,
         /// Array tasks (shards).
-        #[arg(long)]
         shards: usize,
         /// The merged result folder (default `results/` and the config file's name).
-        #[arg(long)]
         out: Option<PathBuf>,
     },
     /// A search, run by `--workers` workers on one journal.
@@ -44,45 +41,34 @@ enum What {
         /// The study searched.
         study: String,
         /// The search config.
-        #[arg(long)]
         config: PathBuf,
         /// Array tasks (workers).
-        #[arg(long)]
         workers: usize,
         /// The search folder (default `results/` and the config file's name).
-        #[arg(long)]
         out: Option<PathBuf>,
         /// The merge job also validates the top K trials on held-out seeds (`tune --validate`).
-        #[arg(long, value_name = "K")]
         validate: Option<usize>,
     },
 }
 
 /// What each task asks of the cluster.
-#[derive(clap::Args)]
-struct Resources {
+#[derive(Debug, Clone)]
+pub struct Resources {
     /// CPUs per task (a search's trials run on this many threads).
-    #[arg(long, global = true, default_value_t = 1)]
-    cpus: usize,
+    pub cpus: usize,
     /// Wall-time limit per task (Slurm's `--time`, e.g. `02:00:00`).
-    #[arg(long, global = true, default_value = "01:00:00")]
-    time: String,
+    pub time: String,
     /// Memory per task (Slurm's `--mem`, e.g. `4G`).
-    #[arg(long, global = true, default_value = "2G")]
-    mem: String,
+    pub mem: String,
     /// Partition (Slurm's `--partition`; default: the cluster's).
-    #[arg(long, global = true)]
-    partition: Option<String>,
+    pub partition: Option<String>,
     /// Account to charge (Slurm's `--account`).
-    #[arg(long, global = true)]
-    account: Option<String>,
+    pub account: Option<String>,
     /// The xtask binary the tasks run (default: this one; it must be on a file system the
     /// nodes share).
-    #[arg(long, global = true)]
-    binary: Option<PathBuf>,
+    pub binary: Option<PathBuf>,
     /// Submit the array and the merge job (`sbatch`), not only write the scripts.
-    #[arg(long, global = true)]
-    submit: bool,
+    pub submit: bool,
 }
 
 /// The most array tasks (Slurm's default `MaxArraySize` is 1001).
@@ -115,7 +101,7 @@ struct Job {
 }
 
 /// Writes the scripts (and submits them if asked).
-pub fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Request) -> anyhow::Result<()> {
     let r = &args.resources;
     let binary = match &r.binary {
         Some(b) => absolute(b)?,
@@ -303,8 +289,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("xtask-slurm-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let config =
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.ci/slurm/study-a-tiny.toml");
-        let args = Args {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.ci/slurm/study-a-tiny.toml");
+        let args = Request {
             what: What::Experiment {
                 name: "study-a".into(),
                 config: Some(config),

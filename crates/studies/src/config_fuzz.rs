@@ -138,7 +138,7 @@ fn non_finite(value: &Value, path: &str, out: &mut Vec<(String, f64)>) {
 }
 
 fn shipped(name: &str) -> Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"));
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../configs/{name}.toml"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
     toml::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
@@ -161,7 +161,7 @@ fn study_b(text: &str) -> Result<Value, String> {
 
 /// A search config (`configs/tune/`) over Study A, as `cargo xtask tune` reads it.
 fn tune_study_a(text: &str) -> Result<Value, String> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/tune");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/tune");
     let search =
         crate::tune::Search::parse("study-a", text, &dir, None).map_err(|e| format!("{e:#}"))?;
     search.resolved_value().map_err(|e| format!("{e:#}"))

@@ -730,7 +730,7 @@ pub(crate) mod tests {
     use std::path::PathBuf;
 
     fn config_path(name: &str) -> PathBuf {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"))
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../configs/{name}.toml"))
     }
 
     /// The paper-code study shrunk: small networks, a 1 x 1-cell critic, short anneals, two
@@ -1034,7 +1034,7 @@ pub(crate) mod tests {
         let dir = temp("optics");
         std::fs::create_dir_all(&dir).unwrap();
         let derived = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../crates/beamline-envs/tests/data/tt43_first_half_twiss.tfs");
+            .join("../../crates/beamline-envs/tests/data/tt43_first_half_twiss.tfs");
         let original = std::fs::read_to_string(derived).unwrap();
         let file = dir.join("line.tfs");
         std::fs::write(&file, &original).unwrap();

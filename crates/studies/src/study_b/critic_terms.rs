@@ -21,29 +21,23 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::StudyB;
 
-/// Arguments of `critic-terms`.
-#[derive(clap::Args)]
-pub struct Args {
+/// What `critic-terms` probes.
+#[derive(Debug, Clone)]
+pub struct Request {
     /// A Study B config whose `[hybrid]` critic and sampler are probed.
-    #[arg(long)]
-    config: std::path::PathBuf,
+    pub config: std::path::PathBuf,
     /// Free-energy inverse temperatures to evaluate the same samples at (default: the
     /// config's point only).
-    #[arg(long, value_delimiter = ',')]
-    betas: Vec<f64>,
+    pub betas: Vec<f64>,
     /// Initial states of the line (each with a random action).
-    #[arg(long, default_value_t = 16)]
-    states: usize,
+    pub states: usize,
     /// Sampler calls per state.
-    #[arg(long, default_value_t = 8)]
-    calls: usize,
+    pub calls: usize,
     /// Train the hybrid agent for this many interactions first (as the study does; 0: the
     /// critic's initial weights).
-    #[arg(long, default_value_t = 0)]
-    train: usize,
+    pub train: usize,
     /// Seed of the critic, the states, the actions and the sampler calls.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    pub seed: u64,
 }
 
 /// One term's samples: `values[state][call]`.
@@ -172,7 +166,7 @@ impl PointTerms {
 }
 
 /// Runs `critic-terms`.
-pub fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Request) -> anyhow::Result<()> {
     anyhow::ensure!(args.states >= 2, "--states must be at least 2");
     anyhow::ensure!(args.calls >= 2, "--calls must be at least 2");
     let config = super::load(&args.config)?;
@@ -253,7 +247,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 fn print_report(
-    args: &Args,
+    args: &Request,
     config: &super::StudyConfig,
     qbm: &ClampedQbm,
     rewards: &[f64],

@@ -6,7 +6,7 @@
 //! names the study config); `[tune.params]` names each hyperparameter by the config key it sets.
 //! The search lives in its folder: `journal.jsonl` ([`journal`]) holds every trial event, so
 //! any number of workers (processes, Slurm tasks) run one search together and a stopped search
-//! resumes; each worker writes the report ([`report`]) when it runs out of trials.
+//! resumes; each worker writes the report (`report.rs`) when it runs out of trials.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -308,48 +308,38 @@ impl Search {
     }
 }
 
-/// Arguments of `tune`.
-#[derive(clap::Args)]
-pub struct Args {
+/// What `tune` is asked to do: run (or join) a search, write its report, validate it.
+#[derive(Debug, Clone)]
+pub struct Request {
     /// The study (`study-a`, `study-b`).
-    study: String,
+    pub study: String,
     /// The search config: a study config with a `[tune]` table.
-    #[arg(long)]
-    config: PathBuf,
+    pub config: PathBuf,
     /// Trials in the search (default: `[tune] trials`).
-    #[arg(long)]
-    trials: Option<usize>,
+    pub trials: Option<usize>,
     /// The search folder (default `results/` and the config file's name); workers given the
     /// same folder run one search.
-    #[arg(long)]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
     /// Worker threads of each trial's runs (default: the study config's `threads`).
-    #[arg(long)]
-    threads: Option<usize>,
+    pub threads: Option<usize>,
     /// This worker is task I of N of one search (a Slurm array): trials are handed out by the
     /// journal, so the shard only names the worker.
-    #[arg(long)]
-    shard: Option<crate::runner::Shard>,
+    pub shard: Option<crate::runner::Shard>,
     /// Write the report from the journal and stop (the merge step of a sharded search).
-    #[arg(long)]
-    report: bool,
+    pub report: bool,
     /// Write into `--out` even if it holds files and no result of this tool.
-    #[arg(long)]
-    force: bool,
+    pub force: bool,
     /// After the search, score its top K trials and the defaults again on held-out seeds;
     /// `best.toml` is then the best there.
-    #[arg(long, value_name = "K")]
-    validate: Option<usize>,
+    pub validate: Option<usize>,
     /// Runs per validated trial (default: `[tune] runs`).
-    #[arg(long)]
-    validation_runs: Option<usize>,
+    pub validation_runs: Option<usize>,
     /// The study seed of the validation (default: the base config's seed + 1).
-    #[arg(long)]
-    validation_seed: Option<u64>,
+    pub validation_seed: Option<u64>,
 }
 
 /// Runs `tune`.
-pub fn run(args: &Args) -> anyhow::Result<()> {
+pub fn run(args: &Request) -> anyhow::Result<()> {
     let mut search = Search::load(&args.study, &args.config, args.threads)?;
     if let Some(n) = args.trials {
         if !(1..=MAX_TRIALS).contains(&n) {
@@ -631,7 +621,8 @@ mod tests {
 
     /// A search config over the Slurm check's tiny Study A, with `extra` lines in `[tune]`.
     fn search(dir: &Path, extra: &str, params: &str) -> anyhow::Result<Search> {
-        let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.ci/slurm/study-a-tiny.toml");
+        let base =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.ci/slurm/study-a-tiny.toml");
         // The fixture's `[tune]` lines, each replaced by a line of `extra` with its key.
         let given: Vec<&str> = extra.lines().filter(|l| !l.trim().is_empty()).collect();
         let key = |line: &str| line.split('=').next().unwrap_or_default().trim().to_owned();
@@ -918,7 +909,7 @@ mod tests {
 
     #[test]
     fn every_shipped_search_config_loads() {
-        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/tune");
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/tune");
         let mut found = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();

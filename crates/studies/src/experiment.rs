@@ -1,4 +1,5 @@
-//! `cargo xtask experiment NAME`: the paper's studies.
+//! The paper's studies (`cargo xtask experiment NAME`): the table of them, and running,
+//! merging and estimating one by name.
 
 use std::path::{Path, PathBuf};
 
@@ -97,45 +98,39 @@ fn run_and_print(
     Ok(())
 }
 
-/// Arguments of `experiment`.
-#[derive(clap::Args)]
-pub struct Args {
-    /// The study's name (see `cargo xtask experiments`).
-    name: String,
+/// What `experiment` is asked to do: run a study (or one shard of it), or estimate its QPU
+/// time.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// The study's name (see [`list`]).
+    pub name: String,
     /// Its config file (default `configs/NAME.toml`).
-    #[arg(long)]
-    config: Option<std::path::PathBuf>,
-    /// Output folder (default `results/` and the config file's name); an existing one is
+    pub config: Option<PathBuf>,
+    /// The result folder (default `results/` and the config file's name); an existing one is
     /// resumed, if it holds the runs of the same resolved config.
-    #[arg(long)]
-    out: Option<std::path::PathBuf>,
-    /// Write into `--out` even if it holds files and no result of this tool (files of the
+    pub out: Option<PathBuf>,
+    /// Write into `out` even if it holds files and no result of this tool (files of the
     /// result's names are overwritten; others are left alone).
-    #[arg(long)]
-    force: bool,
-    /// Run only shard I of N of the study's jobs (`--shard 0/4`), into a folder of its own
-    /// (default: the study's with `-shard-I-of-N`); `cargo xtask merge` joins the N folders.
-    #[arg(long)]
-    shard: Option<Shard>,
-    /// Print the QPU access time the study would use (run 0 of every setting through the
-    /// local SAPI server and its timing model, times `runs`) and stop: nothing is written or
-    /// submitted.
-    #[arg(long)]
-    estimate: bool,
+    pub force: bool,
+    /// Run only this shard of the study's jobs, into a folder of its own (default: the
+    /// study's with `-shard-I-of-N`); [`merge`] joins the folders.
+    pub shard: Option<Shard>,
+    /// Print the QPU access time the study would use and stop: nothing is written.
+    pub estimate: bool,
 }
 
-/// Arguments of `merge`.
-#[derive(clap::Args)]
-pub struct MergeArgs {
-    /// The result folder to write (claimed as a study run claims its folder).
-    #[arg(long)]
-    out: PathBuf,
-    /// Write into `--out` even if it holds files and no result of this tool.
-    #[arg(long)]
-    force: bool,
-    /// Every shard folder of the run (`results/study-a-shard-*`).
-    #[arg(required = true)]
-    shards: Vec<PathBuf>,
+impl Request {
+    /// The study `name` from its default config into its default folder.
+    pub fn new(name: &str) -> Self {
+        Request {
+            name: name.to_owned(),
+            config: None,
+            out: None,
+            force: false,
+            shard: None,
+            estimate: false,
+        }
+    }
 }
 
 /// Prints the studies.
@@ -161,24 +156,24 @@ fn foreign(force: bool) -> ForeignFiles {
 }
 
 /// Runs a study (or one shard of it).
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    let experiment = find(&args.name)?;
-    let config_path = args
+pub fn run(request: &Request) -> anyhow::Result<()> {
+    let experiment = find(&request.name)?;
+    let config_path = request
         .config
         .clone()
-        .unwrap_or_else(|| format!("configs/{}.toml", args.name).into());
-    let out = args.out.clone().unwrap_or_else(|| {
+        .unwrap_or_else(|| format!("configs/{}.toml", request.name).into());
+    let out = request.out.clone().unwrap_or_else(|| {
         let out = crate::study_a::default_out(&config_path);
-        match args.shard {
+        match request.shard {
             None => out,
             Some(s) => format!("{}-shard-{}-of-{}", out.display(), s.index, s.count).into(),
         }
     });
-    if args.estimate {
+    if request.estimate {
         let text = (experiment.estimate)(&config_path).with_context(|| {
             format!(
                 "estimating {} with --config {}",
-                args.name,
+                request.name,
                 config_path.display()
             )
         })?;
@@ -186,14 +181,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return Ok(());
     }
     let launch = Launch {
-        foreign: foreign(args.force),
-        shard: args.shard,
+        foreign: foreign(request.force),
+        shard: request.shard,
     };
     (experiment.run)(&config_path, &out, &launch)
 }
 
-/// Joins the shard folders of a sharded study into one result folder.
-pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
-    let (name, config) = crate::runner::shard::shard_study(&args.shards[0])?;
-    (find(&name)?.merge)(&config, &args.shards, &args.out, foreign(args.force))
+/// Joins the shard folders of a sharded study into one result folder `out` (claimed as a
+/// study run claims its folder; `force` as in [`Request::force`]).
+pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<()> {
+    let Some(first) = shards.first() else {
+        anyhow::bail!("merge needs at least one shard folder");
+    };
+    let (name, config) = crate::runner::shard::shard_study(first)?;
+    (find(&name)?.merge)(&config, shards, out, foreign(force))
 }

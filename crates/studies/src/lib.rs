@@ -1,0 +1,38 @@
+//! The paper's studies as a library: what `cargo xtask experiment`, `merge`, `tune` and `slurm`
+//! run, callable from any program.
+//!
+//! - [`experiment`]: the table of studies (Study A, Study B) and the entry points that run one
+//!   from a config file into a result folder, merge its shards, or estimate its QPU time;
+//! - [`runner`]: what every study shares: the result folder's claim and resume, shards, job
+//!   seeds, the QPU budget and the progress bar;
+//! - [`tune`]: the hyperparameter search (TPE, its journal, validation on held-out seeds);
+//! - [`slurm`]: a study's shards or a search's workers as a Slurm job array;
+//! - [`source`]: the sampler a study's config names (the built-in annealer, the local SAPI
+//!   server, a D-Wave QPU);
+//! - [`study_a`] (FERL against DQN on TT24-T4) and [`study_b`] (the hybrid actor-critic against
+//!   DDPG on AWAKE).
+//!
+//! ```no_run
+//! use std::path::Path;
+//! use studies::experiment::{self, Request};
+//!
+//! // Study A from its committed config into results/study-a (resumed if it is there).
+//! let request = Request {
+//!     config: Some(Path::new("configs/study-a.toml").into()),
+//!     ..Request::new("study-a")
+//! };
+//! experiment::run(&request)?;
+//! # Ok::<(), anyhow::Error>(())
+//! ```
+
+pub mod experiment;
+pub mod runner;
+pub mod slurm;
+pub mod source;
+pub mod study_a;
+pub mod study_b;
+mod svg;
+pub mod tune;
+
+#[cfg(test)]
+mod config_fuzz;
