@@ -98,7 +98,7 @@ fn pure_anneal(annealer: &Annealer, problem: &Ising, reps: (usize, usize)) -> an
 /// A Study B config from `configs/`.
 fn study_b(name: &str) -> anyhow::Result<studies::study_b::StudyConfig> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../configs/{name}.toml"));
-    studies::study_b::load(&path)
+    studies::kind::load::<studies::study_b::Kind>(&path)
 }
 
 /// The peer case of a problem annealed with `params` (openjij for SQA, dwave-samplers for SA).

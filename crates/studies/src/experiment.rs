@@ -3,14 +3,16 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::runner::load_toml;
-
 use anyhow::Context;
 
+use crate::kind::{self, StudyKind};
 use crate::runner::{ForeignFiles, Launch, Shard};
+use crate::tune::objective::{KindObjective, Objective, TrialPlan};
 
 /// A study of the paper, by the name `cargo xtask experiment NAME` takes: what it is, how it
-/// runs and how its shards are merged. Listing, dispatch and `merge` all read [`EXPERIMENTS`].
+/// runs, how its shards are merged, its estimate and its search objective, each the generic
+/// function of its [`StudyKind`]. Listing, dispatch, `merge` and `tune` all read
+/// [`EXPERIMENTS`].
 struct Experiment {
     name: &'static str,
     what: &'static str,
@@ -20,40 +22,64 @@ struct Experiment {
     merge: fn(&Path, &[PathBuf], &Path, ForeignFiles) -> anyhow::Result<()>,
     /// The QPU time it would use (`--estimate`).
     estimate: fn(&Path) -> anyhow::Result<String>,
+    /// What a search of it runs and scores.
+    objective: fn(TrialPlan) -> anyhow::Result<Box<dyn Objective>>,
 }
 
+impl Experiment {
+    /// The row of kind `K`.
+    const fn of<K: StudyKind>() -> Experiment {
+        Experiment {
+            name: K::NAME,
+            what: K::WHAT,
+            run: run_file::<K>,
+            merge: merge_files::<K>,
+            estimate: |config| kind::estimate::<K>(&kind::load::<K>(config)?),
+            objective: |plan| Ok(Box::new(KindObjective::<K>::new(plan)?)),
+        }
+    }
+}
+
+/// Every study, one line each.
 const EXPERIMENTS: &[Experiment] = &[
-    Experiment {
-        name: "study-a",
-        what: "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)",
-        run: |config, out, launch| {
-            run_and_print("study-a", config, out, launch.shard, || {
-                crate::study_a::run_with(&load_toml(config)?, out, launch).map(drop)
-            })
-        },
-        merge: |config, shards, out, foreign| {
-            run_and_print("study-a", config, out, None, || {
-                crate::study_a::merge(&load_toml(config)?, shards, out, foreign).map(drop)
-            })
-        },
-        estimate: |config| crate::study_a::estimate(&load_toml(config)?),
-    },
-    Experiment {
-        name: "study-b",
-        what: "hybrid actor-critic vs DDPG on the AWAKE electron line (paper Figs. 9-10)",
-        run: |config, out, launch| {
-            run_and_print("study-b", config, out, launch.shard, || {
-                crate::study_b::run_with(&load_toml(config)?, out, launch).map(drop)
-            })
-        },
-        merge: |config, shards, out, foreign| {
-            run_and_print("study-b", config, out, None, || {
-                crate::study_b::merge(&load_toml(config)?, shards, out, foreign).map(drop)
-            })
-        },
-        estimate: |config| crate::study_b::estimate(&load_toml(config)?),
-    },
+    Experiment::of::<crate::study_a::Kind>(),
+    Experiment::of::<crate::study_b::Kind>(),
 ];
+
+/// Runs a study of kind `K` from its config file into `out`, and prints its summary.
+fn run_file<K: StudyKind>(config: &Path, out: &Path, launch: &Launch) -> anyhow::Result<()> {
+    run_and_print(K::NAME, config, out, launch.shard, || {
+        kind::run_with::<K>(&kind::load::<K>(config)?, out, launch).map(drop)
+    })
+}
+
+/// Merges the shards of a study of kind `K` into `out`, and prints its summary.
+fn merge_files<K: StudyKind>(
+    config: &Path,
+    shards: &[PathBuf],
+    out: &Path,
+    foreign: ForeignFiles,
+) -> anyhow::Result<()> {
+    run_and_print(K::NAME, config, out, None, || {
+        kind::merge::<K>(&kind::load::<K>(config)?, shards, out, foreign).map(drop)
+    })
+}
+
+/// The search objective of the study named `study`.
+pub fn objective(study: &str, plan: TrialPlan) -> anyhow::Result<Box<dyn Objective>> {
+    let Some(experiment) = EXPERIMENTS.iter().find(|e| e.name == study) else {
+        anyhow::bail!(
+            "no search is defined for {study:?} ({})",
+            names().join(", ")
+        );
+    };
+    (experiment.objective)(plan)
+}
+
+/// The studies' names, in the table's order.
+pub fn names() -> Vec<&'static str> {
+    EXPERIMENTS.iter().map(|e| e.name).collect()
+}
 
 /// The study of this name.
 fn find(name: &str) -> anyhow::Result<&'static Experiment> {

@@ -26,6 +26,7 @@
 //! ```
 
 pub mod experiment;
+pub mod kind;
 pub mod runner;
 pub mod slurm;
 pub mod source;

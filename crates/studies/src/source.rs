@@ -9,6 +9,8 @@ use ising_model::Sampler;
 use serde::{Deserialize, Serialize};
 use sqa::{AnnealParameters, Annealer};
 
+use crate::kind::Usage;
+
 /// The `sampler` line of a study config.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -205,17 +207,17 @@ impl SampleSource {
     }
 }
 
-/// The summary's QPU-time section from every run's `(algorithm, training s, evaluation s)` of
-/// reported QPU access time: per algorithm the total and the mean per run; empty when no run
-/// reported any (the built-in annealer reports none).
-pub fn qpu_time_section(runs: impl Iterator<Item = (String, f64, f64)>) -> String {
+/// The summary's QPU-time section from every run's algorithm and usage: per algorithm the
+/// reported QPU access time (SAPI's `qpu_access_time`) in training and evaluation, in all and
+/// per run; empty when no run reported any (the built-in annealer reports none).
+pub fn qpu_time_section(runs: impl Iterator<Item = (String, Usage)>) -> String {
     let mut by_algorithm: std::collections::BTreeMap<String, (usize, f64, f64)> =
         std::collections::BTreeMap::new();
-    for (algorithm, training, evaluation) in runs {
+    for (algorithm, usage) in runs {
         let entry = by_algorithm.entry(algorithm).or_default();
         entry.0 += 1;
-        entry.1 += training;
-        entry.2 += evaluation;
+        entry.1 += usage.qpu_training_seconds;
+        entry.2 += usage.qpu_evaluation_seconds;
     }
     let (training, evaluation): (f64, f64) = by_algorithm
         .values()
@@ -240,37 +242,17 @@ pub fn qpu_time_section(runs: impl Iterator<Item = (String, f64, f64)>) -> Strin
     text
 }
 
-/// Runs run 0 of every setting of `study` (its run index: `run_of`) in memory and gives
-/// [`estimate_table`] of their `row`s.
-pub fn estimate<S: crate::runner::Study>(
-    study: &S,
-    run_of: impl Fn(&S::Key) -> usize,
-    row: impl Fn(&S::Outcome) -> (String, usize, f64, f64),
-    runs: usize,
-) -> anyhow::Result<String> {
-    let keys: Vec<S::Key> = study
-        .jobs()
-        .into_iter()
-        .filter(|k| run_of(k) == 0)
-        .collect();
-    let outcomes = crate::runner::run_in_memory(study, &keys)?;
-    Ok(estimate_table(runs, outcomes.iter().map(row)))
-}
-
-/// `experiment --estimate`'s table from run 0 of every setting, each row `(algorithm, anneals
-/// in training, QPU s in training, QPU s in evaluation)`: per algorithm the settings, run 0's QPU
-/// time and that times `runs` (every run of a setting anneals about as much as run 0).
-pub fn estimate_table(
-    runs: usize,
-    rows: impl Iterator<Item = (String, usize, f64, f64)>,
-) -> String {
+/// `experiment --estimate`'s table from run 0 of every setting (its algorithm and usage): per
+/// algorithm the settings, run 0's sampler calls in training and QPU time, and that times `runs`
+/// (every run of a setting anneals about as much as run 0).
+pub fn estimate_table(runs: usize, rows: impl Iterator<Item = (String, Usage)>) -> String {
     let mut by_algorithm: std::collections::BTreeMap<String, (usize, usize, f64)> =
         std::collections::BTreeMap::new();
-    for (algorithm, anneals, training, evaluation) in rows {
+    for (algorithm, usage) in rows {
         let entry = by_algorithm.entry(algorithm).or_default();
         entry.0 += 1;
-        entry.1 += anneals;
-        entry.2 += training + evaluation;
+        entry.1 += usage.sampler_calls;
+        entry.2 += usage.qpu_seconds();
     }
     let mut text = format!(
         "QPU access time estimate: run 0 of every setting through the local SAPI server (the QPU \
@@ -294,14 +276,25 @@ pub fn estimate_table(
 
 #[cfg(test)]
 mod qpu_tests {
+    use crate::kind::Usage;
+
+    fn run(algorithm: &str, training: f64, evaluation: f64) -> (String, Usage) {
+        let usage = Usage {
+            sampler_calls: 1,
+            qpu_training_seconds: training,
+            qpu_evaluation_seconds: evaluation,
+        };
+        (algorithm.to_owned(), usage)
+    }
+
     #[test]
     fn the_qpu_section_totals_by_algorithm_and_is_absent_without_qpu_time() {
-        let none = [("ferl".to_owned(), 0.0, 0.0), ("dqn".to_owned(), 0.0, 0.0)];
+        let none = [run("ferl", 0.0, 0.0), run("dqn", 0.0, 0.0)];
         assert_eq!(super::qpu_time_section(none.into_iter()), "");
         let runs = [
-            ("ferl".to_owned(), 1.5, 0.5),
-            ("ferl".to_owned(), 2.5, 0.5),
-            ("dqn".to_owned(), 0.0, 0.0),
+            run("ferl", 1.5, 0.5),
+            run("ferl", 2.5, 0.5),
+            run("dqn", 0.0, 0.0),
         ];
         let text = super::qpu_time_section(runs.into_iter());
         assert!(

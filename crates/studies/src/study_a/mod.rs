@@ -17,7 +17,9 @@ use serde::{Deserialize, Serialize};
 mod algorithm;
 mod summary;
 mod variants;
+use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
 pub use crate::source::{LocalSolver, SampleSource, SamplerChoice};
+use crate::tune::TuneConfig;
 pub use algorithm::{Algorithm, Observation};
 use sqa::AnnealParameters;
 use summary::summarise;
@@ -535,7 +537,7 @@ impl crate::runner::Study for StudyA<'_> {
     }
 
     fn qpu_seconds(o: &RunResult) -> f64 {
-        o.qpu_training_seconds + o.qpu_evaluation_seconds
+        Kind::usage(o).qpu_seconds()
     }
 
     fn qpu_budget(&self) -> Option<f64> {
@@ -607,13 +609,9 @@ impl crate::runner::Study for StudyA<'_> {
     fn report(&self, out: &Path, results: &[RunResult]) -> anyhow::Result<()> {
         let config = self.config;
         let summary = summarise(config, results);
-        let qpu = results.iter().map(|r| {
-            (
-                r.key.algorithm.to_string(),
-                r.qpu_training_seconds,
-                r.qpu_evaluation_seconds,
-            )
-        });
+        let qpu = results
+            .iter()
+            .map(|r| (Kind::algorithm(&r.key), Kind::usage(r)));
         let markdown = summary.markdown(config) + &crate::source::qpu_time_section(qpu);
         crate::runner::write_report(&out.join("summary.md"), &markdown)?;
         crate::runner::write_report(
@@ -631,54 +629,121 @@ impl crate::runner::Study for StudyA<'_> {
     }
 }
 
-/// Runs (or resumes) the study into `out`, refusing a folder of foreign files.
-#[cfg(test)]
-pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    run_with(config, out, &crate::runner::Launch::default())
+/// Study A as a kind of study (what `experiment`, `merge`, `--estimate` and `tune` know of it).
+pub struct Kind;
+
+/// What a search trial of Study A sets in the config: one algorithm and replay setting, the
+/// `[tune]` budgets as training steps, its runs and threads; no plans, no capacity scan.
+#[derive(Debug, Serialize)]
+pub struct Trial {
+    runs: usize,
+    training_steps: Vec<usize>,
+    algorithms: Vec<String>,
+    replay: Vec<bool>,
+    plans: Cleared,
+    capacity: Cleared,
+    threads: Option<usize>,
 }
 
-/// Runs (or resumes) the study, or the shard of it that `launch` names, into `out`.
-pub fn run_with(
-    config: &StudyConfig,
-    out: &Path,
-    launch: &crate::runner::Launch,
-) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::run_with(&StudyA::new(config)?, out, launch)
-}
+impl StudyKind for Kind {
+    const NAME: &'static str = "study-a";
+    const WHAT: &'static str =
+        "FERL Q-learning vs DQN on TT24-T4 target steering (paper Figs. 6-7)";
+    const MAXIMISE: bool = true;
+    /// The optimality grid is the metric.
+    const METRIC_KEYS: &'static [&'static str] = &["optimality_states"];
 
-/// Joins the shard folders of a sharded run of `config` into `out` and reports them.
-pub fn merge(
-    config: &StudyConfig,
-    shards: &[std::path::PathBuf],
-    out: &Path,
-    foreign: crate::runner::ForeignFiles,
-) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::merge(&StudyA::unstarted(config)?, shards, out, foreign)
-}
+    type Config = StudyConfig;
+    type Key = RunKey;
+    type Outcome = RunResult;
+    type Study<'c> = StudyA<'c>;
+    type Trial = Trial;
 
-/// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI
-/// server with its timing model), in memory, and the QPU time the whole study would use.
-pub fn estimate(config: &StudyConfig) -> anyhow::Result<String> {
-    let config = StudyConfig {
-        sampler: SamplerChoice::LocalSapi,
-        qpu_time_budget_s: None,
-        ..config.clone()
-    };
-    let row = |o: &RunResult| {
-        (
-            o.key.algorithm.to_string(),
-            o.anneals,
-            o.qpu_training_seconds,
-            o.qpu_evaluation_seconds,
+    fn build(config: &StudyConfig) -> anyhow::Result<StudyA<'_>> {
+        StudyA::new(config)
+    }
+
+    fn unstarted(config: &StudyConfig) -> anyhow::Result<StudyA<'_>> {
+        StudyA::unstarted(config)
+    }
+
+    fn runs(config: &StudyConfig) -> usize {
+        config.runs
+    }
+
+    fn run_of(key: &RunKey) -> usize {
+        key.run
+    }
+
+    fn algorithm(key: &RunKey) -> String {
+        key.algorithm.to_string()
+    }
+
+    fn usage(o: &RunResult) -> Usage {
+        Usage {
+            sampler_calls: o.anneals,
+            qpu_training_seconds: o.qpu_training_seconds,
+            qpu_evaluation_seconds: o.qpu_evaluation_seconds,
+        }
+    }
+
+    fn on_local_sapi(config: &StudyConfig) -> StudyConfig {
+        StudyConfig {
+            sampler: SamplerChoice::LocalSapi,
+            qpu_time_budget_s: None,
+            ..config.clone()
+        }
+    }
+
+    fn check_tune(tune: &TuneConfig) -> anyhow::Result<()> {
+        if tune.evaluation_episodes.is_some() {
+            bail!(
+                "[tune] evaluation_episodes is Study B's ({} evaluates by its optimality grid)",
+                Self::NAME
+            );
+        }
+        Ok(())
+    }
+
+    fn metric(plan: &TrialPlan) -> String {
+        format!(
+            "optimality of {} (replay {}) after {:?} training steps, mean over runs",
+            plan.algorithm, plan.tune.replay, plan.budgets
         )
-    };
-    crate::source::estimate(&StudyA::new(&config)?, |k| k.run, row, config.runs)
-}
+    }
 
-/// Loads a config file, naming it in errors.
-#[cfg(test)]
-pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
-    crate::runner::load_toml(path)
+    fn score(o: &RunResult) -> f64 {
+        o.optimality
+    }
+
+    fn trial(plan: &TrialPlan) -> Trial {
+        Trial {
+            runs: plan.runs,
+            training_steps: plan.budgets.clone(),
+            algorithms: vec![plan.algorithm.clone()],
+            replay: vec![plan.tune.replay],
+            plans: Cleared,
+            capacity: Cleared,
+            threads: plan.threads,
+        }
+    }
+
+    fn apply(config: &mut StudyConfig, trial: Trial) -> anyhow::Result<()> {
+        config.algorithms = trial
+            .algorithms
+            .iter()
+            .map(|a| crate::kind::parsed("algorithm", a))
+            .collect::<anyhow::Result<_>>()?;
+        config.training_steps = trial.training_steps;
+        config.replay = trial.replay;
+        config.plans.clear();
+        config.capacity = None;
+        config.runs = trial.runs;
+        if let Some(t) = trial.threads {
+            config.threads = t;
+        }
+        validate(config)
+    }
 }
 
 /// The default output folder of a study run from `config`: `results/` and the config file's
@@ -693,6 +758,16 @@ pub fn default_out(config: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kind;
+    use crate::runner::Launch;
+
+    fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
+        kind::run_with::<Kind>(config, out, &Launch::default())
+    }
+
+    fn load(path: &Path) -> anyhow::Result<StudyConfig> {
+        kind::load::<Kind>(path)
+    }
     use sqa::Annealer;
 
     fn tiny() -> StudyConfig {
@@ -733,14 +808,14 @@ mod tests {
                 shard,
                 ..Default::default()
             };
-            sizes.push(run_with(&config, out, &launch).unwrap().len());
+            sizes.push(kind::run_with::<Kind>(&config, out, &launch).unwrap().len());
             assert!(!out.join("summary.md").exists(), "a shard writes no report");
         }
         assert_eq!(sizes.iter().sum::<usize>(), whole.len(), "{sizes:?}");
         assert!(sizes.iter().all(|&n| n > 0), "{sizes:?}");
         let merged_out = dir.join("merged");
         let foreign = crate::runner::ForeignFiles::Refuse;
-        let merged = merge(&config, &shards, &merged_out, foreign).unwrap();
+        let merged = kind::merge::<Kind>(&config, &shards, &merged_out, foreign).unwrap();
         // Every number but the wall times, bit for bit.
         let numbers = |r: &RunResult| {
             let RunResult {
@@ -774,7 +849,7 @@ mod tests {
         std::fs::write(&runs, rest.join("\n") + "\n").unwrap();
         let err = format!(
             "{:#}",
-            merge(&config, &shards, &dir.join("m2"), foreign).unwrap_err()
+            kind::merge::<Kind>(&config, &shards, &dir.join("m2"), foreign).unwrap_err()
         );
         assert!(
             err.contains("1 of the study's") && err.contains("shard 1/3's"),
@@ -782,7 +857,7 @@ mod tests {
         );
         let err = format!(
             "{:#}",
-            merge(&config, &shards[..2], &dir.join("m3"), foreign).unwrap_err()
+            kind::merge::<Kind>(&config, &shards[..2], &dir.join("m3"), foreign).unwrap_err()
         );
         assert!(
             err.contains("shard 2/3 is not among the 2 folders"),
@@ -839,7 +914,7 @@ mod tests {
             sampler: SamplerChoice::Sqa,
             ..config.clone()
         };
-        let text = estimate(&on_sqa).unwrap();
+        let text = kind::estimate::<Kind>(&on_sqa).unwrap();
         let row = format!(
             "| ferl | 2 | {anneals} | {seconds:.1} | {:.1} |",
             2.0 * seconds

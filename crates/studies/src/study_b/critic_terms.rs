@@ -169,7 +169,7 @@ impl PointTerms {
 pub fn run(args: &Request) -> anyhow::Result<()> {
     anyhow::ensure!(args.states >= 2, "--states must be at least 2");
     anyhow::ensure!(args.calls >= 2, "--calls must be at least 2");
-    let config = super::load(&args.config)?;
+    let config = crate::kind::load::<super::Kind>(&args.config)?;
     let study = StudyB::new(&config)?;
     let source = study
         .source

@@ -21,7 +21,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 use sqa::AnnealParameters;
 
+use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
 use crate::source::{LocalSolver, SampleSource, SamplerChoice};
+use crate::tune::TuneConfig;
 
 pub mod critic_terms;
 mod near_perfect;
@@ -571,7 +573,7 @@ impl crate::runner::Study for StudyB<'_> {
     }
 
     fn qpu_seconds(o: &RunResult) -> f64 {
-        o.qpu_access_seconds
+        Kind::usage(o).qpu_seconds()
     }
 
     fn qpu_budget(&self) -> Option<f64> {
@@ -638,7 +640,7 @@ impl crate::runner::Study for StudyB<'_> {
         let summary = summary::summarise(self.config, results, svd);
         let qpu = results
             .iter()
-            .map(|r| (r.key.algorithm.to_string(), r.qpu_access_seconds, 0.0));
+            .map(|r| (Kind::algorithm(&r.key), Kind::usage(r)));
         let objective = self.config.awake.objective_mm;
         let markdown = summary.markdown(self.config)
             + &training::section(&self.config.algorithms, results, objective)
@@ -663,53 +665,123 @@ impl crate::runner::Study for StudyB<'_> {
     }
 }
 
-/// Runs (or resumes) the study into `out`, refusing a folder of foreign files.
-#[cfg(test)]
-pub fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
-    run_with(config, out, &crate::runner::Launch::default())
+/// Study B as a kind of study (what `experiment`, `merge`, `--estimate` and `tune` know of it).
+pub struct Kind;
+
+/// What a search trial of Study B sets in the config: one algorithm, the `[tune]` budgets as
+/// interactions, its runs, threads and (if `[tune]` says) evaluation episodes; no `[[real]]`
+/// lines.
+#[derive(Debug, Serialize)]
+pub struct Trial {
+    runs: usize,
+    interactions: Vec<usize>,
+    algorithms: Vec<String>,
+    real: Cleared,
+    threads: Option<usize>,
+    evaluation_episodes: Option<usize>,
 }
 
-/// Runs (or resumes) the study, or the shard of it that `launch` names, into `out`.
-pub fn run_with(
-    config: &StudyConfig,
-    out: &Path,
-    launch: &crate::runner::Launch,
-) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::run_with(&StudyB::new(config)?, out, launch)
-}
+impl StudyKind for Kind {
+    const NAME: &'static str = "study-b";
+    const WHAT: &'static str =
+        "hybrid actor-critic vs DDPG on the AWAKE electron line (paper Figs. 9-10)";
+    const MAXIMISE: bool = false;
 
-/// Joins the shard folders of a sharded run of `config` into `out` and reports them.
-pub fn merge(
-    config: &StudyConfig,
-    shards: &[std::path::PathBuf],
-    out: &Path,
-    foreign: crate::runner::ForeignFiles,
-) -> anyhow::Result<Vec<RunResult>> {
-    crate::runner::merge(&StudyB::unstarted(config)?, shards, out, foreign)
-}
+    type Config = StudyConfig;
+    type Key = RunKey;
+    type Outcome = RunResult;
+    type Study<'c> = StudyB<'c>;
+    type Trial = Trial;
 
-/// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI
-/// server with its timing model), in memory, and the QPU time the whole study would use.
-pub fn estimate(config: &StudyConfig) -> anyhow::Result<String> {
-    let config = StudyConfig {
-        sampler: SamplerChoice::LocalSapi,
-        qpu_time_budget_s: None,
-        ..config.clone()
-    };
-    let row = |o: &RunResult| {
-        (
-            o.key.algorithm.to_string(),
-            o.sampler_calls,
-            o.qpu_access_seconds,
-            0.0,
+    fn build(config: &StudyConfig) -> anyhow::Result<StudyB<'_>> {
+        StudyB::new(config)
+    }
+
+    fn unstarted(config: &StudyConfig) -> anyhow::Result<StudyB<'_>> {
+        StudyB::unstarted(config)
+    }
+
+    fn runs(config: &StudyConfig) -> usize {
+        config.runs
+    }
+
+    fn run_of(key: &RunKey) -> usize {
+        key.run
+    }
+
+    fn algorithm(key: &RunKey) -> String {
+        key.algorithm.to_string()
+    }
+
+    /// Evaluations anneal nothing: the actor alone acts.
+    fn usage(o: &RunResult) -> Usage {
+        Usage {
+            sampler_calls: o.sampler_calls,
+            qpu_training_seconds: o.qpu_access_seconds,
+            qpu_evaluation_seconds: 0.0,
+        }
+    }
+
+    fn on_local_sapi(config: &StudyConfig) -> StudyConfig {
+        StudyConfig {
+            sampler: SamplerChoice::LocalSapi,
+            qpu_time_budget_s: None,
+            ..config.clone()
+        }
+    }
+
+    fn check_tune(tune: &TuneConfig) -> anyhow::Result<()> {
+        if !tune.replay {
+            bail!(
+                "[tune] replay = false is Study A's ({} always trains from a replay buffer)",
+                Self::NAME
+            );
+        }
+        if tune.evaluation_episodes == Some(0) {
+            bail!("[tune] evaluation_episodes = 0: must be at least 1");
+        }
+        Ok(())
+    }
+
+    fn metric(plan: &TrialPlan) -> String {
+        format!(
+            "mean steps to the objective of {} after {:?} interactions, mean over runs",
+            plan.algorithm, plan.budgets
         )
-    };
-    crate::source::estimate(&StudyB::new(&config)?, |k| k.run, row, config.runs)
-}
+    }
 
-/// Loads a config file, naming it in errors.
-pub fn load(path: &Path) -> anyhow::Result<StudyConfig> {
-    crate::runner::load_toml(path)
+    fn score(o: &RunResult) -> f64 {
+        o.evaluation.mean_steps
+    }
+
+    fn trial(plan: &TrialPlan) -> Trial {
+        Trial {
+            runs: plan.runs,
+            interactions: plan.budgets.clone(),
+            algorithms: vec![plan.algorithm.clone()],
+            real: Cleared,
+            threads: plan.threads,
+            evaluation_episodes: plan.tune.evaluation_episodes,
+        }
+    }
+
+    fn apply(config: &mut StudyConfig, trial: Trial) -> anyhow::Result<()> {
+        config.algorithms = trial
+            .algorithms
+            .iter()
+            .map(|a| crate::kind::parsed("algorithm", a))
+            .collect::<anyhow::Result<_>>()?;
+        config.interactions = trial.interactions;
+        config.real.clear();
+        config.runs = trial.runs;
+        if let Some(episodes) = trial.evaluation_episodes {
+            config.evaluation_episodes = episodes;
+        }
+        if let Some(t) = trial.threads {
+            config.threads = t;
+        }
+        validate(config)
+    }
 }
 
 /// Groups results by algorithm and budget.
@@ -727,6 +799,17 @@ fn grouped(results: &[RunResult]) -> HashMap<(Algorithm, usize), Vec<&RunResult>
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::kind;
+    use crate::runner::Launch;
+
+    /// Runs (or resumes) `config` into `out`, refusing a folder of foreign files.
+    pub(crate) fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
+        kind::run_with::<Kind>(config, out, &Launch::default())
+    }
+
+    fn load(path: &Path) -> anyhow::Result<StudyConfig> {
+        kind::load::<Kind>(path)
+    }
     use std::path::PathBuf;
 
     fn config_path(name: &str) -> PathBuf {

@@ -16,13 +16,14 @@ use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 pub mod journal;
-mod objective;
+pub mod objective;
 mod report;
 pub mod space;
 mod validation;
 
 use journal::{Event, Journal, Status, Trial};
-use objective::{Objective, TrialPlan};
+use objective::Objective;
+pub use objective::TrialPlan;
 use space::{Observation, Param, Point};
 
 /// The `[tune]` table (unknown keys rejected).
@@ -157,13 +158,12 @@ impl Search {
             algorithm: tune.algorithm.clone(),
             budgets: tune.budgets.clone(),
             runs: tune.runs,
-            replay: tune.replay,
-            evaluation_episodes: tune.evaluation_episodes,
+            tune: tune.clone(),
             threads,
         };
         let search = Search {
             study: study.to_owned(),
-            objective: objective::for_study(study, plan)?,
+            objective: crate::experiment::objective(study, plan)?,
             tune,
             base,
         };
@@ -176,14 +176,6 @@ impl Search {
         let t = &self.tune;
         if t.params.is_empty() {
             bail!("[tune.params] is empty: name at least one parameter");
-        }
-        match t.evaluation_episodes {
-            Some(_) if self.study != "study-b" => bail!(
-                "[tune] evaluation_episodes is Study B's ({} evaluates by its optimality grid)",
-                self.study
-            ),
-            Some(0) => bail!("[tune] evaluation_episodes = 0: must be at least 1"),
-            _ => {}
         }
         if t.budgets.is_empty() || t.budgets.contains(&0) {
             bail!(
@@ -214,7 +206,7 @@ impl Search {
         for (name, param) in &t.params {
             param.check(name)?;
             let top = name.split('.').next().unwrap_or_default();
-            if self.objective.reserved().contains(&top) {
+            if self.objective.reserved().iter().any(|k| k == top) {
                 bail!(
                     "[tune.params] {name}: {top} is set by the search itself (its keys: {})",
                     self.objective.reserved().join(", ")
@@ -900,7 +892,7 @@ mod tests {
         config.algorithms = vec![crate::study_b::Algorithm::Hybrid];
         config.interactions = vec![6];
         config.real.clear();
-        let runs = crate::study_b::run(&config, &dir.join("study")).unwrap();
+        let runs = crate::study_b::tests::run(&config, &dir.join("study")).unwrap();
         let steps: Vec<f64> = runs.iter().map(|r| r.evaluation.mean_steps).collect();
         let trial0 = results(&out)[0].2;
         assert_eq!(f64::from_bits(trial0), (steps[0] + steps[1]) / 2.0);
@@ -942,7 +934,8 @@ mod tests {
             (
                 "",
                 "\"seed.x\" = { type = \"int\", low = 1, high = 3 }",
-                "its keys: seed, runs",
+                "its keys: algorithms, capacity, optimality_states, plans, replay, runs, seed, \
+                 threads, training_steps, tune)",
             ),
             (
                 "",
