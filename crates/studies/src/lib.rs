@@ -30,6 +30,7 @@ pub mod kind;
 pub mod runner;
 pub mod slurm;
 pub mod source;
+pub mod stats;
 pub mod study_a;
 pub mod study_b;
 mod svg;

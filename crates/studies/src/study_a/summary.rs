@@ -19,13 +19,8 @@ pub struct Stat {
 
 impl Stat {
     fn of(values: &[f64]) -> Stat {
-        let n = values.len() as f64;
-        let mean = values.iter().sum::<f64>() / n;
-        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-        Stat {
-            mean,
-            se: (var / n).sqrt(),
-        }
+        let (mean, se) = crate::stats::mean_and_stderr(values);
+        Stat { mean, se }
     }
 }
 

@@ -20,6 +20,7 @@ use rand::{RngExt as _, SeedableRng as _};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::StudyB;
+use crate::stats::{mean, sd};
 
 /// What `critic-terms` probes.
 #[derive(Debug, Clone)]
@@ -61,20 +62,6 @@ impl Term {
         let noise = mean(&self.values.iter().map(|v| sd(v)).collect::<Vec<_>>());
         (mean(&means), noise, sd(&means))
     }
-}
-
-fn mean(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len().max(1) as f64
-}
-
-/// The sample standard deviation (0 for fewer than two values).
-fn sd(values: &[f64]) -> f64 {
-    if values.len() < 2 {
-        return 0.0;
-    }
-    let m = mean(values);
-    let ss: f64 = values.iter().map(|v| (v - m) * (v - m)).sum();
-    (ss / (values.len() - 1) as f64).sqrt()
 }
 
 /// What the samples of one call look like, whatever the point.

@@ -8,11 +8,12 @@
 
 use std::fmt::Write as _;
 
-use rand::{RngExt as _, SeedableRng as _};
+use rand::SeedableRng as _;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Serialize;
 
 use super::{Algorithm, RunResult};
+use crate::stats::{mean, quantile_index, resample};
 
 /// How far above the SVD correction's mean steps a near-perfect agent may be.
 pub const STEPS_MARGIN: f64 = 0.2;
@@ -37,9 +38,8 @@ pub struct NearPerfect {
 type Instance = (f64, f64);
 
 fn meets(instances: &[Instance], svd_steps: f64) -> bool {
-    let n = instances.len() as f64;
-    let steps = instances.iter().map(|i| i.0).sum::<f64>() / n;
-    let failures = instances.iter().map(|i| i.1).sum::<f64>() / n;
+    let steps = mean(&instances.iter().map(|i| i.0).collect::<Vec<_>>());
+    let failures = mean(&instances.iter().map(|i| i.1).collect::<Vec<_>>());
     !instances.is_empty() && steps <= svd_steps + STEPS_MARGIN && failures <= MAX_FAILURES
 }
 
@@ -85,21 +85,14 @@ pub fn near_perfect(
                 .map(|_| {
                     let resampled: Vec<(usize, Vec<Instance>)> = groups
                         .iter()
-                        .map(|(b, instances)| {
-                            let draw = (0..instances.len())
-                                .map(|_| instances[rng.random_range(0..instances.len())])
-                                .collect();
-                            (*b, draw)
-                        })
+                        .map(|(b, instances)| (*b, resample(instances, &mut rng)))
                         .collect();
                     first(&resampled, svd_steps).unwrap_or(usize::MAX)
                 })
                 .collect();
             firsts.sort_unstable();
-            let at = |q: f64| {
-                let k = ((q * RESAMPLES as f64).ceil() as usize).clamp(1, RESAMPLES) - 1;
-                Some(firsts[k]).filter(|&b| b != usize::MAX)
-            };
+            let at =
+                |q: f64| Some(firsts[quantile_index(q, RESAMPLES)]).filter(|&b| b != usize::MAX);
             NearPerfect {
                 algorithm,
                 first: first(&groups, svd_steps),

@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use super::{Algorithm, Evaluation, FINAL_BINS, INITIAL_BINS, RunResult, StudyConfig, grouped};
+use crate::stats::{mean, sd};
 
 /// One algorithm at one budget, over its instances.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -97,38 +98,41 @@ pub(super) fn summarise(
                 continue;
             };
             let n = runs.len() as f64;
+            let over =
+                |value: fn(&&RunResult) -> f64| mean(&runs.iter().map(value).collect::<Vec<_>>());
             for line in 0..config.real.len() {
                 let evaluations: Vec<&Evaluation> =
                     runs.iter().filter_map(|r| r.real.get(line)).collect();
-                let m = evaluations.len().max(1) as f64;
+                let over = |value: fn(&&Evaluation) -> f64| {
+                    mean(&evaluations.iter().map(value).collect::<Vec<_>>())
+                };
                 real.push(RealRow {
                     line,
                     algorithm,
                     interactions,
-                    mean_steps: evaluations.iter().map(|e| e.mean_steps).sum::<f64>() / m,
-                    failure_rate: evaluations.iter().map(|e| e.failure_rate).sum::<f64>() / m,
-                    final_rms_mm: evaluations.iter().map(|e| e.final_rms_mm).sum::<f64>() / m,
+                    mean_steps: over(|e| e.mean_steps),
+                    failure_rate: over(|e| e.failure_rate),
+                    final_rms_mm: over(|e| e.final_rms_mm),
                 });
             }
             let means: Vec<f64> = runs.iter().map(|r| r.evaluation.mean_steps).collect();
-            let mean = means.iter().sum::<f64>() / n;
+            let mean_steps = mean(&means);
             // Pooled over instances and episodes: E[x^2] - E[x]^2 with equal episodes each.
             let second = runs
                 .iter()
                 .map(|r| r.evaluation.sd_steps.powi(2) + r.evaluation.mean_steps.powi(2))
                 .sum::<f64>()
                 / n;
-            let spread = means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
             rows.push(Row {
                 algorithm,
                 interactions,
                 instances: runs.len(),
-                mean_steps: mean,
-                sd_steps: (second - mean * mean).max(0.0).sqrt(),
-                sd_instances: spread.sqrt(),
-                failure_rate: runs.iter().map(|r| r.evaluation.failure_rate).sum::<f64>() / n,
-                final_rms_mm: runs.iter().map(|r| r.evaluation.final_rms_mm).sum::<f64>() / n,
-                sampler_calls: runs.iter().map(|r| r.sampler_calls as f64).sum::<f64>() / n,
+                mean_steps,
+                sd_steps: (second - mean_steps * mean_steps).max(0.0).sqrt(),
+                sd_instances: sd(&means),
+                failure_rate: over(|r| r.evaluation.failure_rate),
+                final_rms_mm: over(|r| r.evaluation.final_rms_mm),
+                sampler_calls: over(|r| r.sampler_calls as f64),
                 step_shares: step_shares(runs.iter().map(|r| &r.evaluation)),
             });
         }

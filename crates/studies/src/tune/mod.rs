@@ -21,6 +21,7 @@ mod report;
 pub mod space;
 mod validation;
 
+use crate::stats::{mean_and_stderr, median};
 use journal::{Event, Journal, Status, Trial};
 use objective::Objective;
 pub use objective::TrialPlan;
@@ -587,24 +588,6 @@ fn run_trial(
     }
     scores.extend(search.objective.scores(&config, first..runs)?);
     Ok((scores, false))
-}
-
-/// The median (the mean of the middle two of an even count); sorts `values`.
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    (values[(n - 1) / 2] + values[n / 2]) / 2.0
-}
-
-/// Mean and standard error of the mean (0 for one value).
-fn mean_and_stderr(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@ use super::Search;
 use super::journal::{Journal, Status, Trial};
 use super::space::Param;
 use crate::runner::write_report;
+use crate::stats::{correlation, correlation_ratio, ranks};
 
 /// Writes the report into the search folder (under the journal's lock, so that workers
 /// finishing together write one consistent report); returns the summary's head.
@@ -150,7 +151,7 @@ fn validation_table(
                 |d| {
                     let diff: Vec<f64> =
                         v.scores.iter().zip(&d.scores).map(|(a, b)| a - b).collect();
-                    let (m, e) = super::mean_and_stderr(&diff);
+                    let (m, e) = crate::stats::mean_and_stderr(&diff);
                     format!("{m:+.4} +- {e:.4}")
                 },
             );
@@ -344,42 +345,6 @@ fn csv(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {
     text
 }
 
-/// Ranks (1-based, ties averaged).
-fn ranks(values: &[f64]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..values.len()).collect();
-    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-    let mut ranks = vec![0.0; values.len()];
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && values[order[j + 1]] == values[order[i]] {
-            j += 1;
-        }
-        let rank = (i + j) as f64 / 2.0 + 1.0;
-        for &k in &order[i..=j] {
-            ranks[k] = rank;
-        }
-        i = j + 1;
-    }
-    ranks
-}
-
-/// Pearson correlation (0 where either side is constant).
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let (va, vb): (f64, f64) = (
-        a.iter().map(|x| (x - ma).powi(2)).sum(),
-        b.iter().map(|y| (y - mb).powi(2)).sum(),
-    );
-    if va == 0.0 || vb == 0.0 {
-        0.0
-    } else {
-        cov / (va * vb).sqrt()
-    }
-}
-
 /// A rough importance per parameter over the complete trials, in [0, 1]: for a number, the
 /// absolute Spearman rank correlation of its value with the score; for a categorical, the
 /// correlation ratio of the score's ranks over its choices. Sorted, most important first.
@@ -415,28 +380,6 @@ fn importance(search: &Search, trials: &BTreeMap<usize, Trial>) -> Vec<(String, 
         .collect();
     list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     list
-}
-
-/// sqrt(between-group variance / total variance) of `y` grouped by `group`.
-fn correlation_ratio(group: &[f64], y: &[f64]) -> f64 {
-    let n = y.len() as f64;
-    let mean = y.iter().sum::<f64>() / n;
-    let total: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
-    let mut groups: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
-    for (g, v) in group.iter().zip(y) {
-        let e = groups.entry(g.to_bits()).or_default();
-        e.0 += v;
-        e.1 += 1.0;
-    }
-    let between: f64 = groups
-        .values()
-        .map(|(s, c)| c * (s / c - mean).powi(2))
-        .sum();
-    if total == 0.0 {
-        0.0
-    } else {
-        (between / total).sqrt()
-    }
 }
 
 fn importance_table(search: &Search, trials: &BTreeMap<usize, Trial>) -> String {

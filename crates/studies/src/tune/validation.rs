@@ -12,8 +12,9 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
+use super::Search;
 use super::journal::{Journal, Status};
-use super::{Search, mean_and_stderr};
+use crate::stats::mean_and_stderr;
 
 /// One trial scored on held-out seeds: a line of `validation.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
