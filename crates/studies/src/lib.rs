@@ -27,13 +27,13 @@
 
 pub mod experiment;
 pub mod kind;
+pub mod plot;
 pub mod runner;
 pub mod slurm;
 pub mod source;
 pub mod stats;
 pub mod study_a;
 pub mod study_b;
-mod svg;
 pub mod tune;
 
 #[cfg(test)]

@@ -619,10 +619,10 @@ impl crate::runner::Study for StudyA<'_> {
             &serde_json::to_string_pretty(&summary)?,
         )?;
         let svg =
-            crate::svg::loglog_panels(&summary.panels(config), "training steps", "optimality");
+            crate::plot::loglog_panels(&summary.panels(config), "training steps", "optimality")?;
         crate::runner::write_report(&out.join("optimality.svg"), &svg)?;
         if let Some(panel) = summary.capacity_panel(config) {
-            let svg = crate::svg::loglog_panels(&[panel], "weights", "training steps to 100 %");
+            let svg = crate::plot::loglog_panels(&[panel], "weights", "training steps to 100 %")?;
             crate::runner::write_report(&out.join("capacity.svg"), &svg)?;
         }
         Ok(())

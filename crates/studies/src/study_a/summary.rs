@@ -185,10 +185,10 @@ impl Summary {
         answer
     }
 
-    pub(super) fn panels(&self, config: &StudyConfig) -> Vec<crate::svg::Panel> {
+    pub(super) fn panels(&self, config: &StudyConfig) -> Vec<crate::plot::Panel> {
         [true, false]
             .into_iter()
-            .map(|replay| crate::svg::Panel {
+            .map(|replay| crate::plot::Panel {
                 title: if replay {
                     "with experience replay".into()
                 } else {
@@ -197,7 +197,7 @@ impl Summary {
                 series: config
                     .algorithms
                     .iter()
-                    .map(|a| crate::svg::Series {
+                    .map(|a| crate::plot::Series {
                         label: label(config, a),
                         points: self
                             .rows_of(a, replay)
@@ -348,12 +348,12 @@ impl Summary {
     }
 
     /// Steps to 100 % against weights: one series per layer count, and the FERL point.
-    pub(super) fn capacity_panel(&self, config: &StudyConfig) -> Option<crate::svg::Panel> {
+    pub(super) fn capacity_panel(&self, config: &StudyConfig) -> Option<crate::plot::Panel> {
         let scan = config.capacity.as_ref()?;
-        let mut series: Vec<crate::svg::Series> = scan
+        let mut series: Vec<crate::plot::Series> = scan
             .layers
             .iter()
-            .map(|&l| crate::svg::Series {
+            .map(|&l| crate::plot::Series {
                 label: format!("DQN, {l} hidden layer{}", if l == 1 { "" } else { "s" }),
                 points: scan
                     .widths
@@ -374,12 +374,12 @@ impl Summary {
             })
             .collect();
         if let Some(steps) = self.reliable_steps(&Algorithm::Ferl, true, Metric::Paper) {
-            series.push(crate::svg::Series {
+            series.push(crate::plot::Series {
                 label: format!("FERL ({} weights)", ferl_weights(config)),
                 points: vec![(ferl_weights(config) as f64, steps as f64, 0.0)],
             });
         }
-        Some(crate::svg::Panel {
+        Some(crate::plot::Panel {
             title: "descriptive power".into(),
             series,
         })

@@ -4,11 +4,11 @@
 
 use std::fmt::Write as _;
 
-use anyhow::anyhow;
 use plotters::prelude::*;
 use serde::Serialize;
 
 use super::{Algorithm, Evaluation, FINAL_BINS, INITIAL_BINS, RunResult, StudyConfig, grouped};
+use crate::plot::error as plot;
 use crate::stats::{mean, sd};
 
 /// One algorithm at one budget, over its instances.
@@ -588,9 +588,4 @@ fn table(
         );
     }
     text
-}
-
-/// A plotting error as the figures' error (every figure of Study B's report).
-pub(super) fn plot<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("drawing a figure: {e:?}")
 }

@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::summary::plot;
 use super::{Algorithm, RunResult, TrainingEpisode};
+use crate::plot::error as plot;
 
 /// The recorded trainings, one per algorithm, in the config's order.
 fn recorded<'r>(

@@ -12,6 +12,7 @@ use plotters::prelude::*;
 use super::Search;
 use super::journal::{Journal, Status, Trial};
 use super::space::Param;
+use crate::plot::error as plot;
 use crate::runner::write_report;
 use crate::stats::{correlation, correlation_ratio, ranks};
 
@@ -396,10 +397,6 @@ fn importance_table(search: &Search, trials: &BTreeMap<usize, Trial>) -> String 
     }
     md.push('\n');
     md
-}
-
-fn plot(e: impl std::fmt::Debug) -> anyhow::Error {
-    anyhow::anyhow!("drawing a figure: {e:?}")
 }
 
 /// Score against trial number (pruned trials grey), and the best so far.
