@@ -189,7 +189,7 @@ pub fn run(request: &Request) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| format!("configs/{}.toml", request.name).into());
     let out = request.out.clone().unwrap_or_else(|| {
-        let out = crate::study_a::default_out(&config_path);
+        let out = crate::runner::default_out(&config_path);
         match request.shard {
             None => out,
             Some(s) => format!("{}-shard-{}-of-{}", out.display(), s.index, s.count).into(),

@@ -121,7 +121,7 @@ pub fn run(args: &Request) -> anyhow::Result<()> {
             std::fs::metadata(&config).with_context(|| format!("--config {}", config.display()))?;
             let out = absolute(
                 &out.clone()
-                    .unwrap_or_else(|| crate::study_a::default_out(&config)),
+                    .unwrap_or_else(|| crate::runner::default_out(&config)),
             )?;
             let dir = slurm_dir(&out);
             let shard_dir = |i: &str| dir.join(format!("shard-{i}-of-{shards}"));
@@ -157,7 +157,7 @@ pub fn run(args: &Request) -> anyhow::Result<()> {
             std::fs::metadata(config).with_context(|| format!("--config {}", config.display()))?;
             let out = absolute(
                 &out.clone()
-                    .unwrap_or_else(|| crate::study_a::default_out(config)),
+                    .unwrap_or_else(|| crate::runner::default_out(config)),
             )?;
             let common = format!(
                 "{bin} tune {} --config {} --out {}",

@@ -6,7 +6,7 @@
 //! per-job seeds, `runs.jsonl`, progress).
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
@@ -746,20 +746,12 @@ impl StudyKind for Kind {
     }
 }
 
-/// The default output folder of a study run from `config`: `results/` and the config file's
-/// name without `.toml` (`configs/study-a-sqa.toml` writes `results/study-a-sqa/`).
-pub fn default_out(config: &Path) -> PathBuf {
-    let stem = config
-        .file_stem()
-        .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
-    PathBuf::from("results").join(stem)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::kind;
     use crate::runner::Launch;
+    use std::path::PathBuf;
 
     fn run(config: &StudyConfig, out: &Path) -> anyhow::Result<Vec<RunResult>> {
         kind::run_with::<Kind>(config, out, &Launch::default())
@@ -1133,7 +1125,7 @@ mod tests {
     #[test]
     fn the_default_folder_is_named_after_the_config_file() {
         assert_eq!(
-            default_out(Path::new("configs/study-a-sqa.toml")),
+            crate::runner::default_out(Path::new("configs/study-a-sqa.toml")),
             PathBuf::from("results/study-a-sqa")
         );
     }

@@ -343,7 +343,7 @@ pub fn run(args: &Request) -> anyhow::Result<()> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| crate::study_a::default_out(&args.config));
+        .unwrap_or_else(|| crate::runner::default_out(&args.config));
     let foreign = if args.force {
         crate::runner::ForeignFiles::Overwrite
     } else {
