@@ -8,8 +8,10 @@ use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHa
 use crate::colour::{self, Colouring};
 use crate::dispatch::Kernel;
 use crate::error::{Result, SqaError};
-use crate::kernel::{self, FlipObserver, Layout, Replicas, Unobserved};
-use crate::lanes::{LaneBlock, NARROW, WIDE, random_site_lanes};
+use crate::kernel::{self, FlipObserver, Unobserved};
+use crate::lane::{NARROW, WIDE};
+use crate::lanes::{LaneBlock, random_site_lanes};
+use crate::layout::{Layout, Replicas};
 use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, plan};
 use crate::real::Real;
 use crate::stream::Stream;
@@ -445,7 +447,7 @@ impl<R: Real> ColourRun<'_, R> {
             let mut stream = Stream::continuing(rng);
             match self.initial {
                 Some(given) => stack.copy_from_slice(given),
-                None => kernel::random_spins(&mut stack, &mut stream, 1, -1),
+                None => crate::layout::random_spins(&mut stack, &mut stream, 1, -1),
             }
             self.colouring.load(self.layout, &stack, &mut state);
             let mut lanes = colour::LaneStreams::seeded(&mut stream);

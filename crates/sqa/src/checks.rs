@@ -4,7 +4,8 @@
 use ising_model::{Ising, TrotterHamiltonian};
 use proptest::prelude::*;
 
-use crate::kernel::{FlipObserver, Replicas};
+use crate::kernel::FlipObserver;
+use crate::layout::Replicas;
 use crate::params::Step;
 use crate::real::Real;
 use crate::{AnnealParameters, Annealer, Annealing, Kernel, Schedule, SweepOrder};
@@ -317,7 +318,7 @@ fn initial_states_are_checked_and_used() {
     let empty = Ising::new(vec![], []).unwrap();
     let set = annealer.anneal(&empty, 1).unwrap();
     assert_eq!(set.num_reads(), 3);
-    assert_eq!(crate::kernel::Layout::<f64>::new(&ising).num_spins(), 5);
+    assert_eq!(crate::layout::Layout::<f64>::new(&ising).num_spins(), 5);
 }
 
 #[test]

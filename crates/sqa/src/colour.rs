@@ -33,8 +33,9 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::dispatch::Kernel;
-use crate::kernel::{FlipObserver, Layout, Replicas, refresh_before, ring};
-use crate::lanes::decide;
+use crate::kernel::FlipObserver;
+use crate::lane::decide;
+use crate::layout::{Layout, Replicas, refresh_before, ring};
 use crate::params::Step;
 use crate::real::Real;
 use crate::stream::Stream;

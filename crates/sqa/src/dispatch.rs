@@ -50,19 +50,8 @@ impl Kernel {
     pub fn runs_here(self) -> bool {
         match self {
             Kernel::Scalar | Kernel::Baseline => true,
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => crate::lanes::avx2(),
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => {
-                use std::arch::is_x86_feature_detected as has;
-                crate::lanes::avx2()
-                    && has!("avx512f")
-                    && has!("avx512vl")
-                    && has!("avx512dq")
-                    && has!("avx512bw")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
+            Kernel::Avx2 => crate::cpu::avx2(),
+            Kernel::Avx512 => crate::cpu::avx512(),
         }
     }
 

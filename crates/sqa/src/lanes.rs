@@ -22,38 +22,11 @@ mod avx512;
 use std::any::Any;
 
 use crate::dispatch::Kernel;
-use crate::kernel::{Layout, Replicas, below, refresh_before, ring};
-use crate::metropolis::uniform;
+use crate::lane::{Line, NARROW, WIDE, decide};
+use crate::layout::{Layout, Replicas, below, refresh_before, refresh_lane_fields, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 use crate::stream::Stream;
-
-/// Reads per wide block (both precisions): one 512-bit register in `f32`, two in `f64`.
-pub(crate) const WIDE: usize = 16;
-
-/// Reads per narrow block, for the last few reads of a thread in `f64` (where it costs about
-/// 0.6 of a wide block; in `f32` as much as a wide one, so `f32` has none, see
-/// [`Real::NARROW_BLOCKS`]).
-pub(crate) const NARROW: usize = 8;
-
-/// One row of a block: spin `j` of one replica (or its field) in every read, on 64-byte
-/// boundaries (one cache line per row of 16 `f32` or 8 `f64`).
-#[repr(C, align(64))]
-#[derive(Clone, Copy)]
-pub(crate) struct Line<T>(pub(crate) T);
-
-impl<T> std::ops::Deref for Line<T> {
-    type Target = T;
-    fn deref(&self) -> &T {
-        &self.0
-    }
-}
-
-impl<T> std::ops::DerefMut for Line<T> {
-    fn deref_mut(&mut self) -> &mut T {
-        &mut self.0
-    }
-}
 
 /// The replica stacks, cached fields and generator states of `L` reads, lane-interleaved.
 pub(crate) struct LaneBlock<R, const L: usize> {
@@ -396,70 +369,9 @@ pub(crate) fn avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-/// Recomputes the cached fields of `replicas x n` rows of up to [`WIDE`] lanes as the scalar
-/// kernel does: the same `f64` sums in CSR order, every lane at once, then rounded to `R`.
-pub(crate) fn refresh_lane_fields<R: Real, T: AsRef<[R]> + AsMut<[R]>>(
-    layout: &Layout<R>,
-    spins: &[Line<T>],
-    field: &mut [Line<T>],
-) {
-    let n = layout.n;
-    for (replica_spins, replica_field) in spins.chunks(n.max(1)).zip(field.chunks_mut(n.max(1))) {
-        for (j, row) in replica_field.iter_mut().enumerate() {
-            let mut sum = [layout.bias(j); WIDE];
-            for (k, coupling) in layout.neighbours_in_f64(j) {
-                for (s, &spin) in sum.iter_mut().zip(replica_spins[k].0.as_ref()) {
-                    *s += coupling * spin.to_f64();
-                }
-            }
-            for (f, &s) in row.0.as_mut().iter_mut().zip(&sum) {
-                *f = R::from_f64(s);
-            }
-        }
-    }
-}
-
 /// A step's parameters in the kernel's precision.
 struct Sweep<R> {
     beta: R,
     w_plus: R,
     inv_replicas: R,
-}
-
-/// The Metropolis decisions of `L` lanes from their energy changes and draws: downhill and
-/// flat moves always, uphill ones by the fast two-sided test, libm in its band (exactly the
-/// scalar kernel's `accepts`).
-#[inline(always)]
-pub(crate) fn decide<R: Real, const L: usize, const FMA: bool>(
-    delta: &[R; L],
-    bits: &[u64; L],
-    beta: R,
-) -> [bool; L] {
-    let mut flip = [false; L];
-    let mut unsure_anywhere = false;
-    for i in 0..L {
-        let uphill = delta[i] > R::ZERO;
-        let (below, unsure) = R::sure_decision::<FMA>(bits[i], beta * delta[i]);
-        flip[i] = !uphill | below;
-        unsure_anywhere |= uphill & unsure;
-    }
-    if unsure_anywhere {
-        decide_with_libm(delta, bits, beta, &mut flip);
-    }
-    flip
-}
-
-/// The rare lanes whose draw fell in the fast test's band: libm decides, on the 52-bit uniform.
-#[cold]
-fn decide_with_libm<R: Real, const L: usize>(
-    delta: &[R; L],
-    bits: &[u64; L],
-    beta: R,
-    flip: &mut [bool; L],
-) {
-    for i in 0..L {
-        if delta[i] > R::ZERO {
-            flip[i] = uniform(bits[i]) < (-(beta * delta[i]).to_f64()).exp();
-        }
-    }
 }

@@ -63,10 +63,13 @@
 
 mod annealer;
 mod colour;
+mod cpu;
 mod dispatch;
 mod error;
 mod kernel;
+mod lane;
 mod lanes;
+mod layout;
 mod metropolis;
 mod params;
 mod real;

@@ -10,7 +10,11 @@
 //! is the one `u < f64::exp(-x)` would make, whichever variant of the approximation ran (with
 //! or without fused multiply-adds), and the scalar and lane kernels agree bit for bit.
 
-use crate::real::mul_add;
+/// `a * b + c`, fused where the caller is compiled for FMA (`FMA = true`), else two roundings.
+#[inline(always)]
+fn mul_add<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
 
 /// Relative half-width of the band within which libm decides (over 3 times the error bound).
 const BAND: f64 = 1e-9;
@@ -37,13 +41,13 @@ pub(crate) fn approx_exp_neg<const FMA: bool>(x: f64) -> f64 {
     let z2 = z * z;
     let z4 = z2 * z2;
     let p01 = 1.0 + z;
-    let p23 = mul_add::<f64, FMA>(z, 1.0 / 6.0, 0.5);
-    let p45 = mul_add::<f64, FMA>(z, 1.0 / 120.0, 1.0 / 24.0);
-    let p67 = mul_add::<f64, FMA>(z, 1.0 / 5040.0, 1.0 / 720.0);
-    let q0 = mul_add::<f64, FMA>(p23, z2, p01);
-    let q1 = mul_add::<f64, FMA>(p67, z2, p45);
-    let q1 = mul_add::<f64, FMA>(z4, 1.0 / 40320.0, q1);
-    let poly = mul_add::<f64, FMA>(q1, z4, q0);
+    let p23 = mul_add::<FMA>(z, 1.0 / 6.0, 0.5);
+    let p45 = mul_add::<FMA>(z, 1.0 / 120.0, 1.0 / 24.0);
+    let p67 = mul_add::<FMA>(z, 1.0 / 5040.0, 1.0 / 720.0);
+    let q0 = mul_add::<FMA>(p23, z2, p01);
+    let q1 = mul_add::<FMA>(p67, z2, p45);
+    let q1 = mul_add::<FMA>(z4, 1.0 / 40320.0, q1);
+    let poly = mul_add::<FMA>(q1, z4, q0);
     let octaves = shifted.to_bits() & 0xff; // k, an integer in 0..=55
     f64::from_bits(0x3ff0_0000_0000_0000 - (octaves << 52)) * poly
 }

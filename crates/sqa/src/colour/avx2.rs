@@ -72,8 +72,8 @@ unsafe fn next_avx2(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
 pub(crate) mod written {
     use super::*;
     use crate::colour::{ClassRun, LANES, LaneStreams};
-    use crate::kernel::{Replicas, ring};
     use crate::lanes::avx2::{StepLanes, Xoshiro4};
+    use crate::layout::{Replicas, ring};
 
     /// Blocks whose words are drawn ahead at a time.
     const CHUNK: usize = 32;
@@ -126,7 +126,7 @@ pub(crate) mod written {
         plan: &std::cell::OnceCell<Plan>,
     ) {
         let n = run.layout.n;
-        assert!(crate::lanes::avx2());
+        assert!(crate::cpu::avx2());
         assert!(state.spins.len() == state.replicas * n && state.field.len() == state.spins.len());
         if n == 0 {
             return;
@@ -179,7 +179,7 @@ pub(crate) mod written {
         /// # Panics
         ///
         /// If the layout's length is not a multiple of [`LANES`] (the colour layout's is).
-        pub(crate) fn of(layout: &crate::kernel::Layout<f64>) -> Self {
+        pub(crate) fn of(layout: &crate::layout::Layout<f64>) -> Self {
             let n = layout.n;
             assert!(n.is_multiple_of(LANES));
             let (mut first_target, mut targets, mut terms) = (vec![0], Vec::new(), Vec::new());
@@ -342,7 +342,7 @@ mod tests {
 
     use super::written::Neighbourhood;
     use crate::colour::{Colouring, LANES};
-    use crate::kernel::Layout;
+    use crate::layout::Layout;
 
     /// Every position's neighbours as the block targets give them, `(neighbour, coupling
     /// bits)` sorted per position; and checks that each target's lanes are in lane order.

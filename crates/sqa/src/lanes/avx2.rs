@@ -31,15 +31,15 @@
 //! more than the shorter chain saved (FERL's anneal 185 -> 232 us, sequential sweeps in blocks
 //! of 8 reads 3.4 -> 4.2 ns per update).
 //!
-//! Everything here runs only behind [`anneal`], after [`crate::lanes::avx2`] found the CPU
+//! Everything here runs only behind [`anneal`], after [`crate::cpu::avx2`] found the CPU
 //! features.
 
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
 
-use super::Line;
-use crate::kernel::{Layout, ring};
+use crate::lane::Line;
+use crate::layout::{Layout, ring};
 use crate::metropolis::ROUNDING;
 use crate::params::{Step, SweepOrder};
 
@@ -61,7 +61,7 @@ pub(super) fn runs(layout: &Layout<f64>, lanes: usize, replicas: usize) -> bool 
         && layout.n > 0
         && (replicas * layout.n * lanes) < (1 << 31)
         && layout.coupling.iter().all(|&c| (2.0 * c).is_finite())
-        && crate::lanes::avx2()
+        && crate::cpu::avx2()
 }
 
 /// The block's state as the lane kernel holds it: `replicas x n` rows of `L` spins and of `L`
@@ -760,7 +760,7 @@ mod tests {
 
     #[test]
     fn the_lanes_decide_as_the_scalar_test() {
-        if !crate::lanes::avx2() {
+        if !crate::cpu::avx2() {
             return;
         }
         // Energy changes of every kind: downhill, flat, uphill across the approximation's range,
@@ -787,7 +787,7 @@ mod tests {
                     (d[i], b[i]) = (delta, bits);
                 }
                 let flip = lanes_of(&d, beta, &b);
-                let expected = crate::lanes::decide::<f64, 16, false>(&d, &b, beta);
+                let expected = crate::lane::decide::<f64, 16, false>(&d, &b, beta);
                 for i in 0..chunk.len() {
                     assert_eq!(
                         flip & (1 << i) != 0,
@@ -803,7 +803,7 @@ mod tests {
 
     #[test]
     fn the_exp_approximation_is_within_its_error_bound() {
-        if !crate::lanes::avx2() {
+        if !crate::cpu::avx2() {
             return;
         }
         let mut worst: f64 = 0.0;

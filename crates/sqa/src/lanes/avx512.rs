@@ -34,8 +34,8 @@ use std::arch::x86_64::*;
 
 mod wide;
 
-use super::{Line, refresh_lane_fields};
-use crate::kernel::{Layout, refresh_before, ring};
+use crate::lane::Line;
+use crate::layout::{Layout, refresh_before, refresh_lane_fields, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 
@@ -54,7 +54,7 @@ pub(super) fn runs<R: Real>(layout: &Layout<R>) -> bool {
 
 /// Whether this CPU runs the kernel.
 pub(super) fn available() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
+    crate::cpu::avx512f()
 }
 
 /// The block's state as the lane kernel holds it: `replicas x n` rows of spins and of fields,

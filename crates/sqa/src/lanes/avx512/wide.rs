@@ -8,7 +8,7 @@
 use std::arch::x86_64::*;
 use std::ops::{BitAnd, BitOr, Not};
 
-use crate::lanes::Line;
+use crate::lane::Line;
 use crate::metropolis::uniform;
 use crate::real::Real;
 
