@@ -435,7 +435,7 @@ fn thread_scaling(
 
 /// The kernel this crate's annealers run, as the reports state it.
 pub fn kernel_line() -> anyhow::Result<String> {
-    let forced = sqa::Kernel::from_env()?;
+    let forced = sqa::Kernel::forced_for_process();
     let kernel = forced.unwrap_or_else(sqa::Kernel::best);
     let how = if forced.is_some() {
         "forced by SQA_KERNEL"

@@ -56,6 +56,8 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
+    // `SQA_KERNEL` forces a kernel on every annealer of every command.
+    sqa::Kernel::force_from_env()?;
     match Cli::parse().command {
         None | Some(Command::Experiments) => {
             studies::experiment::list();

@@ -36,6 +36,10 @@ use pyo3::prelude::*;
 /// The module's functions and classes.
 #[pymodule]
 fn _native(module: &Bound<'_, PyModule>) -> PyResult<()> {
+    // `SQA_KERNEL` forces a kernel on every annealer the package makes, as in the workspace's
+    // binaries; a bad value fails the import with the variable in the message.
+    sqa::Kernel::force_from_env()
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     module.add_function(wrap_pyfunction!(sampling::anneal, module)?)?;
     module.add_function(wrap_pyfunction!(topology::hardware_graph, module)?)?;
     module.add_class::<environments::Environment>()?;

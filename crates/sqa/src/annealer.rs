@@ -5,16 +5,26 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use ising_model::{Ising, SampleInfo, SampleSet, Sampler, SamplerError, TrotterHamiltonian};
 
-use crate::colour::{self, Colouring};
+use crate::colour::{self, Colouring, WrittenColour};
 use crate::dispatch::Kernel;
 use crate::error::{Result, SqaError};
 use crate::kernel::{self, FlipObserver, Unobserved};
 use crate::lane::{NARROW, WIDE};
-use crate::lanes::{LaneBlock, random_site_lanes};
+use crate::lanes::{LaneBlock, WrittenLanes};
 use crate::layout::{Layout, Replicas};
 use crate::params::{AnnealParameters, Annealing, Precision, Step, SweepOrder, plan};
 use crate::real::Real;
+use crate::route::{self, ByWidth, ColourCode, LaneCode, Lanes, Route};
 use crate::stream::Stream;
+
+/// A precision with every kernel the route may pick: the hand-written lane kernels' answers in
+/// both widths and the hand-written colour anneal's (`f32` and `f64` both).
+pub(crate) trait Kernels:
+    Real + WrittenLanes<NARROW> + WrittenLanes<WIDE> + WrittenColour
+{
+}
+
+impl<R: Real + WrittenLanes<NARROW> + WrittenLanes<WIDE> + WrittenColour> Kernels for R {}
 
 /// One worker's share of a call: its reads' spins, generators, energies and replica energies,
 /// and its flip observer.
@@ -36,18 +46,17 @@ type Chunk<'a, O> = (
 pub struct Annealer {
     params: AnnealParameters,
     steps: Vec<Step>,
-    /// The kernel forced by `with_kernel` or `SQA_KERNEL`; `None`: the fastest for each call.
+    /// The kernel forced by `with_kernel` or for the process; `None`: the fastest for each call.
     kernel: Option<Kernel>,
 }
 
 impl Annealer {
-    /// Validates the parameters; the error names the first offending field. A kernel named
-    /// in the environment variable [`SQA_KERNEL`](crate::KERNEL_VARIABLE) (`scalar`,
-    /// `baseline`, `avx2`, `avx512`; `auto` or unset: the fastest) is forced for every call,
-    /// and refused with an error if it is not one or this CPU cannot run it.
+    /// Validates the parameters; the error names the first offending field. The kernel forced
+    /// for the process ([`Kernel::force_for_process`]; binaries force the one `SQA_KERNEL`
+    /// names), if any, is forced for every call; else each call runs the fastest.
     pub fn new(params: AnnealParameters) -> Result<Self> {
         let steps = plan(&params)?;
-        let kernel = Kernel::from_env()?;
+        let kernel = Kernel::forced_for_process();
         Ok(Annealer {
             params,
             steps,
@@ -144,7 +153,7 @@ impl Annealer {
     }
 
     /// [`Self::run`] in precision `R`.
-    fn run_in<R: Real, O: FlipObserver + Send>(
+    fn run_in<R: Kernels, O: FlipObserver + Send>(
         &self,
         problem: &Ising,
         seed: u64,
@@ -181,16 +190,24 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        // The forced kernel, else the fastest; random sites in lanes only where they pay then.
-        let forced = kernel.is_some();
-        let kernel = kernel.unwrap_or_else(Kernel::best);
-        let lanes = kernel != Kernel::Scalar
-            && n > 0
-            && match self.params.sweep {
-                SweepOrder::Sequential => true,
-                SweepOrder::RandomSite => forced || random_site_lanes(&layout, reads),
-                SweepOrder::ColourClasses => false,
-            };
+        // Which code anneals: the route of the call's facts (`crate::route`).
+        let route = route::route(&route::Call {
+            kernel: kernel.unwrap_or_else(Kernel::best),
+            forced: kernel.is_some(),
+            precision: self.params.precision,
+            sweep: self.params.sweep,
+            spins: n,
+            reads,
+            watched: O::WATCHES,
+            avx512_fits: ByWidth {
+                narrow: <R as WrittenLanes<NARROW>>::avx512_fits(&layout),
+                wide: <R as WrittenLanes<WIDE>>::avx512_fits(&layout),
+            },
+            avx2_fits: ByWidth {
+                narrow: <R as WrittenLanes<NARROW>>::avx2_fits(&layout, replicas),
+                wide: <R as WrittenLanes<WIDE>>::avx2_fits(&layout, replicas),
+            },
+        });
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
             |state: &mut Replicas<R>, out: &mut [i8], rng: &Xoshiro256PlusPlus, obs: &mut O| {
@@ -202,29 +219,32 @@ impl Annealer {
         // Anneals a contiguous block of reads, L at a time where it can, with state buffers
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
-            if let Some(colouring) = &colouring {
-                let run = ColourRun {
-                    colouring,
-                    layout: &layout,
-                    initial,
-                    schedule,
-                    kernel,
-                };
-                return run.reads(out, rngs, replicas, obs);
-            }
             let mut state = Replicas::new(replicas, n);
-            if !lanes {
-                for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
-                    scalar(&mut state, read_out, rng, obs);
+            match (route, &colouring) {
+                (Route::Colour(code), Some(colouring)) => {
+                    let run = ColourRun {
+                        colouring,
+                        layout: &layout,
+                        initial,
+                        schedule,
+                        code,
+                    };
+                    run.reads(out, rngs, replicas, obs);
                 }
-            } else {
-                let plan = BlockPlan {
-                    layout: &layout,
-                    initial,
-                    schedule,
-                    kernel,
-                };
-                plan.lane_groups(&mut state, out, rngs);
+                (Route::Lanes(lanes), _) => {
+                    let plan = BlockPlan {
+                        layout: &layout,
+                        initial,
+                        schedule,
+                        lanes,
+                    };
+                    plan.lane_groups(&mut state, out, rngs);
+                }
+                _ => {
+                    for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
+                        scalar(&mut state, read_out, rng, obs);
+                    }
+                }
             }
         };
         // Each worker also attaches its reads' energies, recomputed from the final spins with
@@ -240,7 +260,7 @@ impl Annealer {
         // Where lanes run, threads get whole narrow blocks (spare lanes are annealed for
         // nothing), as evenly as that allows.
         let unit = if R::NARROW_BLOCKS { NARROW } else { WIDE };
-        let per_thread = if lanes {
+        let per_thread = if matches!(route, Route::Lanes(_)) {
             reads.div_ceil(unit).div_ceil(threads) * unit
         } else {
             reads.div_ceil(threads)
@@ -359,19 +379,18 @@ struct BlockPlan<'a, R> {
     layout: &'a Layout<R>,
     initial: Option<&'a [i8]>,
     schedule: (&'a [Step], usize, SweepOrder),
-    /// The lane kernel (not `Scalar`).
-    kernel: Kernel,
+    /// The codes of the blocks.
+    lanes: Lanes,
 }
 
-impl<R: Real> BlockPlan<'_, R> {
+impl<R: Kernels> BlockPlan<'_, R> {
     /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
     /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes); sequential
     /// sweeps in `f64` on the AVX2 kernel in narrow blocks only (two of them take 10 % less time
     /// than a wide one there, see `lanes/avx2.rs`). The lane width does not change the numbers.
     fn lane_groups(&self, state: &mut Replicas<R>, out: &mut [i8], rngs: &[Xoshiro256PlusPlus]) {
         let tail = rngs.len() % WIDE;
-        let narrow_only = self.kernel == Kernel::Avx2 && self.schedule.2 == SweepOrder::Sequential;
-        let wide = if R::NARROW_BLOCKS && narrow_only {
+        let wide = if R::NARROW_BLOCKS && self.lanes.narrow_only {
             0
         } else if R::NARROW_BLOCKS && tail > 0 && tail <= NARROW {
             rngs.len() - tail
@@ -379,8 +398,8 @@ impl<R: Real> BlockPlan<'_, R> {
             rngs.len()
         };
         let (wide_out, narrow_out) = out.split_at_mut(wide * state.spins.len());
-        self.groups::<WIDE>(state, wide_out, &rngs[..wide]);
-        self.groups::<NARROW>(state, narrow_out, &rngs[wide..]);
+        self.groups::<WIDE>(state, wide_out, &rngs[..wide], self.lanes.wide);
+        self.groups::<NARROW>(state, narrow_out, &rngs[wide..], self.lanes.narrow);
     }
 
     /// Anneals reads `W` at a time in lane blocks; the buffers are allocated once and reused.
@@ -391,7 +410,10 @@ impl<R: Real> BlockPlan<'_, R> {
         state: &mut Replicas<R>,
         out: &mut [i8],
         rngs: &[Xoshiro256PlusPlus],
-    ) {
+        code: LaneCode,
+    ) where
+        R: WrittenLanes<W>,
+    {
         if rngs.is_empty() {
             return;
         }
@@ -405,7 +427,7 @@ impl<R: Real> BlockPlan<'_, R> {
                 Annealer::prepare(layout, state, self.initial, &mut stream);
                 block.load(lane, state, &stream);
             }
-            block.anneal(layout, self.schedule, self.kernel);
+            block.anneal(layout, self.schedule, code);
             for (lane, read_out) in outs.chunks_mut(stack_len).enumerate() {
                 block.write(lane, read_out);
             }
@@ -420,10 +442,10 @@ struct ColourRun<'a, R> {
     layout: &'a Layout<R>,
     initial: Option<&'a [i8]>,
     schedule: (&'a [Step], usize, SweepOrder),
-    kernel: Kernel,
+    code: ColourCode,
 }
 
-impl<R: Real> ColourRun<'_, R> {
+impl<R: Kernels> ColourRun<'_, R> {
     /// Anneals a contiguous block of reads one after the other, with one padded state.
     fn reads<O: FlipObserver>(
         &self,
@@ -451,13 +473,7 @@ impl<R: Real> ColourRun<'_, R> {
             }
             self.colouring.load(self.layout, &stack, &mut state);
             let mut lanes = colour::LaneStreams::seeded(&mut stream);
-            colour::anneal(
-                self.kernel,
-                (run, &shared),
-                &mut state,
-                &mut lanes,
-                observer,
-            );
+            colour::anneal(self.code, (run, &shared), &mut state, &mut lanes, observer);
             self.colouring.write(&state, read_out);
         }
     }

@@ -28,245 +28,71 @@
 //! degree. Dense problems get many small classes and waste lanes on ghosts: for them the
 //! sequential sweep is faster.
 
-use ising_model::Ising;
-use rand::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
-
-use crate::dispatch::Kernel;
 use crate::kernel::FlipObserver;
 use crate::lane::decide;
 use crate::layout::{Layout, Replicas, refresh_before, ring};
 use crate::params::Step;
 use crate::real::Real;
-use crate::stream::Stream;
+use crate::route::ColourCode;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+mod classes;
 
-/// Spins per lane block (and the padding of every class).
-pub(crate) const LANES: usize = 8;
-
-/// A relabelling of a problem's spins class by class: position `p` of the padded layout holds
-/// spin `spin_at[p]` (or a ghost), and class `c` is the positions `classes[c]`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) struct Colouring {
-    /// The problem's spin at every padded position, `None` for a ghost.
-    pub(crate) spin_at: Vec<Option<usize>>,
-    /// The padded position of every spin of the problem.
-    pub(crate) position: Vec<usize>,
-    /// The classes as position ranges, each a multiple of [`LANES`] long.
-    pub(crate) classes: Vec<(usize, usize)>,
-}
-
-impl Colouring {
-    /// Colours `ising`'s interaction graph: two classes if it is bipartite, else greedily.
-    pub(crate) fn of(ising: &Ising) -> Self {
-        let n = ising.num_spins();
-        let colour = two_colouring(ising).unwrap_or_else(|| greedy_colouring(ising));
-        let count = colour.iter().map(|&c| c + 1).max().unwrap_or(0);
-        let mut spin_at = Vec::with_capacity(n + count * LANES);
-        let mut position = vec![0; n];
-        let mut classes = Vec::with_capacity(count);
-        for c in 0..count {
-            let from = spin_at.len();
-            for (j, _) in colour.iter().enumerate().filter(|&(_, &k)| k == c) {
-                position[j] = spin_at.len();
-                spin_at.push(Some(j));
-            }
-            while !spin_at.len().is_multiple_of(LANES) {
-                spin_at.push(None);
-            }
-            classes.push((from, spin_at.len()));
-        }
-        Colouring {
-            spin_at,
-            position,
-            classes,
-        }
-    }
-
-    /// Spins of the padded layout (ghosts included).
-    pub(crate) fn padded_len(&self) -> usize {
-        self.spin_at.len()
-    }
-
-    /// Loads a replica stack in the problem's order (`replicas x n`) into the padded state
-    /// (ghosts up) and computes its fields.
-    pub(crate) fn load<R: Real>(&self, layout: &Layout<R>, stack: &[i8], state: &mut Replicas<R>) {
-        let (n, padded) = (self.position.len(), self.padded_len());
-        for (l, replica) in state.spins.chunks_exact_mut(padded.max(1)).enumerate() {
-            for (s, spin) in replica.iter_mut().zip(&self.spin_at) {
-                let value = spin.map_or(1, |j| stack[l * n + j]);
-                *s = R::from_f64(f64::from(value));
-            }
-        }
-        state.refresh_fields(layout);
-    }
-
-    /// Writes the padded state back in the problem's order, as `i8` spins.
-    pub(crate) fn write<R: Real>(&self, state: &Replicas<R>, out: &mut [i8]) {
-        let (n, padded) = (self.position.len(), self.padded_len());
-        for (l, replica) in state.spins.chunks_exact(padded.max(1)).enumerate() {
-            for (j, &p) in self.position.iter().enumerate() {
-                out[l * n + j] = if replica[p] > R::ZERO { 1 } else { -1 };
-            }
-        }
-    }
-}
-
-/// A two-colouring of the interaction graph by breadth-first search, `None` if it has an odd
-/// cycle.
-fn two_colouring(ising: &Ising) -> Option<Vec<usize>> {
-    let n = ising.num_spins();
-    let mut colour = vec![usize::MAX; n];
-    let mut queue = std::collections::VecDeque::new();
-    for root in 0..n {
-        if colour[root] != usize::MAX {
-            continue;
-        }
-        colour[root] = 0;
-        queue.push_back(root);
-        while let Some(i) = queue.pop_front() {
-            for (j, _) in ising.neighbours(i) {
-                if colour[j] == usize::MAX {
-                    colour[j] = 1 - colour[i];
-                    queue.push_back(j);
-                } else if colour[j] == colour[i] {
-                    return None;
-                }
-            }
-        }
-    }
-    Some(colour)
-}
-
-/// Welsh and Powell's greedy colouring: spins in decreasing order of degree (ties by index),
-/// each the smallest colour none of its coloured neighbours has.
-fn greedy_colouring(ising: &Ising) -> Vec<usize> {
-    let n = ising.num_spins();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by_key(|&i| (std::cmp::Reverse(ising.neighbours(i).count()), i));
-    let mut colour = vec![usize::MAX; n];
-    let mut taken = Vec::new();
-    for i in order {
-        taken.clear();
-        taken.extend(
-            ising
-                .neighbours(i)
-                .map(|(j, _)| colour[j])
-                .filter(|&c| c != usize::MAX),
-        );
-        taken.sort_unstable();
-        taken.dedup();
-        colour[i] = taken
-            .iter()
-            .enumerate()
-            .find(|&(k, &c)| k != c)
-            .map_or(taken.len(), |(k, _)| k);
-    }
-    colour
-}
-
-/// The draws of the [`LANES`] lanes: Xoshiro256++ states, word-major (`rng[word][lane]`).
-pub(crate) struct LaneStreams {
-    pub(crate) rng: [[u64; LANES]; 4],
-}
-
-impl LaneStreams {
-    /// Seeds every lane's stream from the next word of the read's stream.
-    pub(crate) fn seeded(read: &mut Stream) -> Self {
-        let mut rng = [[0u64; LANES]; 4];
-        for lane in 0..LANES {
-            let generator = Xoshiro256PlusPlus::seed_from_u64(read.next_u64());
-            let stream = Stream::continuing(&generator);
-            for (word, &s) in rng.iter_mut().zip(&stream.s) {
-                word[lane] = s;
-            }
-        }
-        LaneStreams { rng }
-    }
-
-    /// The next word of every lane's stream, by the step `G`.
-    #[inline(always)]
-    fn next<G: LaneDraws>(&mut self) -> [u64; LANES] {
-        // SAFETY: `anneal_body` is instantiated with `G = Avx2` only in kernels compiled with
-        // AVX2, which run only where the CPU has it.
-        #[allow(unsafe_code)]
-        unsafe {
-            G::next(&mut self.rng)
-        }
-    }
-}
-
-/// One Xoshiro256++ step of every lane: the next words, the states advanced.
-#[allow(unsafe_code)]
-pub(crate) trait LaneDraws {
-    /// # Safety
-    /// The CPU has every feature the implementation needs ([`Portable`]: none).
-    unsafe fn next(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES];
-}
-
-/// The step in portable code, for every CPU.
-pub(crate) struct Portable;
-
-#[allow(unsafe_code)]
-impl LaneDraws for Portable {
-    #[inline(always)]
-    unsafe fn next(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
-        crate::stream::next_in_lanes(rng)
-    }
-}
+pub(crate) use classes::{ClassRun, Colouring, LANES, LaneDraws, LaneStreams, Portable};
 
 /// One anneal of one read: the whole schedule with colour-class sweeps, on the padded layout,
-/// by the colour code of `kernel` (the scalar kernel's is the baseline build; the hand-written
-/// AVX2 anneal takes `f64` reads without an observer).
+/// by `code`, the route's colour code (`crate::route`): it runs only where the CPU has the
+/// code's features, the hand-written AVX2 anneal only for `f64` reads without an observer.
 #[allow(unsafe_code)]
-pub(crate) fn anneal<R: Real, O: FlipObserver>(
-    kernel: Kernel,
+pub(crate) fn anneal<R: WrittenColour, O: FlipObserver>(
+    code: ColourCode,
     (run, shared): (ClassRun<'_, R>, &Shared),
     state: &mut Replicas<R>,
     rng: &mut LaneStreams,
     observer: &mut O,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 && !O::WATCHES && written_f64(run, shared, state, rng) {
-        return;
-    }
-    match kernel {
-        // SAFETY: the annealer runs `Avx2` and `Avx512` only where `Kernel::runs_here` found
-        // every feature these builds are compiled for.
+    match code {
+        ColourCode::Avx2Written => R::avx2(run, shared, state, rng),
+        // SAFETY: the route gives these codes only on a CPU with every feature the builds are
+        // compiled for (an `Avx2` or `Avx512` kernel, which `Kernel::runs_here` checked).
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2 => unsafe { anneal_avx2(run, state, rng, observer) },
+        ColourCode::Avx2Compiled => unsafe { anneal_avx2(run, state, rng, observer) },
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx512 => unsafe { anneal_avx512(run, state, rng, observer) },
+        ColourCode::Avx512Compiled => unsafe { anneal_avx512(run, state, rng, observer) },
         _ => anneal_body::<R, O, Portable, false>(run, state, rng, observer),
     }
 }
 
-/// The hand-written AVX2 kernel (`colour/avx2.rs`), where the read is in `f64`; `false`
-/// (nothing touched) otherwise.
-#[cfg(target_arch = "x86_64")]
-fn written_f64<R: Real>(
-    run: ClassRun<'_, R>,
-    shared: &Shared,
-    state: &mut Replicas<R>,
-    rng: &mut LaneStreams,
-) -> bool {
-    use std::any::Any;
-    let (Some(state), Some(layout)) = (
-        (state as &mut dyn Any).downcast_mut::<Replicas<f64>>(),
-        (run.layout as &dyn Any).downcast_ref::<Layout<f64>>(),
-    ) else {
-        return false;
-    };
-    let run = ClassRun {
-        layout,
-        classes: run.classes,
-        steps: run.steps,
-        sweeps_per_step: run.sweeps_per_step,
-    };
-    avx2::written::anneal(run, state, rng, &shared.written);
-    true
+/// The hand-written colour anneal of a precision: `f64` has one (AVX2), `f32` none, so the
+/// route never asks for it (it then panics).
+pub(crate) trait WrittenColour: Real {
+    /// Runs the hand-written AVX2 anneal on one read.
+    fn avx2(
+        run: ClassRun<'_, Self>,
+        shared: &Shared,
+        state: &mut Replicas<Self>,
+        rng: &mut LaneStreams,
+    ) {
+        let _ = (run, shared, state, rng);
+        unreachable!("no hand-written colour anneal in this precision: the route never asks");
+    }
+}
+
+impl WrittenColour for f32 {}
+
+impl WrittenColour for f64 {
+    fn avx2(
+        run: ClassRun<'_, f64>,
+        shared: &Shared,
+        state: &mut Replicas<f64>,
+        rng: &mut LaneStreams,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        avx2::written::anneal(run, state, rng, &shared.written);
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (run, shared, state, rng);
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -298,15 +124,6 @@ fn anneal_avx512<R: Real, O: FlipObserver>(
 pub(crate) struct Shared {
     #[cfg(target_arch = "x86_64")]
     written: std::cell::OnceCell<avx2::written::Plan>,
-}
-
-/// What one read's anneal reads: the padded layout, its classes, the schedule.
-#[derive(Clone, Copy)]
-pub(crate) struct ClassRun<'a, R> {
-    pub(crate) layout: &'a Layout<R>,
-    pub(crate) classes: &'a [(usize, usize)],
-    pub(crate) steps: &'a [Step],
-    pub(crate) sweeps_per_step: usize,
 }
 
 /// A step's parameters in the kernel's precision.
@@ -454,7 +271,11 @@ impl<R: Real> Sweep<'_, R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stream::Stream;
+    use ising_model::Ising;
     use ising_model::topology::Chimera;
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
 
     #[test]
     fn every_lane_continues_its_own_xoshiro_stream_in_every_kernel() {

@@ -1,12 +1,16 @@
-//! Which compiled code path anneals: chosen per CPU at run time, or forced (for checks and
-//! benchmarks) by [`crate::Annealer::with_kernel`] or the `SQA_KERNEL` environment variable.
+//! The kernels: which compiled code the annealer may run, chosen per CPU at run time, or
+//! forced (for checks and benchmarks) by [`crate::Annealer::with_kernel`], or for a whole
+//! process by [`Kernel::force_for_process`], which binaries call with the kernel the
+//! `SQA_KERNEL` environment variable names ([`Kernel::force_from_env`]). The library itself
+//! never reads the environment.
 
 use std::fmt;
 use std::str::FromStr;
 
 use crate::error::{Result, SqaError};
 
-/// The environment variable that forces a kernel for every annealer of the process.
+/// The environment variable binaries read to force a kernel for every annealer of the process
+/// ([`Kernel::force_from_env`]).
 pub const KERNEL_VARIABLE: &str = "SQA_KERNEL";
 
 /// The code paths the annealer is compiled for. Every one gives the same numbers, bit for bit
@@ -84,8 +88,9 @@ impl Kernel {
         }
     }
 
-    /// The kernel `SQA_KERNEL` forces: `None` where it is unset, empty or `auto`; an error for
-    /// a name that is not a kernel or a kernel this CPU cannot run.
+    /// The kernel `SQA_KERNEL` names: `None` where it is unset, empty or `auto`; an error for
+    /// a name that is not a kernel or a kernel this CPU cannot run. It only reads the variable:
+    /// [`Kernel::force_from_env`] also forces the kernel.
     pub fn from_env() -> Result<Option<Kernel>> {
         let Some(value) = std::env::var_os(KERNEL_VARIABLE) else {
             return Ok(None);
@@ -102,6 +107,46 @@ impl Kernel {
                 Ok(Some(kernel.checked(&source)?))
             }
         }
+    }
+}
+
+/// The kernel forced for the process: 0 for none, else 1 + its index in [`Kernel::ALL`].
+static PROCESS_KERNEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+impl Kernel {
+    /// Forces `kernel` (`None`: none, the fastest for each call) on every annealer this process
+    /// makes from now on, unless one names its own with [`crate::Annealer::with_kernel`]; an
+    /// annealer made before keeps its kernel. An error if this CPU cannot run it.
+    pub fn force_for_process(kernel: Option<Kernel>) -> Result<()> {
+        let code = match kernel {
+            None => 0,
+            Some(k) => {
+                k.checked("force_for_process")?;
+                1 + Kernel::ALL.iter().position(|&a| a == k).unwrap_or(0) as u8
+            }
+        };
+        PROCESS_KERNEL.store(code, std::sync::atomic::Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// The kernel forced for the process ([`Kernel::force_for_process`]), if any.
+    pub fn forced_for_process() -> Option<Kernel> {
+        match PROCESS_KERNEL.load(std::sync::atomic::Ordering::Relaxed) {
+            0 => None,
+            code => Kernel::ALL.get(usize::from(code) - 1).copied(),
+        }
+    }
+
+    /// Forces the kernel `SQA_KERNEL` names for the process, the one call a binary makes at its
+    /// start so that the variable reaches every annealer it makes; returns that kernel (`None`
+    /// where the variable is unset, empty or `auto`: nothing is forced). An error (naming the
+    /// variable and its value) for a name that is not a kernel or one this CPU cannot run.
+    pub fn force_from_env() -> Result<Option<Kernel>> {
+        let kernel = Kernel::from_env()?;
+        if kernel.is_some() {
+            Kernel::force_for_process(kernel)?;
+        }
+        Ok(kernel)
     }
 }
 

@@ -12,20 +12,19 @@
 //! gathered per lane, the energy changes, draws and decisions in lanes, the flipped lanes'
 //! neighbours one lane at a time; in the AVX-512 kernel, and on AVX2 CPUs in the hand-written
 //! kernel of `lanes/avx2.rs` (`f64`) or the generic one's AVX2 build (`f32`), when the reads
-//! fill at least a narrow block ([`random_site_lanes`] says when) or a kernel is forced.
+//! fill at least a narrow block or a kernel is forced. Which code runs a block is the route's
+//! decision (`crate::route`); [`WrittenLanes`] says what the hand-written kernels take.
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 
-use std::any::Any;
-
-use crate::dispatch::Kernel;
 use crate::lane::{Line, NARROW, WIDE, decide};
 use crate::layout::{Layout, Replicas, below, refresh_before, refresh_lane_fields, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
+use crate::route::LaneCode;
 use crate::stream::Stream;
 
 /// The replica stacks, cached fields and generator states of `L` reads, lane-interleaved.
@@ -235,138 +234,186 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         self.anneal_body::<true>(layout, steps, sweeps_per_step, order);
     }
 
-    /// Runs the whole schedule on all lanes with `kernel` (one this CPU runs, not `Scalar`):
-    /// for `Avx512` the hand-written kernel of `lanes/avx512.rs` where the block is one of its
-    /// shapes; for `Avx2` (and `Avx512` otherwise) random sites in the hand-written kernel of
-    /// `lanes/avx2.rs` where the block is one of its shapes, the compiler's code for AVX2 for
-    /// the rest; for `Baseline` the compiler's code for the baseline CPU. Random sites pay in
-    /// lanes only where [`random_site_lanes`] says so.
+    /// Runs the whole schedule on all lanes with `code`, the route's code for this block
+    /// (`crate::route`): it runs only where the CPU has the code's features and, for the
+    /// hand-written kernels, where [`WrittenLanes`] said they fit.
     #[allow(unsafe_code)]
-    pub(crate) fn anneal(
-        &mut self,
-        layout: &Layout<R>,
-        (steps, sweeps_per_step, order): (&[Step], usize, SweepOrder),
-        kernel: Kernel,
-    ) {
+    pub(crate) fn anneal(&mut self, layout: &Layout<R>, run: Schedule<'_>, code: LaneCode)
+    where
+        R: WrittenLanes<L>,
+    {
+        let (steps, sweeps_per_step, order) = run;
+        match code {
+            LaneCode::Avx512Written => R::avx512(self, layout, run),
+            LaneCode::Avx2Written => R::avx2(self, layout, run),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the route gives this code only on a CPU with AVX2 and FMA (an `Avx2` or
+            // `Avx512` kernel, which `Kernel::runs_here` checked).
+            LaneCode::Avx2Compiled => unsafe {
+                self.anneal_avx2(layout, steps, sweeps_per_step, order)
+            },
+            _ => self.anneal_body::<false>(layout, steps, sweeps_per_step, order),
+        }
+    }
+}
+
+/// A schedule as the lane kernels take it: the steps, sweeps per step, the sweep order.
+pub(crate) type Schedule<'a> = (&'a [Step], usize, SweepOrder);
+
+/// The hand-written lane kernels of a precision at block width `L`: whether each takes a
+/// layout, and running it. A precision and width without such a kernel says it fits nothing,
+/// so the route never asks it to run (its `avx2` and `avx512` then panic).
+pub(crate) trait WrittenLanes<const L: usize>: Real {
+    /// Whether the hand-written AVX-512 kernel runs blocks of `L` reads of `layout` here.
+    fn avx512_fits(layout: &Layout<Self>) -> bool {
+        let _ = layout;
+        false
+    }
+
+    /// Whether the hand-written AVX2 kernel runs blocks of `L` reads of `layout` here.
+    fn avx2_fits(layout: &Layout<Self>, replicas: usize) -> bool {
+        let _ = (layout, replicas);
+        false
+    }
+
+    /// Runs the AVX-512 kernel on the block.
+    fn avx512(block: &mut LaneBlock<Self, L>, layout: &Layout<Self>, run: Schedule<'_>) {
+        let _ = (block, layout, run);
+        unreachable!("no hand-written AVX-512 lane kernel of this shape: the route never asks");
+    }
+
+    /// Runs the AVX2 kernel on the block.
+    fn avx2(block: &mut LaneBlock<Self, L>, layout: &Layout<Self>, run: Schedule<'_>) {
+        let _ = (block, layout, run);
+        unreachable!("no hand-written AVX2 lane kernel of this shape: the route never asks");
+    }
+}
+
+/// `f32` reads have the AVX-512 kernel in wide blocks (one 512-bit register of 16 lanes), no
+/// narrow blocks and no hand-written AVX2 kernel.
+impl WrittenLanes<WIDE> for f32 {
+    fn avx512_fits(layout: &Layout<f32>) -> bool {
+        avx512_fits(layout)
+    }
+
+    fn avx512(block: &mut LaneBlock<f32, WIDE>, layout: &Layout<f32>, run: Schedule<'_>) {
         #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx512 && self.anneal_wide(layout, (steps, sweeps_per_step, order)) {
-            return;
-        }
+        block.run_avx512::<avx512::F32x16>(layout, run);
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (block, layout, run);
+    }
+}
+
+impl WrittenLanes<NARROW> for f32 {}
+
+/// `f64` reads have both hand-written kernels in both widths (the AVX-512 one as one register
+/// of 8 lanes or a pair).
+impl WrittenLanes<NARROW> for f64 {
+    fn avx512_fits(layout: &Layout<f64>) -> bool {
+        avx512_fits(layout)
+    }
+
+    fn avx2_fits(layout: &Layout<f64>, replicas: usize) -> bool {
+        avx2_fits(layout, NARROW, replicas)
+    }
+
+    fn avx512(block: &mut LaneBlock<f64, NARROW>, layout: &Layout<f64>, run: Schedule<'_>) {
         #[cfg(target_arch = "x86_64")]
-        if kernel >= Kernel::Avx2 && avx2() {
-            if self.anneal_avx2_kernel(layout, steps, (sweeps_per_step, order)) {
-                return;
-            }
-            // SAFETY: the CPU supports AVX2 and FMA, the features the function is compiled for.
-            return unsafe { self.anneal_avx2(layout, steps, sweeps_per_step, order) };
-        }
-        let _ = kernel;
-        self.anneal_body::<false>(layout, steps, sweeps_per_step, order);
+        block.run_avx512::<avx512::F64x8>(layout, run);
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (block, layout, run);
+    }
+
+    fn avx2(block: &mut LaneBlock<f64, NARROW>, layout: &Layout<f64>, run: Schedule<'_>) {
+        block.run_avx2(layout, run);
     }
 }
 
-impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// The AVX-512 kernel, where this block is one of its shapes (16 reads in `f32`, 8 or 16 in
-    /// `f64`) and the CPU has it.
-    #[cfg(target_arch = "x86_64")]
-    fn anneal_wide(&mut self, layout: &Layout<R>, run: (&[Step], usize, SweepOrder)) -> bool {
-        use avx512::{F32x16, F64x8, Pair};
-        let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
-        try_shape::<F32x16, f32, 16>(block, layout, run)
-            .or_else(|| try_shape::<F64x8, f64, 8>(block, layout, run))
-            .or_else(|| try_shape::<Pair<F64x8>, f64, 16>(block, layout, run))
-            .unwrap_or(false)
+impl WrittenLanes<WIDE> for f64 {
+    fn avx512_fits(layout: &Layout<f64>) -> bool {
+        avx512_fits(layout)
+    }
+
+    fn avx2_fits(layout: &Layout<f64>, replicas: usize) -> bool {
+        avx2_fits(layout, WIDE, replicas)
+    }
+
+    fn avx512(block: &mut LaneBlock<f64, WIDE>, layout: &Layout<f64>, run: Schedule<'_>) {
+        #[cfg(target_arch = "x86_64")]
+        block.run_avx512::<avx512::Pair<avx512::F64x8>>(layout, run);
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (block, layout, run);
+    }
+
+    fn avx2(block: &mut LaneBlock<f64, WIDE>, layout: &Layout<f64>, run: Schedule<'_>) {
+        block.run_avx2(layout, run);
     }
 }
 
-impl<R: Real, const L: usize> LaneBlock<R, L> {
-    /// The hand-written AVX2 kernel, where this block is one of its shapes (random sites: 8 or
-    /// 16 reads in `f64`; sequential sweeps: 8) and the CPU has it; `false` (nothing touched)
-    /// otherwise.
-    #[cfg(target_arch = "x86_64")]
-    fn anneal_avx2_kernel(
-        &mut self,
-        layout: &Layout<R>,
-        steps: &[Step],
-        sweeps: (usize, SweepOrder),
-    ) -> bool {
-        let (block, layout) = (self as &mut dyn Any, layout as &dyn Any);
-        let Some(layout) = layout.downcast_ref::<Layout<f64>>() else {
-            return false;
-        };
-        fn run<const W: usize>(
-            block: &mut dyn Any,
-            layout: &Layout<f64>,
-            run: (&[Step], (usize, SweepOrder)),
-        ) -> bool {
-            let Some(block) = block.downcast_mut::<LaneBlock<f64, W>>() else {
-                return false;
-            };
-            if !avx2::runs(layout, W, block.replicas) {
-                return false;
-            }
-            let state = avx2::BlockState {
-                replicas: block.replicas,
-                spins: &mut block.spins,
-                field: &mut block.field,
-                rng: &mut block.rng,
-            };
-            avx2::anneal(state, layout, run.0, run.1);
-            true
-        }
-        // Sequential sweeps come here in narrow blocks only (the annealer's block plan): two
-        // narrow blocks take 3.2 ns per update for 16 reads of 128 spins x 5 replicas on the
-        // development machine, where one wide block takes 3.6 here and 3.5 in the compiler's
-        // code (a narrow one 6.3 there).
-        (sweeps.1 == SweepOrder::RandomSite && run::<WIDE>(block, layout, (steps, sweeps)))
-            || run::<NARROW>(block, layout, (steps, sweeps))
-    }
-}
-
-/// Runs the AVX-512 kernel of shape `W` if `block` and `layout` are of its type (`None` if
-/// not; `Some(false)` if the CPU lacks it).
-#[cfg(target_arch = "x86_64")]
-fn try_shape<W, R: Real, const L: usize>(
-    block: &mut dyn Any,
-    layout: &dyn Any,
-    run: (&[Step], usize, SweepOrder),
-) -> Option<bool>
-where
-    W: avx512::Wide<Real = R, Row = [R; L], Words = [u64; L]>,
-{
-    let block = block.downcast_mut::<LaneBlock<R, L>>()?;
-    let layout = layout.downcast_ref::<Layout<R>>()?;
-    let state = avx512::BlockState::<W> {
-        replicas: block.replicas,
-        spins: &mut block.spins,
-        field: &mut block.field,
-        rng: &mut block.rng,
-    };
-    Some(avx512::anneal(state, layout, run))
-}
-
-/// Whether lane blocks anneal `layout` with random-site sweeps faster than the scalar kernel
-/// (`reads` in the call, no kernel forced): where the AVX-512 kernel runs it, or on an AVX2
-/// CPU when the reads fill at least a narrow block (each lane costs about what a scalar read
-/// does there: spare lanes would be paid for in full; and on the baseline CPU the scalar
-/// kernel is as fast).
-pub(crate) fn random_site_lanes<R: Real>(layout: &Layout<R>, reads: usize) -> bool {
+/// Whether the AVX-512 lane kernel runs `layout` here (CPU, spins, couplings whose double is
+/// finite).
+fn avx512_fits<R: Real>(layout: &Layout<R>) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        (Kernel::best() == Kernel::Avx512 && avx512::runs(layout)) || (avx2() && reads >= NARROW)
+        avx512::runs(layout)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (layout, reads);
+        let _ = layout;
         false
     }
 }
 
-/// Whether this CPU has AVX2 and FMA (the generic lane kernel's and the colour kernel's AVX2
-/// builds).
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn avx2() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+/// Whether the AVX2 lane kernel runs blocks of `lanes` reads of `layout` here.
+fn avx2_fits(layout: &Layout<f64>, lanes: usize, replicas: usize) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        avx2::runs(layout, lanes, replicas)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (layout, lanes, replicas);
+        false
+    }
+}
+
+impl<R: Real, const L: usize> LaneBlock<R, L> {
+    /// The AVX-512 kernel of shape `W` on this block (whose rows are `W`'s).
+    #[cfg(target_arch = "x86_64")]
+    fn run_avx512<W>(&mut self, layout: &Layout<R>, run: Schedule<'_>)
+    where
+        W: avx512::Wide<Real = R, Row = [R; L], Words = [u64; L]>,
+    {
+        let state = avx512::BlockState::<W> {
+            replicas: self.replicas,
+            spins: &mut self.spins,
+            field: &mut self.field,
+            rng: &mut self.rng,
+        };
+        let ran = avx512::anneal(state, layout, run);
+        assert!(
+            ran,
+            "the route sends a block to the AVX-512 kernel only where it runs"
+        );
+    }
+}
+
+impl<const L: usize> LaneBlock<f64, L> {
+    /// The hand-written AVX2 kernel on this block.
+    fn run_avx2(&mut self, layout: &Layout<f64>, (steps, sweeps_per_step, order): Schedule<'_>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let state = avx2::BlockState {
+                replicas: self.replicas,
+                spins: &mut self.spins,
+                field: &mut self.field,
+                rng: &mut self.rng,
+            };
+            avx2::anneal(state, layout, steps, (sweeps_per_step, order));
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (layout, steps, sweeps_per_step, order);
+    }
 }
 
 /// A step's parameters in the kernel's precision.

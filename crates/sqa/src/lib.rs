@@ -25,9 +25,12 @@
 //! eight spins at a time with a stream per lane. Same equilibrium, its own chain, several times
 //! faster than the sequential order's single read.
 //!
-//! Kernels: every call runs the fastest code path this CPU has ([`Kernel::best`]); the
-//! environment variable `SQA_KERNEL` (`scalar`, `baseline`, `avx2`, `avx512`) or
-//! [`Annealer::with_kernel`] forces one, for checks and benchmarks. All of them give the same
+//! Kernels: every call runs the fastest code path this CPU has ([`Kernel::best`]);
+//! [`Annealer::with_kernel`] forces one, for checks and benchmarks, and
+//! [`Kernel::force_for_process`] forces one for every annealer of a process (the workspace's
+//! binaries force the one the environment variable `SQA_KERNEL` names: `scalar`, `baseline`,
+//! `avx2`, `avx512`; the library never reads the environment). Which code path a call takes is
+//! decided in one place, `route.rs`. All of them give the same
 //! numbers bit for bit (the tests compare every kernel the CPU runs with the scalar one). On
 //! an AVX2 CPU, hand-written AVX2 kernels run `f64` random sites (the paper's FERL anneal, 16
 //! reads of 16 spins), sequential sweeps in blocks of 8 reads and colour classes.
@@ -73,6 +76,7 @@ mod layout;
 mod metropolis;
 mod params;
 mod real;
+mod route;
 mod schedule;
 mod stream;
 

@@ -9,7 +9,7 @@
 
 use std::arch::x86_64::*;
 
-use super::{LANES, LaneDraws};
+use super::classes::{LANES, LaneDraws};
 
 /// The AVX2 step, for kernels compiled with AVX2.
 pub(crate) struct Avx2;
@@ -71,7 +71,7 @@ unsafe fn next_avx2(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
 /// chain of stores, reloads and mispredicted loops was the anneal's critical path.
 pub(crate) mod written {
     use super::*;
-    use crate::colour::{ClassRun, LANES, LaneStreams};
+    use crate::colour::classes::{ClassRun, LANES, LaneStreams};
     use crate::lanes::avx2::{StepLanes, Xoshiro4};
     use crate::layout::{Replicas, ring};
 
@@ -341,7 +341,7 @@ mod tests {
     use ising_model::topology::Chimera;
 
     use super::written::Neighbourhood;
-    use crate::colour::{Colouring, LANES};
+    use crate::colour::classes::{Colouring, LANES};
     use crate::layout::Layout;
 
     /// Every position's neighbours as the block targets give them, `(neighbour, coupling

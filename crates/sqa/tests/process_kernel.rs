@@ -1,9 +1,9 @@
-//! `SQA_KERNEL` forces a kernel for every annealer of the process: each kernel this CPU runs
-//! gives the numbers of the scalar kernel, and a name that is no kernel, or a kernel this CPU
-//! cannot run, is refused by `Annealer::new` with the variable and its value in the error.
+//! A kernel forced for the process reaches every annealer made after it, and gives the numbers
+//! of the scalar kernel; `SQA_KERNEL` forces nothing until a binary calls
+//! `Kernel::force_from_env`, which refuses a name that is no kernel, or a kernel this CPU cannot
+//! run, with the variable and its value in the error.
 //!
-//! The variable is set with `std::env::set_var`, so this binary holds one test: no other thread
-//! reads the environment meanwhile.
+//! The process's kernel and the environment are per process, so this binary holds one test.
 
 #![allow(clippy::unwrap_used)]
 #![allow(unsafe_code)] // `set_var`, sound in a process with a single test thread
@@ -24,7 +24,7 @@ fn set(value: Option<&str>) {
 }
 
 #[test]
-fn the_variable_forces_each_kernel_and_bad_values_are_refused() {
+fn the_process_kernel_forces_each_kernel_and_bad_values_are_refused() {
     let ising = random_problem(24, 0.3, 9);
     let mut params = AnnealParameters::paper_ferl_simulated_annealing();
     params.steps = 30;
@@ -34,12 +34,13 @@ fn the_variable_forces_each_kernel_and_bad_values_are_refused() {
         SweepOrder::ColourClasses,
     ] {
         params.sweep = sweep;
-        set(None);
+        Kernel::force_for_process(None).unwrap();
         let auto = Annealer::new(params.clone()).unwrap();
         assert_eq!(auto.kernel(), Kernel::best());
         let reference = auto.anneal(&ising, 11).unwrap();
         for kernel in Kernel::available() {
-            set(Some(kernel.name()));
+            Kernel::force_for_process(Some(kernel)).unwrap();
+            assert_eq!(Kernel::forced_for_process(), Some(kernel));
             let forced = Annealer::new(params.clone()).unwrap();
             assert_eq!(forced.kernel(), kernel);
             assert_eq!(
@@ -47,27 +48,46 @@ fn the_variable_forces_each_kernel_and_bad_values_are_refused() {
                 reference,
                 "{kernel}, {sweep:?}"
             );
+            // An annealer made before keeps its kernel.
+            assert_eq!(auto.kernel(), Kernel::best());
         }
-        set(Some("auto"));
-        assert_eq!(
-            Annealer::new(params.clone()).unwrap().kernel(),
-            Kernel::best()
-        );
+    }
+    Kernel::force_for_process(None).unwrap();
+    // The library never reads the variable itself.
+    set(Some("scalar"));
+    assert_eq!(
+        Annealer::new(params.clone()).unwrap().kernel(),
+        Kernel::best()
+    );
+    // A binary's one call reads and forces it.
+    assert_eq!(Kernel::force_from_env().unwrap(), Some(Kernel::Scalar));
+    assert_eq!(
+        Annealer::new(params.clone()).unwrap().kernel(),
+        Kernel::Scalar
+    );
+    Kernel::force_for_process(None).unwrap();
+    for auto in ["auto", ""] {
+        set(Some(auto));
+        assert_eq!(Kernel::force_from_env().unwrap(), None);
+        assert_eq!(Kernel::forced_for_process(), None);
     }
     set(Some("avx3"));
-    let err = Annealer::new(params.clone()).unwrap_err().to_string();
+    let err = Kernel::force_from_env().unwrap_err().to_string();
     assert!(
         err.contains("SQA_KERNEL=avx3") && err.contains("\"avx3\""),
         "{err}"
     );
     for kernel in Kernel::ALL.into_iter().filter(|k| !k.runs_here()) {
         set(Some(kernel.name()));
-        let err = Annealer::new(params.clone()).unwrap_err().to_string();
+        let err = Kernel::force_from_env().unwrap_err().to_string();
         assert!(
             err.contains(&format!("{KERNEL_VARIABLE}={kernel}")),
             "{err}"
         );
-        set(None);
+        let err = Kernel::force_for_process(Some(kernel))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(kernel.name()), "{err}");
         let err = Annealer::new(params.clone())
             .unwrap()
             .with_kernel(kernel)
@@ -78,5 +98,6 @@ fn the_variable_forces_each_kernel_and_bad_values_are_refused() {
             "{err}"
         );
     }
+    assert_eq!(Kernel::forced_for_process(), None);
     set(None);
 }
