@@ -167,7 +167,9 @@ impl Annealer {
         let colouring =
             (self.params.sweep == SweepOrder::ColourClasses).then(|| Colouring::of(problem));
         let layout = match &colouring {
-            Some(colouring) => Layout::<R>::relabelled(problem, colouring),
+            Some(colouring) => {
+                Layout::<R>::relabelled(problem, &colouring.spin_at, &colouring.position)
+            }
             None => Layout::<R>::new(problem),
         };
         let (reads, replicas, n) = (

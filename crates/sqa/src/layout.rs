@@ -57,19 +57,20 @@ impl<R: Real> Layout<R> {
         assert!(self.neighbour.iter().all(|&k| (k as usize) < n));
     }
 
-    /// The layout of `ising` relabelled by `colouring` (spin `spin_at[p]` at position `p`,
-    /// ghosts without bias or coupling), neighbours in the problem's CSR order.
-    pub(crate) fn relabelled(ising: &Ising, colouring: &crate::colour::Colouring) -> Self {
-        let n = colouring.padded_len();
+    /// The layout of `ising` relabelled (spin `spin_at[p]` at position `p`, `None` a ghost
+    /// without bias or coupling; spin `j` at `position[j]`), neighbours in the problem's CSR
+    /// order: a colouring's padded layout.
+    pub(crate) fn relabelled(ising: &Ising, spin_at: &[Option<usize>], position: &[usize]) -> Self {
+        let n = spin_at.len();
         let mut start = Vec::with_capacity(n + 1);
         let mut neighbour = Vec::new();
         let mut coupling = Vec::new();
         let mut h = Vec::with_capacity(n);
         start.push(0);
-        for spin in &colouring.spin_at {
+        for spin in spin_at {
             if let &Some(i) = spin {
                 for (j, value) in ising.neighbours(i) {
-                    let p = colouring.position[j];
+                    let p = position[j];
                     neighbour.push(u32::try_from(p).unwrap_or(u32::MAX));
                     coupling.push(R::from_f64(value));
                 }

@@ -70,7 +70,8 @@ unsafe fn next_avx2(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
 /// this takes one read of 128 spins x 5 replicas from 40 to 30 ms per 10000 steps: that
 /// chain of stores, reloads and mispredicted loops was the anneal's critical path.
 pub(crate) mod written {
-    use super::*;
+    use std::arch::x86_64::*;
+
     use crate::colour::classes::{ClassRun, LANES, LaneStreams};
     use crate::lanes::avx2::{StepLanes, Xoshiro4};
     use crate::layout::{Replicas, ring};
@@ -387,7 +388,7 @@ mod tests {
             .collect();
         let ising = Ising::new(vec![0.1; 72], couplings).unwrap();
         let colouring = Colouring::of(&ising);
-        let layout = Layout::relabelled(&ising, &colouring);
+        let layout = Layout::relabelled(&ising, &colouring.spin_at, &colouring.position);
         let neighbourhood = Neighbourhood::of(&layout);
         assert_eq!(layout.n, 80, "two classes of 36 spins, each padded to 40");
         let kept = target_neighbours(&neighbourhood, &layout);
