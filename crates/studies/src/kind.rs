@@ -14,27 +14,8 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::runner::{ForeignFiles, Launch, Study, load_toml};
-use crate::tune::TuneConfig;
-
-/// What one run (a trained agent) used of the sampler: the same record for every study,
-/// whatever its result file calls the fields.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Usage {
-    /// Sampler calls (anneals) during training.
-    pub sampler_calls: usize,
-    /// QPU access time the sampler reported during training (a QPU, or the local SAPI server's
-    /// timing model; 0 for the built-in annealer), s.
-    pub qpu_training_seconds: f64,
-    /// The same during the evaluation, s.
-    pub qpu_evaluation_seconds: f64,
-}
-
-impl Usage {
-    /// QPU access time in training and evaluation, s.
-    pub fn qpu_seconds(&self) -> f64 {
-        self.qpu_training_seconds + self.qpu_evaluation_seconds
-    }
-}
+use crate::tune::settings::TuneConfig;
+pub use crate::usage::Usage;
 
 /// The settings of a search that every study's trial takes, from `[tune]` and the command line.
 #[derive(Debug, Clone)]
@@ -138,7 +119,7 @@ pub fn estimate<K: StudyKind>(config: &K::Config) -> anyhow::Result<String> {
     let rows = outcomes
         .iter()
         .map(|o| (K::algorithm(&key_of(&study, o)), K::usage(o)));
-    Ok(crate::source::estimate_table(K::runs(&config), rows))
+    Ok(crate::usage::estimate_table(K::runs(&config), rows))
 }
 
 /// The config file at `path` as kind `K`'s config (unknown keys refused), naming the file.

@@ -35,6 +35,7 @@ pub mod stats;
 pub mod study_a;
 pub mod study_b;
 pub mod tune;
+pub mod usage;
 
 #[cfg(test)]
 mod config_fuzz;

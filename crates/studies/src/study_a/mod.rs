@@ -19,7 +19,7 @@ mod summary;
 mod variants;
 use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
 pub use crate::source::{LocalSolver, SampleSource, SamplerChoice};
-use crate::tune::TuneConfig;
+use crate::tune::settings::TuneConfig;
 pub use algorithm::{Algorithm, Observation};
 use sqa::AnnealParameters;
 use summary::summarise;
@@ -612,7 +612,7 @@ impl crate::runner::Study for StudyA<'_> {
         let qpu = results
             .iter()
             .map(|r| (Kind::algorithm(&r.key), Kind::usage(r)));
-        let markdown = summary.markdown(config) + &crate::source::qpu_time_section(qpu);
+        let markdown = summary.markdown(config) + &crate::usage::qpu_time_section(qpu);
         crate::runner::write_report(&out.join("summary.md"), &markdown)?;
         crate::runner::write_report(
             &out.join("summary.json"),

@@ -23,7 +23,7 @@ use sqa::AnnealParameters;
 
 use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
 use crate::source::{LocalSolver, SampleSource, SamplerChoice};
-use crate::tune::TuneConfig;
+use crate::tune::settings::TuneConfig;
 
 pub mod critic_terms;
 mod near_perfect;
@@ -644,7 +644,7 @@ impl crate::runner::Study for StudyB<'_> {
         let objective = self.config.awake.objective_mm;
         let markdown = summary.markdown(self.config)
             + &training::section(&self.config.algorithms, results, objective)
-            + &crate::source::qpu_time_section(qpu);
+            + &crate::usage::qpu_time_section(qpu);
         crate::runner::write_report(&out.join("summary.md"), &markdown)?;
         crate::runner::write_report(
             &out.join("summary.json"),
