@@ -388,7 +388,7 @@ struct BlockPlan<'a, R> {
 impl<R: Kernels> BlockPlan<'_, R> {
     /// Anneals reads in lane blocks: `WIDE` at a time, and (in `f64`) a last group of `NARROW`
     /// or fewer in a narrow block (cheaper than a wide one with mostly spare lanes); sequential
-    /// sweeps in `f64` on the AVX2 kernel in narrow blocks only (two of them take 10 % less time
+    /// sweeps in `f64` on the AVX2 kernel in narrow blocks only (two of them take less time
     /// than a wide one there, see `lanes/avx2.rs`). The lane width does not change the numbers.
     fn lane_groups(&self, state: &mut Replicas<R>, out: &mut [i8], rngs: &[Xoshiro256PlusPlus]) {
         let tail = rngs.len() % WIDE;

@@ -79,7 +79,7 @@ pub(crate) struct Lanes {
     /// The code of wide blocks.
     pub(crate) wide: LaneCode,
     /// Every read in narrow blocks (`f64` sequential sweeps on the AVX2 kernel: two narrow
-    /// blocks take 10 % less time than a wide one there).
+    /// blocks take less time than a wide one there).
     pub(crate) narrow_only: bool,
 }
 

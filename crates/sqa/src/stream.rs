@@ -135,9 +135,8 @@ fn bytes_of(words: [u64; 4]) -> [u8; 32] {
 
 /// `generator` jumped 2^128 steps ahead, as `rand_xoshiro`'s `jump` does it (bit for bit: the
 /// tests compare them), through the jump table. The annealer gives each read the stream of the
-/// one before it jumped, so a call of 16 reads makes 15 jumps; this takes them from 3.9 % of a
-/// FERL anneal's instructions to 0.5 % (callgrind), about 57 ns a jump instead of 410 in a loop
-/// of jumps.
+/// one before it jumped, so a call of 16 reads makes 15 jumps; through the table they cost
+/// about a seventh of the loop of `jump`'s 256 steps.
 pub(crate) fn jumped(generator: &Xoshiro256PlusPlus) -> Xoshiro256PlusPlus {
     let s = JumpTable::get().jump(Stream::continuing(generator).s);
     // A jump is invertible and a generator's state never zero, so the seed is never the zero

@@ -66,9 +66,9 @@ unsafe fn next_avx2(rng: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
 /// order, as the generic body) run per block and target ([`Neighbourhood`]): each run of four
 /// fields the block couples into is loaded once, gets every lane's term (zero where the lane
 /// did not flip) in a register, and is stored once, without a branch on which lanes flipped.
-/// Against visiting the flipped lanes one by one, with a store and a reload per neighbour,
-/// this takes one read of 128 spins x 5 replicas from 40 to 30 ms per 10000 steps: that
-/// chain of stores, reloads and mispredicted loops was the anneal's critical path.
+/// Visiting the flipped lanes one by one instead, with a store and a reload per neighbour, was
+/// a quarter slower: that chain of stores, reloads and mispredicted loops was the anneal's
+/// critical path.
 pub(crate) mod written {
     use std::arch::x86_64::*;
 

@@ -1,8 +1,8 @@
 //! The lane kernel written out for AVX2 (`f64`), for CPUs without AVX-512 (Zen 3 and older,
 //! most laptops): random-site sweeps in blocks of 8 or 16 reads (the paper's FERL anneal, 16
 //! reads x 180 steps of 16 attempts on 16 spins, runs here), and sequential sweeps in blocks of
-//! 8 reads (the annealer splits sequential `f64` reads into such blocks on AVX2 CPUs: 10 %
-//! faster than blocks of 16), in groups of four lanes.
+//! 8 reads (the route splits sequential `f64` reads into such blocks on AVX2 CPUs: faster than
+//! blocks of 16), in groups of four lanes.
 //!
 //! It is the generic lane kernel's algorithm, operation for operation where the result depends
 //! on it, so it stays bit-identical to the scalar kernel (the lane tests compare them whenever
@@ -28,8 +28,7 @@
 //!
 //! Tried and dropped: deciding in the log domain (thresholds `-ln u` made with the draws, so
 //! that no `exp` sits between one flip and the next decision): the logarithm's division cost
-//! more than the shorter chain saved (FERL's anneal 185 -> 232 us, sequential sweeps in blocks
-//! of 8 reads 3.4 -> 4.2 ns per update).
+//! more than the shorter chain saved, in random sites and in sequential sweeps alike.
 //!
 //! Everything here runs only behind [`anneal`], after [`crate::cpu::avx2`] found the CPU
 //! features.

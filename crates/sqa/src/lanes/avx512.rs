@@ -1,7 +1,7 @@
 //! The lane kernel written out for AVX-512: 16 reads in `f32` (one 512-bit register), 16 or 8
 //! in `f64` (two registers, or one for a thread's last few reads). Which instructions it
-//! takes per attempt, not how wide they are, sets its speed on the development machine (an
-//! 8-read `f32` block in 256-bit registers cost as much as a 16-read one), hence the pair of
+//! takes per attempt, not how wide they are, sets its speed (an 8-read `f32` block in 256-bit
+//! registers cost as much as a 16-read one), hence the pair of
 //! registers in `f64`: it shares the loop, index and neighbour bookkeeping over 16 reads.
 //! Random-site sweeps run here too (`Lines::random_sites`): each lane's own site and replica,
 //! gathered spins, fields and imaginary-time neighbours, the lanes' decision, and a scalar
