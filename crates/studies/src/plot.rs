@@ -11,6 +11,24 @@ pub fn error(e: impl std::fmt::Debug) -> anyhow::Error {
     anyhow::anyhow!("drawing a figure: {e:?}")
 }
 
+/// Draws `chart`'s legend at `position`: its series' labels on a pale box with a black border.
+pub fn legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(error)
+}
+
 /// One line of points `(x, y, error)`, in x order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -86,13 +104,7 @@ pub fn loglog_panels(panels: &[Panel], x_label: &str, y_label: &str) -> anyhow::
             for (k, series) in panel.series.iter().enumerate() {
                 draw_series(&mut chart, series, Palette99::pick(k).to_rgba())?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(error)?;
+            legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
         root.present().map_err(error)?;
     }

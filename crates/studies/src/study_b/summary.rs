@@ -368,12 +368,7 @@ impl Summary {
                 .map_err(plot)?
                 .label("SVD correction (nominal response)")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(plot)?;
+            crate::plot::legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
             root.present().map_err(plot)?;
         }
         Ok(text)
@@ -546,12 +541,7 @@ fn histogram_panels(series: &[(String, [Vec<f64>; 3])]) -> anyhow::Result<String
                 }
             }
             if p == 0 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(plot)?;
+                crate::plot::legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
             }
         }
         root.present().map_err(plot)?;

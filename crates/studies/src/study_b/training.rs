@@ -152,11 +152,7 @@ pub fn svg(
             .map_err(plot)?
             .label("objective")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-            rms.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(plot)?;
+            crate::plot::legend(&mut rms, SeriesLabelPosition::MiddleRight)?;
         }
         root.present().map_err(plot)?;
     }

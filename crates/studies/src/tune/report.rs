@@ -472,12 +472,7 @@ fn search_svg(search: &Search, trials: &BTreeMap<usize, Trial>) -> anyhow::Resul
             .map_err(plot)?
             .label("best so far")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot)?;
+        crate::plot::legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
         root.present().map_err(plot)?;
     }
     Ok(text)
