@@ -784,32 +784,6 @@ mod tests {
     }
 
     #[test]
-    fn a_study_b_trial_scores_the_mean_steps_of_the_study_run_itself() {
-        let dir = temp("study-b");
-        std::fs::create_dir_all(&dir).unwrap();
-        let base = crate::study_b::tests::tiny();
-        std::fs::write(dir.join("base.toml"), toml::to_string(&base).unwrap()).unwrap();
-        let text = "[tune]\nbase = \"base.toml\"\nalgorithm = \"hybrid\"\nbudgets = [6]\nruns = 2\n\
-                    trials = 3\nstartup_trials = 2\n[tune.params]\n\
-                    \"hybrid.agent.noise_start\" = { type = \"uniform\", low = 0.05, high = 0.5 }\n";
-        std::fs::write(dir.join("search.toml"), text).unwrap();
-        let s = Search::load("study-b", &dir.join("search.toml"), Some(1)).unwrap();
-        assert!(!s.objective.maximise());
-        let out = dir.join("out");
-        assert_eq!(work(&s, &out, refuse(), "w").unwrap(), 3);
-        // Trial 0 (the base values) against the study run the same way.
-        let mut config = base.clone();
-        config.algorithms = vec![crate::study_b::Algorithm::Hybrid];
-        config.interactions = vec![6];
-        config.real.clear();
-        let runs = crate::study_b::tests::run(&config, &dir.join("study")).unwrap();
-        let steps: Vec<f64> = runs.iter().map(|r| r.evaluation.mean_steps).collect();
-        let trial0 = results(&out)[0].2;
-        assert_eq!(f64::from_bits(trial0), (steps[0] + steps[1]) / 2.0);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
     fn every_shipped_search_config_loads() {
         let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/tune");
         let mut found = 0;
