@@ -187,6 +187,27 @@ impl Ising {
         Ok(self)
     }
 
+    /// The problem with every bias, coupling and the offset negated: `-E(s)` for every state,
+    /// on the same graph (nothing to validate or sort again: negation keeps every value finite
+    /// and every bound as it was).
+    pub fn negated(&self) -> Ising {
+        Ising {
+            h: self.h.iter().map(|h| -h).collect(),
+            couplings: self
+                .couplings
+                .iter()
+                .map(|c| Coupling {
+                    value: -c.value,
+                    ..*c
+                })
+                .collect(),
+            offset: -self.offset,
+            row_start: self.row_start.clone(),
+            neighbour: self.neighbour.clone(),
+            coupling_of: self.coupling_of.clone(),
+        }
+    }
+
     /// Number of spins.
     pub fn num_spins(&self) -> usize {
         self.h.len()
@@ -463,6 +484,20 @@ pub(crate) mod tests {
             }
             let listed: Vec<_> = ising.couplings().iter().map(|c| (c.i, c.j, c.value)).collect();
             prop_assert_eq!(seen, listed);
+        }
+
+        #[test]
+        fn the_negated_problem_is_the_problem_built_from_negated_values(
+            (ising, spins) in random_problem(),
+            offset in -5.0f64..5.0,
+        ) {
+            let ising = ising.with_offset(offset).unwrap();
+            let h = ising.h().iter().map(|h| -h).collect();
+            let couplings = ising.couplings().iter().map(|c| (c.i, c.j, -c.value));
+            let built = Ising::new(h, couplings).unwrap().with_offset(-offset).unwrap();
+            let negated = ising.negated();
+            prop_assert_eq!(&negated, &built);
+            prop_assert_eq!(negated.energy(&spins).unwrap(), -ising.energy(&spins).unwrap());
         }
     }
 }

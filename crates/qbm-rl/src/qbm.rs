@@ -260,7 +260,7 @@ impl ClampedQbm {
     /// negation (every bias and coupling with the opposite sign, bit for bit).
     pub fn sampled_problem(&self, visible: &[f64], model: QModel) -> Result<Ising> {
         let problem = self.clamp(visible)?;
-        Ok(negated_for(&problem, model)?.unwrap_or(problem))
+        Ok(negated_for(&problem, model).unwrap_or(problem))
     }
 
     /// The Q-value of `visible` under `model`: anneals [`sampled_problem`](Self::sampled_problem)
@@ -293,7 +293,7 @@ impl ClampedQbm {
         let mut problems = Vec::with_capacity(inputs.len());
         for (visible, _) in inputs {
             let clamped = self.clamp(visible)?;
-            let negated = negated_for(&clamped, model)?;
+            let negated = negated_for(&clamped, model);
             problems.push((clamped, negated));
         }
         let batch: Vec<(&Ising, u64)> = problems
@@ -405,13 +405,6 @@ impl ClampedQbm {
 
 /// The negation of the clamped `problem` (every bias and coupling, and the offset, with the
 /// opposite sign) where `model` samples it, `None` where it samples `problem` itself.
-fn negated_for(problem: &Ising, model: QModel) -> Result<Option<Ising>> {
-    if !model.samples_negated() {
-        return Ok(None);
-    }
-    let h = problem.h().iter().map(|h| -h).collect();
-    let couplings = problem.couplings().iter().map(|c| (c.i, c.j, -c.value));
-    Ok(Some(
-        Ising::new(h, couplings)?.with_offset(-problem.offset())?,
-    ))
+fn negated_for(problem: &Ising, model: QModel) -> Option<Ising> {
+    model.samples_negated().then(|| problem.negated())
 }
