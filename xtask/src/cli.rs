@@ -192,6 +192,7 @@ impl From<ExperimentArgs> for studies::experiment::Request {
             force: a.force,
             shard: a.shard,
             estimate: a.estimate,
+            progress: Some(crate::progress::bar),
         }
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! The command line only: the studies' commands (`experiment`, `experiments`, `merge`, `tune`,
 //! `slurm`, `critic-terms`) parse their arguments here ([`cli`]) and run in the `studies`
-//! library; the bench drivers are one module each: [`bench_peers`] (the annealer against the
+//! library, a study run watched by [`progress`]'s bar; the bench drivers are one module each: [`bench_peers`] (the annealer against the
 //! samplers people use today), [`bench_agents`] (the agents' own workloads end to end),
 //! [`bench_embedding`] (the minor embedder against minorminer), [`bench_python`] (the Python
 //! package's samplers against their Python peers); [`sapi_serve`] serves the local SAPI server.
@@ -13,6 +13,7 @@ mod bench_peers;
 mod bench_python;
 mod cli;
 mod graph_families;
+mod progress;
 mod sapi_serve;
 
 use clap::{Parser, Subcommand};

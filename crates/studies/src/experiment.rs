@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use crate::kind::{self, StudyKind};
-use crate::runner::{ForeignFiles, Launch, Shard};
+use crate::runner::{ForeignFiles, Launch, Progress, Shard};
 use crate::tune::objective::{KindObjective, Objective, TrialPlan};
 
 /// A study of the paper, by the name `cargo xtask experiment NAME` takes: what it is, how it
@@ -143,6 +143,8 @@ pub struct Request {
     pub shard: Option<Shard>,
     /// Print the QPU access time the study would use and stop: nothing is written.
     pub estimate: bool,
+    /// Makes the run's progress watcher (the command line's bar); `None`: nobody watches.
+    pub progress: Option<fn() -> Box<dyn Progress>>,
 }
 
 impl Request {
@@ -155,6 +157,7 @@ impl Request {
             force: false,
             shard: None,
             estimate: false,
+            progress: None,
         }
     }
 }
@@ -209,6 +212,7 @@ pub fn run(request: &Request) -> anyhow::Result<()> {
     let launch = Launch {
         foreign: foreign(request.force),
         shard: request.shard,
+        progress: request.progress,
     };
     (experiment.run)(&config_path, &out, &launch)
 }

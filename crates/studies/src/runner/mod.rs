@@ -12,7 +12,6 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
@@ -117,14 +116,16 @@ pub fn run<S: Study>(study: &S, out: &Path) -> anyhow::Result<Vec<S::Outcome>> {
     run_with(study, out, &Launch::default())
 }
 
-/// How a study is launched: what to do with foreign files in its folder, and which shard of
-/// its jobs this process runs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// How a study is launched: what to do with foreign files in its folder, which shard of its
+/// jobs this process runs, and who watches its progress.
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Launch {
     /// A folder of foreign files: refused (default) or written into (`--force`).
     pub foreign: ForeignFiles,
     /// The shard of the jobs to run (`--shard I/N`); `None`: all of them.
     pub shard: Option<Shard>,
+    /// Makes the run's progress watcher (the command line's bar); `None`: nobody watches.
+    pub progress: Option<fn() -> Box<dyn Progress>>,
 }
 
 /// What a study does with an output folder that holds files but no result of this tool.
@@ -170,13 +171,16 @@ pub fn run_with<S: Study>(
         .append(true)
         .open(&runs_path)
         .with_context(|| format!("opening {}", runs_path.display()))?;
-    let mut observers: Vec<Box<dyn RunObserver<S::Outcome>>> = vec![
-        Box::new(JsonLines {
-            file,
-            path: runs_path,
-        }),
-        Box::new(Progress::new(study.name())),
-    ];
+    let mut observers: Vec<Box<dyn RunObserver<S::Outcome>>> = vec![Box::new(JsonLines {
+        file,
+        path: runs_path,
+    })];
+    if let Some(watcher) = launch.progress {
+        observers.push(Box::new(Watched {
+            study: study.name().to_owned(),
+            progress: watcher(),
+        }));
+    }
     for o in &mut observers {
         o.started(done.len(), jobs.len());
     }
@@ -328,58 +332,36 @@ impl<O> RunObserver<O> for JsonLines {
     }
 }
 
-/// The progress bar (drawn on a terminal only) and a line per finished job above it, so that
-/// a log file (or CI) keeps every job.
-struct Progress {
-    name: String,
-    bar: indicatif::ProgressBar,
-    start: Instant,
-    done: usize,
-    total: usize,
+/// Watches a run's progress for a person (the command line's progress bar): the jobs done
+/// before and to go, every finished job in one line, the end. It sees no outcome, so one
+/// watcher serves every study; the library itself prints nothing while a study runs.
+pub trait Progress: Send {
+    /// Before the first job of `study`.
+    fn started(&mut self, study: &str, done_before: usize, to_go: usize);
+    /// A job finished, described in one line.
+    fn finished(&mut self, description: &str);
+    /// After the last job, or on the first error.
+    fn stopped(&mut self) {}
 }
 
-impl Progress {
-    fn new(name: &str) -> Self {
-        let bar = indicatif::ProgressBar::hidden().with_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} left",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Progress {
-            name: name.to_owned(),
-            bar,
-            start: Instant::now(),
-            done: 0,
-            total: 0,
-        }
-    }
+/// A run's progress watcher as an observer of its jobs.
+struct Watched {
+    study: String,
+    progress: Box<dyn Progress>,
 }
 
-impl<O> RunObserver<O> for Progress {
+impl<O> RunObserver<O> for Watched {
     fn started(&mut self, done_before: usize, to_go: usize) {
-        eprintln!(
-            "{}: {done_before} runs done before, {to_go} to go",
-            self.name
-        );
-        self.total = to_go;
-        self.bar
-            .set_draw_target(indicatif::ProgressDrawTarget::stderr());
-        self.bar.set_length(to_go as u64);
-        self.start = Instant::now();
+        self.progress.started(&self.study, done_before, to_go);
     }
 
     fn finished(&mut self, _: &O, _: &str, description: &str) -> anyhow::Result<()> {
-        self.done += 1;
-        self.bar.inc(1);
-        let (done, total, seconds) = (self.done, self.total, self.start.elapsed().as_secs_f64());
-        self.bar
-            .suspend(|| eprintln!("[{done:>4}/{total}] {seconds:>5.0} s  {description}"));
+        self.progress.finished(description);
         Ok(())
     }
 
     fn stopped(&mut self) {
-        self.bar.finish_and_clear();
+        self.progress.stopped();
     }
 }
 
@@ -664,9 +646,13 @@ mod tests {
         };
         let launch = Launch {
             foreign: ForeignFiles::Overwrite,
-            shard: None,
+            progress: Some(Counted::make),
+            ..Launch::default()
         };
         run_with(&squares, &out, &launch).unwrap();
+        // The watcher saw the start, both jobs and the end.
+        let seen = COUNTED.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(seen, 1000 + 2 + 100_000, "started, two finished, stopped");
         assert!(out.join("config.toml").exists() && out.join("report.txt").exists());
         assert_eq!(
             std::fs::read_to_string(out.join("notes.txt")).unwrap(),
@@ -746,6 +732,32 @@ mod tests {
             "{err}"
         );
         let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// What the one test's `Counted` watcher saw: 1000 per start, 1 per job, 100000 per stop.
+    static COUNTED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+    /// A progress watcher that counts what it is told.
+    struct Counted;
+
+    impl Counted {
+        fn make() -> Box<dyn Progress> {
+            Box::new(Counted)
+        }
+    }
+
+    impl Progress for Counted {
+        fn started(&mut self, study: &str, done_before: usize, to_go: usize) {
+            assert_eq!((study, done_before, to_go), ("squares", 0, 2));
+            COUNTED.fetch_add(1000, std::sync::atomic::Ordering::Relaxed);
+        }
+        fn finished(&mut self, description: &str) {
+            assert!(description.contains(" -> "), "{description}");
+            COUNTED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        fn stopped(&mut self) {
+            COUNTED.fetch_add(100_000, std::sync::atomic::Ordering::Relaxed);
+        }
     }
 
     /// Jobs 1, 2, 1: a config list that repeats a value.

@@ -2,7 +2,6 @@
 //! sharded and merged, budgeted and resumed, on the built-in annealer and on the local SAPI
 //! server, and every shipped config loaded and checked.
 
-
 use std::path::Path;
 
 use std::path::PathBuf;

@@ -2,7 +2,6 @@
 //! resumed, the local SAPI code path against the built-in annealer, the QPU config against a
 //! local Advantage, and every shipped config loaded and checked.
 
-
 use std::path::Path;
 
 use beamline_envs::MachineErrors;
