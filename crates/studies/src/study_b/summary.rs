@@ -198,7 +198,8 @@ impl Summary {
             a.max_steps,
             a.max_steps,
             config.seed,
-            100.0 * config.random_fraction
+            // To a tenth of a percent: 30 % stays "30", a searched 0.2156 is "21.6".
+            (1000.0 * config.random_fraction).round() / 10.0
         );
         text.push_str("## Mean steps to the objective (+- standard deviation over instances and episodes)\n\n");
         let svd = &self.svd;
