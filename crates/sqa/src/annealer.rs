@@ -192,23 +192,36 @@ impl Annealer {
             self.params.sweeps_per_step,
             self.params.sweep,
         );
-        // Which code anneals: the route of the call's facts (`crate::route`).
+        // Which code anneals: the route of the call's facts (`crate::route`). What the
+        // hand-written lane kernels take of the layout (a scan of its couplings) matters only to
+        // a lane route on a vector kernel, and is asked only there.
+        let chosen = kernel.unwrap_or_else(Kernel::best);
+        let lane_facts = matches!(chosen, Kernel::Avx2 | Kernel::Avx512)
+            && self.params.sweep != SweepOrder::ColourClasses;
+        let (avx512_fits, avx2_fits) = if lane_facts {
+            let avx512 = <R as WrittenLanes<WIDE>>::avx512_fits(&layout);
+            let avx512_fits = ByWidth {
+                narrow: avx512 && <R as WrittenLanes<NARROW>>::avx512_fits(&layout),
+                wide: avx512,
+            };
+            let avx2_fits = ByWidth {
+                narrow: <R as WrittenLanes<NARROW>>::avx2_fits(&layout, replicas),
+                wide: <R as WrittenLanes<WIDE>>::avx2_fits(&layout, replicas),
+            };
+            (avx512_fits, avx2_fits)
+        } else {
+            (ByWidth::default(), ByWidth::default())
+        };
         let route = route::route(&route::Call {
-            kernel: kernel.unwrap_or_else(Kernel::best),
+            kernel: chosen,
             forced: kernel.is_some(),
             precision: self.params.precision,
             sweep: self.params.sweep,
             spins: n,
             reads,
             watched: O::WATCHES,
-            avx512_fits: ByWidth {
-                narrow: <R as WrittenLanes<NARROW>>::avx512_fits(&layout),
-                wide: <R as WrittenLanes<WIDE>>::avx512_fits(&layout),
-            },
-            avx2_fits: ByWidth {
-                narrow: <R as WrittenLanes<NARROW>>::avx2_fits(&layout, replicas),
-                wide: <R as WrittenLanes<WIDE>>::avx2_fits(&layout, replicas),
-            },
+            avx512_fits,
+            avx2_fits,
         });
         // Anneals one read from its generator with the scalar kernel.
         let scalar =
@@ -221,7 +234,8 @@ impl Annealer {
         // Anneals a contiguous block of reads, L at a time where it can, with state buffers
         // allocated once per block and reused read after read.
         let block = |out: &mut [i8], rngs: &mut [Xoshiro256PlusPlus], obs: &mut O| {
-            let mut state = Replicas::new(replicas, n);
+            // The colour route keeps its own padded state; the others share this one.
+            let state = || Replicas::new(replicas, n);
             match (route, &colouring) {
                 (Route::Colour(code), Some(colouring)) => {
                     let run = ColourRun {
@@ -240,9 +254,10 @@ impl Annealer {
                         schedule,
                         lanes,
                     };
-                    plan.lane_groups(&mut state, out, rngs);
+                    plan.lane_groups(&mut state(), out, rngs);
                 }
                 _ => {
+                    let mut state = state();
                     for (read_out, rng) in out.chunks_mut(stack_len.max(1)).zip(rngs.iter()) {
                         scalar(&mut state, read_out, rng, obs);
                     }
