@@ -13,6 +13,9 @@ pub fn mean(values: &[f64]) -> f64 {
 
 /// The sample variance, with `n - 1` in the denominator (0 for one value, NaN for none).
 pub fn variance(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
     let n = values.len() as f64;
     let m = mean(values);
     values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)
@@ -124,6 +127,8 @@ mod tests {
         assert!((se - (32.0 / 7.0 / 8.0f64).sqrt()).abs() < 1e-15);
         assert_eq!(mean_and_stderr(&[3.0]), (3.0, 0.0));
         assert!(mean(&[]).is_nan() && median(&mut []).is_nan());
+        assert!(variance(&[]).is_nan() && sd(&[]).is_nan() && mean_and_stderr(&[]).1.is_nan());
+        assert_eq!(sd(&[4.0]), 0.0);
         assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
         assert_eq!(ranks(&[10.0, 30.0, 20.0, 20.0]), [1.0, 4.0, 2.5, 2.5]);
