@@ -1,8 +1,8 @@
 //! The kernels: which compiled code the annealer may run, chosen per CPU at run time, or
 //! forced (for checks and benchmarks) by [`crate::Annealer::with_kernel`], or for a whole
 //! process by [`Kernel::force_for_process`], which binaries call with the kernel the
-//! `SQA_KERNEL` environment variable names ([`Kernel::force_from_env`]). The library itself
-//! never reads the environment.
+//! `SQA_KERNEL` environment variable names ([`Kernel::force_from_env`]). An annealer never
+//! reads the environment itself; only those two functions do, when a binary calls them.
 
 use std::fmt;
 use std::str::FromStr;

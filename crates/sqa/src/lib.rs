@@ -29,7 +29,7 @@
 //! [`Annealer::with_kernel`] forces one, for checks and benchmarks, and
 //! [`Kernel::force_for_process`] forces one for every annealer of a process (the workspace's
 //! binaries force the one the environment variable `SQA_KERNEL` names: `scalar`, `baseline`,
-//! `avx2`, `avx512`; the library never reads the environment). Which code path a call takes is
+//! `avx2`, `avx512`; an annealer never reads the environment itself). Which code path a call takes is
 //! decided in one place, `route.rs`. All of them give the same
 //! numbers bit for bit (the tests compare every kernel the CPU runs with the scalar one). On
 //! an AVX2 CPU, hand-written AVX2 kernels run `f64` random sites (the paper's FERL anneal, 16
