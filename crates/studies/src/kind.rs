@@ -135,7 +135,9 @@ pub(crate) fn key_of<S: Study>(_study: &S, outcome: &S::Outcome) -> S::Key {
 /// The keys a trial of `K` sets itself, which `[tune.params]` may not name: the fields of its
 /// [`StudyKind::Trial`], the metric's keys, the study seed (a validation sets it) and `tune`.
 pub fn reserved<K: StudyKind>(plan: &TrialPlan) -> Vec<String> {
-    let trial = serde_json::to_value(K::trial(plan)).unwrap_or_default();
+    // A `Trial` is a plain struct of config values: it always serialises.
+    #[allow(clippy::expect_used)]
+    let trial = serde_json::to_value(K::trial(plan)).expect("a Trial serialises to JSON");
     let mut keys: Vec<String> = trial
         .as_object()
         .map(|fields| fields.keys().cloned().collect())

@@ -121,13 +121,11 @@ fn ticks(range: &std::ops::Range<f64>) -> Vec<f64> {
 
 /// A tick label: up to three significant digits, no trailing zeros.
 fn tick(value: f64) -> String {
-    let text = format!("{value:.3}");
-    let text = text.trim_end_matches('0').trim_end_matches('.');
     if value.abs() >= 1000.0 {
-        format!("{value:.0}")
-    } else {
-        text.to_owned()
+        return format!("{value:.0}");
     }
+    let text = format!("{value:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_owned()
 }
 
 /// The log-log chart of one panel.
@@ -214,6 +212,13 @@ mod tests {
             "{}",
             &svg[..200]
         );
+    }
+
+    #[test]
+    fn ticks_are_1_2_5_per_decade_with_short_labels() {
+        assert_eq!(ticks(&(0.15..12.0)), [0.2, 0.5, 1.0, 2.0, 5.0, 10.0]);
+        let labels: Vec<String> = [0.01, 0.5, 1.0, 20.0, 5000.0].map(tick).to_vec();
+        assert_eq!(labels, ["0.01", "0.5", "1", "20", "5000"]);
     }
 
     #[test]
