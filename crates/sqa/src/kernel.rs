@@ -15,7 +15,7 @@
 //! `-w_plus s (s[l-1][j] + s[l+1][j])` changes sign. With one replica the second term is absent.
 //! The move is accepted with probability `min(1, exp(-beta dE))`.
 
-use crate::layout::{Layout, Replicas, below, refresh_before, ring};
+use crate::layout::{Layout, Replicas, decision_bits, random_site, refresh_before, ring};
 use crate::params::{Step, SweepOrder};
 use crate::real::{Real, accepts};
 use crate::stream::Stream;
@@ -59,7 +59,7 @@ impl<R: Real> Sweep<'_, R> {
         (base, prev, next): (usize, usize, usize),
         j: usize,
         step: &Step,
-        rng: &mut Stream,
+        bits: u64,
         observer: &mut O,
     ) {
         let idx = base + j;
@@ -70,9 +70,9 @@ impl<R: Real> Sweep<'_, R> {
         } else {
             -R::TWO * s * state.field[idx]
         };
-        // Downhill and flat moves are always accepted; the draw is made all the same, so that
-        // every attempt consumes one word of the stream, as in the lane kernel.
-        let bits = rng.next_u64();
+        // Downhill and flat moves are always accepted; the caller drew the attempt's word all
+        // the same, so that every attempt consumes one word of the stream, as in the lane
+        // kernels.
         if delta > R::ZERO && !accepts(self.beta * delta, bits) {
             return;
         }
@@ -101,7 +101,8 @@ impl<R: Real> Sweep<'_, R> {
         for l in 0..replicas {
             let offsets = ring(l, replicas, n);
             for j in 0..n {
-                self.attempt::<QUANTUM, O>(state, offsets, j, step, rng, observer);
+                let bits = rng.next_u64();
+                self.attempt::<QUANTUM, O>(state, offsets, j, step, bits, observer);
             }
         }
     }
@@ -114,15 +115,13 @@ impl<R: Real> Sweep<'_, R> {
         observer: &mut O,
     ) {
         let (n, replicas) = (self.layout.n, state.replicas);
+        // Stream contract 2: one word per attempt, its high half choosing the spin and the
+        // replica, its low half the decision's uniform.
         for _ in 0..n * replicas {
-            let r = rng.next_u64();
-            let j = below(r >> 32, n);
-            let l = if QUANTUM {
-                below(r & 0xffff_ffff, replicas)
-            } else {
-                0
-            };
-            self.attempt::<QUANTUM, O>(state, ring(l, replicas, n), j, step, rng, observer);
+            let word = rng.next_u64();
+            let (j, l) = random_site(word, n, if QUANTUM { replicas } else { 1 });
+            let offsets = ring(l, replicas, n);
+            self.attempt::<QUANTUM, O>(state, offsets, j, step, decision_bits(word), observer);
         }
     }
 }

@@ -21,7 +21,9 @@ pub(crate) mod avx2;
 mod avx512;
 
 use crate::lane::{Line, NARROW, WIDE, decide};
-use crate::layout::{Layout, Replicas, below, refresh_before, refresh_lane_fields, ring};
+use crate::layout::{
+    Layout, Replicas, decision_bits, random_site, refresh_before, refresh_lane_fields, ring,
+};
 use crate::params::{Step, SweepOrder};
 use crate::real::Real;
 use crate::route::LaneCode;
@@ -128,9 +130,9 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
     }
 
     /// One random-site attempt in every lane, each at its own site and replica (the scalar
-    /// kernel's `random_site` step: a word for the site, a word for the decision): spins and
-    /// fields gathered per lane, energy changes and decisions in lanes, the flipped lanes'
-    /// neighbours updated one lane at a time.
+    /// kernel's `random_site` step: one word, its high half for the site and replica, its low
+    /// half for the decision): spins and fields gathered per lane, energy changes and
+    /// decisions in lanes, the flipped lanes' neighbours updated one lane at a time.
     #[inline(always)]
     fn random_site_attempt<const QUANTUM: bool, const FMA: bool>(
         &mut self,
@@ -142,12 +144,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
         let (mut row, mut base) = ([0usize; L], [0usize; L]);
         let (mut s, mut delta) = ([R::ZERO; L], [R::ZERO; L]);
         for i in 0..L {
-            let j = below(words[i] >> 32, n);
-            let l = if QUANTUM {
-                below(words[i] & 0xffff_ffff, replicas)
-            } else {
-                0
-            };
+            let (j, l) = random_site(words[i], n, if QUANTUM { replicas } else { 1 });
             let (b, prev, next) = ring(l, replicas, n);
             (base[i], row[i]) = (b, b + j);
             s[i] = self.spins[b + j][i];
@@ -159,7 +156,7 @@ impl<R: Real, const L: usize> LaneBlock<R, L> {
                 -R::TWO * s[i] * f
             };
         }
-        let flip = decide::<R, L, FMA>(&delta, &self.draw(), step.beta);
+        let flip = decide::<R, L, FMA>(&delta, &words.map(decision_bits), step.beta);
         for i in (0..L).filter(|&i| flip[i]) {
             self.spins[row[i]][i] = -s[i];
             let change = -R::TWO * s[i];

@@ -216,10 +216,24 @@ pub(crate) fn ring(l: usize, replicas: usize, n: usize) -> (usize, usize, usize)
     (l * n, prev * n, next * n)
 }
 
-/// Uniform integer in `0..range` from 32 random bits (multiply-high; bias below `range / 2^32`).
+/// The spin and replica of a random-site attempt from its word (stream contract 2, see
+/// [`crate::STREAM_CONTRACT`]): the high 32 bits `h` scaled by `n` give the site as the high
+/// word of `h n` and, from its low word scaled by `replicas`, the replica. Together that is
+/// `h n N_r / 2^32` split into `site N_r + replica`: a uniform choice among the `n N_r` pairs
+/// (multiply-high, bias below `n N_r / 2^32`). With one replica it is always 0.
 #[inline(always)]
-pub(crate) fn below(bits32: u64, range: usize) -> usize {
-    ((bits32 * range as u64) >> 32) as usize
+pub(crate) fn random_site(word: u64, n: usize, replicas: usize) -> (usize, usize) {
+    let scaled = (word >> 32) * n as u64;
+    let replica = ((scaled & 0xffff_ffff) * replicas as u64) >> 32;
+    ((scaled >> 32) as usize, replica as usize)
+}
+
+/// The decision bits of a random-site attempt's word (stream contract 2): its low 32 bits on
+/// top, so that the decision's uniform (`metropolis::uniform`, the top 52 bits) is
+/// `(word mod 2^32) 2^-32` exactly, and the `f32` test's 23-bit one its top 23 bits.
+#[inline(always)]
+pub(crate) fn decision_bits(word: u64) -> u64 {
+    word << 32
 }
 
 /// Recomputes the cached fields of `replicas x n` rows of up to [`WIDE`] lanes as the scalar

@@ -9,7 +9,8 @@
 //! temperature the same engine is classical simulated annealing.
 //!
 //! Reads are independent and seeded from `(seed, read)` alone, so the numbers do not depend on
-//! the number of threads. [`Annealer`] implements [`ising_model::Sampler`].
+//! the number of threads. How the samples follow from the seed is the versioned
+//! [`STREAM_CONTRACT`]. [`Annealer`] implements [`ising_model::Sampler`].
 //!
 //! Speed: every spin's local field is cached, so a rejected attempt costs O(1); the Metropolis
 //! test uses a fast `exp` approximation with libm as the referee in a narrow band, so every
@@ -85,6 +86,7 @@ pub use dispatch::{KERNEL_VARIABLE, Kernel};
 pub use error::{Result, SqaError};
 pub use params::{AnnealParameters, Annealing, Precision, SweepOrder};
 pub use schedule::Schedule;
+pub use stream::STREAM_CONTRACT;
 
 #[cfg(test)]
 mod checks;

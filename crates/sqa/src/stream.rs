@@ -8,6 +8,35 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+/// The version of the annealer's stream contract: how a call's samples follow from its seed.
+/// Under one version the same problem, parameters and seed give the same samples bit for bit
+/// on every kernel (scalar, baseline, AVX2, AVX-512) and thread count; a new version changes
+/// the samples (never their distribution), so results made under two versions are different
+/// numbers. The studies record it beside each result folder's config and refuse to add runs
+/// of one version to a folder of another.
+///
+/// **Version 2** (since 2026-12-24):
+/// * Read `i` of a call seeded `s` owns the Xoshiro256++ stream of `seed_from_u64(s)` jumped
+///   `i` times (2^128 words apart).
+/// * A random initial state takes one word per 64 spins of the read's replica stack (bit `b`
+///   of word `w`: spin `64 w + b` up).
+/// * Sequential sweeps: one word per attempt, its top 52 bits the uniform `u` of the decision
+///   `u < exp(-beta dE)` (downhill moves draw their word too).
+/// * Random sites: one word per attempt. Its high 32 bits `h` choose the spin and the replica
+///   (`h n = site 2^32 + r`, replica `= r N_r / 2^32`, both multiply-high: a uniform choice
+///   among the `n N_r` pairs, bias below `n N_r / 2^32`); its low 32 bits are the uniform
+///   (`u = (word mod 2^32) 2^-32`). Acceptance probabilities are thus resolved to `2^-32`: a
+///   move of probability `p` is accepted with probability `ceil(p 2^32) 2^-32`.
+/// * Colour classes: after the initial state, the read's stream gives one word per lane, and
+///   lane `k` runs the stream of `seed_from_u64` of the `k`-th word; every attempt of a lane
+///   takes one word of its stream, its top 52 bits the uniform.
+/// * Every decision is libm's `u < exp(-x)` in `f64`, whatever the precision of `x`.
+///
+/// Version 1 (before 2026-12-24; results written then carry no version): random sites took
+/// two words per attempt, the first's high and low halves for the site and the replica, the
+/// second's top 52 bits for the uniform; everything else as in version 2.
+pub const STREAM_CONTRACT: u32 = 2;
+
 /// A Xoshiro256++ state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Stream {

@@ -67,22 +67,18 @@ fn three_spins_two_replicas_match_exact_distribution() {
 
 #[test]
 fn four_spins_three_replicas_match_exact_distribution() {
-    // 4096 states; 200 000 reads give ~49 per state on average.
+    // 4096 states; 200 000 reads give ~49 per state on average. Three replicas: a random
+    // site's replica is the low word of `h n` scaled by 3 (stream contract 2), which only an
+    // odd replica count tells apart from a plain bit split.
     let ising = random_problem(4, 0.8, 5);
     let (beta, gamma) = (1.5, 1.2);
     let exact =
         replica_distribution(&TrotterHamiltonian::new(&ising, 3, beta, gamma).unwrap()).unwrap();
-    let annealer = Annealer::new(fixed_point(
-        3,
-        beta,
-        gamma,
-        200_000,
-        40,
-        SweepOrder::Sequential,
-    ))
-    .unwrap();
-    let samples = annealer.anneal(&ising, 7).unwrap();
-    check_equilibrium(&exact, &samples, "4 x 3, sequential");
+    for sweep in ALL_ORDERS {
+        let annealer = Annealer::new(fixed_point(3, beta, gamma, 200_000, 40, sweep)).unwrap();
+        let samples = annealer.anneal(&ising, 7).unwrap();
+        check_equilibrium(&exact, &samples, &format!("4 x 3, {sweep:?}"));
+    }
 }
 
 #[test]
@@ -191,11 +187,13 @@ fn the_f32_kernels_sample_the_same_equilibrium() {
     }
     let classical = random_problem(5, 0.7, 3);
     let exact = BoltzmannDistribution::of_ising(&classical, 0.9).unwrap();
-    let mut params = fixed_point(1, 0.9, 0.0, 40_000, 40, SweepOrder::Sequential);
-    params.precision = sqa::Precision::F32;
-    let samples = Annealer::new(params)
-        .unwrap()
-        .anneal(&classical, 98)
-        .unwrap();
-    check_equilibrium(&exact, &samples, "f32, classical, sequential");
+    for sweep in ALL_ORDERS {
+        let mut params = fixed_point(1, 0.9, 0.0, 40_000, 40, sweep);
+        params.precision = sqa::Precision::F32;
+        let samples = Annealer::new(params)
+            .unwrap()
+            .anneal(&classical, 98)
+            .unwrap();
+        check_equilibrium(&exact, &samples, &format!("f32, classical, {sweep:?}"));
+    }
 }

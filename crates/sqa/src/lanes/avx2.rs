@@ -377,9 +377,9 @@ impl<const L: usize> Block<L> {
         }
     }
 
-    /// The draws of the next `count` attempts of every lane, in the scalar kernel's order (per
-    /// attempt: a word for the site and replica, a word for the decision), with the sites,
-    /// replicas and offsets they give.
+    /// The draws of the next `count` attempts of every lane, as the scalar kernel makes them
+    /// (stream contract 2: one word per attempt, its high half for the site and replica, its
+    /// low half for the decision), with the sites, replicas and offsets they give.
     #[target_feature(enable = "avx2")]
     fn draw<const QUANTUM: bool>(&self, rng: &mut [[u64; L]; 4], draws: &mut Draws, count: usize) {
         let sites = _mm256_set1_epi64x(self.n as i64);
@@ -387,8 +387,8 @@ impl<const L: usize> Block<L> {
         let line = _mm256_set1_epi64x(L as i64);
         let last = _mm256_set1_epi64x(self.replicas as i64 - 1);
         let one = _mm256_set1_epi64x(1);
-        // `below(r >> 32, n)` and `below(r & 0xffff_ffff, replicas)` of `kernel.rs`.
-        let below = |w: __m256i, range| _mm256_srli_epi64::<32>(_mm256_mul_epu32(w, range));
+        // `layout::random_site`: `h n` of the high half `h`, its high word the site, its low
+        // word times `replicas` (`mul_epu32` takes the low words) the replica's high word.
         // The offset of `site` in replica `slice`, in lanes `4 g..4 g + 4`.
         let at = |slice: __m256i, site: __m256i, g: usize| {
             let lane = _mm256_add_epi64(
@@ -400,10 +400,11 @@ impl<const L: usize> Block<L> {
         };
         Xoshiro4::in_pairs(rng, count, |a, g, state| {
             let word = state.next();
-            let site = below(_mm256_srli_epi64::<32>(word), sites);
+            let scaled = _mm256_mul_epu32(_mm256_srli_epi64::<32>(word), sites);
+            let site = _mm256_srli_epi64::<32>(scaled);
             draws.site[a][g] = site;
             if QUANTUM {
-                let slice = below(word, slices);
+                let slice = _mm256_srli_epi64::<32>(_mm256_mul_epu32(scaled, slices));
                 let first = _mm256_cmpeq_epi64(slice, _mm256_setzero_si256());
                 let end = _mm256_cmpeq_epi64(slice, last);
                 let prev = _mm256_blendv_epi8(_mm256_sub_epi64(slice, one), last, first);
@@ -414,7 +415,8 @@ impl<const L: usize> Block<L> {
             } else {
                 draws.at[a][g] = at(_mm256_setzero_si256(), site, g);
             }
-            draws.bits[a][g] = state.next();
+            // `layout::decision_bits`.
+            draws.bits[a][g] = _mm256_slli_epi64::<32>(word);
         });
     }
 

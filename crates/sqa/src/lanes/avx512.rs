@@ -265,14 +265,15 @@ impl<W: Wide> Lines<'_, W> {
         let (mut rows, mut bases) = ([0u64; 16], [0u64; 16]);
         let mut old = [W::Real::ZERO; 16];
         for _ in 0..n * replicas {
-            // `below(r >> 32, n)` and `below(r & 0xffff_ffff, replicas)` of `kernel.rs`, and the
-            // rows of the replica and of its two imaginary-time neighbours, per lane.
+            // `layout::random_site` (stream contract 2: one word per attempt, the high half for
+            // the site and replica, the low half for the decision), and the rows of the replica
+            // and of its two imaginary-time neighbours, per lane.
             let words = generators.next();
-            let below = |w: __m512i, range| _mm512_srli_epi64::<32>(_mm512_mul_epu32(w, range));
-            let site = words.map(|w| below(_mm512_srli_epi64::<32>(w), sites));
-            let slice = words.map(|w| {
+            let scaled = words.map(|w| _mm512_mul_epu32(_mm512_srli_epi64::<32>(w), sites));
+            let site = scaled.map(|p| _mm512_srli_epi64::<32>(p));
+            let slice = scaled.map(|p| {
                 if QUANTUM {
-                    below(w, slices)
+                    _mm512_srli_epi64::<32>(_mm512_mul_epu32(p, slices))
                 } else {
                     _mm512_setzero_si512()
                 }
@@ -304,7 +305,8 @@ impl<W: Wide> Lines<'_, W> {
                         W::gather(spins, row_of(next), lanes, 0),
                     )
                 });
-                let flip: u16 = decide::<W>(delta, step.beta, generators.next()).into();
+                let flip: u16 =
+                    decide::<W>(delta, step.beta, words.map(|w| _mm512_slli_epi64::<32>(w))).into();
                 if flip == 0 {
                     continue;
                 }

@@ -17,6 +17,7 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+pub mod contract;
 mod lock;
 pub mod shard;
 pub use lock::{FolderLock, LOCK_FILE};
@@ -437,9 +438,11 @@ pub(crate) fn fingerprint(text: &str) -> String {
     format!("{hash:016x}")
 }
 
-/// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml` and
-/// `config.hash`; a folder holding the runs of another config is refused, naming both configs'
-/// hashes and their first differing line, so that a resume never mixes two configs' runs.
+/// Takes `out` for the resolved config `resolved`: a new folder gets `config.toml`,
+/// `config.hash` and the annealer's stream contract ([`contract::CONTRACT_FILE`]); a folder
+/// holding the runs of another config is refused, naming both configs' hashes and their first
+/// differing line, and so is one whose runs were sampled under another stream contract, so
+/// that a resume never mixes two configs' runs or two contracts' numbers.
 pub fn claim(out: &Path, resolved: &str, foreign: ForeignFiles) -> anyhow::Result<()> {
     claim_ignoring(out, resolved, foreign, &[])
 }
@@ -472,7 +475,7 @@ pub fn claim_ignoring(
                 fingerprint(resolved)
             );
         }
-        Ok(_) => {}
+        Ok(_) => contract::check(out)?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             if std::fs::metadata(out.join("runs.jsonl")).is_ok_and(|m| m.len() > 0) {
                 bail!(
@@ -487,7 +490,10 @@ pub fn claim_ignoring(
                 .filter_map(Result::ok)
                 .map(|e| e.file_name().to_string_lossy().into_owned())
                 .find(|name| {
-                    name != "config.hash" && name != LOCK_FILE && !own.contains(&name.as_str())
+                    name != "config.hash"
+                        && name != contract::CONTRACT_FILE
+                        && name != LOCK_FILE
+                        && !own.contains(&name.as_str())
                 });
             if let Some(name) = found.filter(|_| foreign == ForeignFiles::Refuse) {
                 bail!(
@@ -503,7 +509,8 @@ pub fn claim_ignoring(
         .with_context(|| format!("writing {}", stored_path.display()))?;
     let hash_path = out.join("config.hash");
     std::fs::write(&hash_path, fingerprint(resolved) + "\n")
-        .with_context(|| format!("writing {}", hash_path.display()))
+        .with_context(|| format!("writing {}", hash_path.display()))?;
+    contract::record(out)
 }
 
 #[cfg(test)]

@@ -239,6 +239,7 @@ fn shard_folders(
                 fingerprint(resolved)
             );
         }
+        super::contract::check(dir)?;
         if let Some((first, _)) = found.values().next()
             && first.count != file.shard.count
         {

@@ -712,7 +712,14 @@ mod tests {
     #[test]
     fn the_median_rule_stops_trials_worse_than_the_median_after_their_first_runs() {
         let dir = temp("prune");
-        let s = search(&dir, "prune = { after_runs = 1, min_trials = 2 }", PARAMS).unwrap();
+        // Ten trials: a trial is pruned only when strictly worse than the median, and the tiny
+        // study's first trials may all score 0 (under stream contract 2 the first three did).
+        let s = search(
+            &dir,
+            "prune = { after_runs = 1, min_trials = 2 }\ntrials = 10",
+            PARAMS,
+        )
+        .unwrap();
         let out = dir.join("out");
         work(&s, &out, refuse(), "w").unwrap();
         let trials = journal::replay(&Journal::new(&out).read().unwrap());
