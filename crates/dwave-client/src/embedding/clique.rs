@@ -47,6 +47,13 @@ const PEGASUS_S1: [usize; 12] = [6, 6, 6, 6, 2, 2, 2, 2, 10, 10, 10, 10];
 /// How many of the best-scored windows are checked against the working graph before giving up.
 const WINDOWS_CHECKED: usize = 256;
 
+/// The most spare lines of each orientation a biclique's window may take beyond its `a` and `b`
+/// (a window of `a + s` and `b + s` lines uses the first `a` and `b` of them whose qubits all
+/// work over the window): broken lines are skipped instead of ruling out every window that
+/// holds one. With 2 % of the qubits dead, a run of 27 intact consecutive lines of 7 qubits
+/// each is rare; 27 of 31 are not.
+const BICLIQUE_SPARE_LINES: usize = 8;
+
 /// One qubit as a piece of its line: it crosses the perpendicular lines at positions
 /// `lo..=hi`.
 #[derive(Debug, Clone, Copy)]
@@ -284,20 +291,30 @@ impl CliqueEmbedder {
                 self.horizontal.len()
             )));
         }
-        let mut windows = self.scored_windows(shape, deadline);
-        windows.sort_by_key(|w| (w.0, w.1));
+        // A biclique whose windows of exactly `a` and `b` lines all hold a broken line takes
+        // windows with spare lines, fewest spares first (their chains are longer).
+        let spares = match shape {
+            Shape::Clique(_) => 0,
+            Shape::Biclique(..) => BICLIQUE_SPARE_LINES
+                .min(self.vertical.len() - nv)
+                .min(self.horizontal.len() - nh),
+        };
         let mut first_failure = None;
-        for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
-            if deadline.passed() {
-                break;
-            }
-            let Some(chains) = self.window_chains(shape, window, usize::MAX) else {
-                continue;
-            };
-            match accept(chains) {
-                Ok(embedding) => return Ok(embedding),
-                Err(e) => {
-                    first_failure.get_or_insert(e.to_string());
+        for spare in 0..=spares {
+            let mut windows = self.scored_windows(shape, spare, deadline);
+            windows.sort_by_key(|w| (w.0, w.1));
+            for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
+                if deadline.passed() {
+                    break;
+                }
+                let Some(chains) = self.window_chains(shape, window, usize::MAX) else {
+                    continue;
+                };
+                match accept(chains) {
+                    Ok(embedding) => return Ok(embedding),
+                    Err(e) => {
+                        first_failure.get_or_insert(e.to_string());
+                    }
                 }
             }
         }
@@ -313,12 +330,22 @@ impl CliqueEmbedder {
         )))
     }
 
-    /// Every window whose chains all exist, with (longest chain, qubits), until `deadline`.
-    /// Windows worse than the [`WINDOWS_CHECKED`]-th best found so far are abandoned early.
-    fn scored_windows(&self, shape: Shape, deadline: &Deadline) -> Vec<(usize, usize, Window)> {
+    /// Every window (with `spare` spare lines each way, bicliques only) whose chains all exist,
+    /// with (longest chain, qubits), until `deadline`. Windows worse than the
+    /// [`WINDOWS_CHECKED`]-th best found so far are abandoned early.
+    fn scored_windows(
+        &self,
+        shape: Shape,
+        spare: usize,
+        deadline: &Deadline,
+    ) -> Vec<(usize, usize, Window)> {
         let mut scored: Vec<(usize, usize, Window)> = Vec::new();
         let mut bound = usize::MAX;
         let (nv, nh) = shape.lines();
+        let (nv, nh) = (nv + spare, nh + spare);
+        if nv > self.vertical.len() || nh > self.horizontal.len() {
+            return scored;
+        }
         // A rectangle is the same from every corner: one direction suffices.
         let corners = match shape {
             Shape::Clique(_) => 4,
@@ -335,6 +362,7 @@ impl CliqueEmbedder {
                         sy,
                         flip_x: corner & 1 == 1,
                         flip_y: corner & 2 == 2,
+                        spare,
                     };
                     let Some(chains) = self.window_chains(shape, window, bound) else {
                         continue;
@@ -364,10 +392,32 @@ impl CliqueEmbedder {
         let v = |i| &self.vertical[index(window.sx, window.flip_x, nv, i)];
         let h = |i| &self.horizontal[index(window.sy, window.flip_y, nh, i)];
         let Shape::Clique(n) = shape else {
-            let (h_first, h_last) = (h(0).position, h(nh - 1).position);
-            let (v_first, v_last) = (v(0).position, v(nv - 1).position);
-            let vertical = (0..nv).map(|i| v(i).cover(h_first, h_last));
-            let horizontal = (0..nh).map(|j| h(j).cover(v_first, v_last));
+            // The window's lines, and of them the first `nv` vertical ones that work across all
+            // of its horizontal ones and the first `nh` horizontal ones that work across all of
+            // its vertical ones (every line, without spares); each chain then spans the lines
+            // taken of the other orientation.
+            let (wv, wh) = (nv + window.spare, nh + window.spare);
+            let window_v: Vec<&Line> = (0..wv).map(|i| &self.vertical[window.sx + i]).collect();
+            let window_h: Vec<&Line> = (0..wh).map(|j| &self.horizontal[window.sy + j]).collect();
+            let (h_lo, h_hi) = (window_h[0].position, window_h[wh - 1].position);
+            let (v_lo, v_hi) = (window_v[0].position, window_v[wv - 1].position);
+            let vertical: Vec<&Line> = window_v
+                .into_iter()
+                .filter(|l| l.cover(h_lo, h_hi).is_some())
+                .take(nv)
+                .collect();
+            let horizontal: Vec<&Line> = window_h
+                .into_iter()
+                .filter(|l| l.cover(v_lo, v_hi).is_some())
+                .take(nh)
+                .collect();
+            if vertical.len() < nv || horizontal.len() < nh {
+                return None;
+            }
+            let (h_first, h_last) = (horizontal[0].position, horizontal[nh - 1].position);
+            let (v_first, v_last) = (vertical[0].position, vertical[nv - 1].position);
+            let vertical = vertical.iter().map(|l| l.cover(h_first, h_last));
+            let horizontal = horizontal.iter().map(|l| l.cover(v_first, v_last));
             return vertical
                 .chain(horizontal)
                 .map(|chain| chain.filter(|c| c.len() <= bound))
@@ -465,14 +515,17 @@ pub fn bipartition(problem: &Ising) -> Option<(Vec<usize>, Vec<usize>)> {
     Some((left, right))
 }
 
-/// Which lines a clique uses: `n` consecutive vertical lines from `sx` and horizontal ones
-/// from `sy`, each run in either direction.
+/// Which lines a shape uses: a clique's `n` consecutive vertical lines from `sx` and horizontal
+/// ones from `sy`, each run in either direction; a biclique's `a + spare` vertical lines from
+/// `sx` and `b + spare` horizontal ones from `sy`, of which it takes the first `a` and `b` that
+/// work over the whole window (never flipped: a rectangle is the same from every corner).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Window {
     sx: usize,
     sy: usize,
     flip_x: bool,
     flip_y: bool,
+    spare: usize,
 }
 
 fn complete_graph(n: usize) -> Result<Ising, EmbeddingError> {
@@ -719,6 +772,45 @@ mod tests {
         assert!(
             err.contains("each of the 4 variables once (variable 1)"),
             "{err}"
+        );
+    }
+
+    #[test]
+    fn a_biclique_skips_broken_lines_where_every_window_holds_one() {
+        // Every tenth vertical line of chimera(16, 16, 4) dead from end to end: every run of 20
+        // consecutive vertical lines holds one or two of them, so no window of exactly 20
+        // lines holds K_{20,20} either way round; 22 lines hold 20 working ones.
+        let c = Chimera::new(16, 16, 4).unwrap();
+        let full = c.graph();
+        let dead: Vec<usize> = (0..64)
+            .step_by(10)
+            .flat_map(|line: usize| {
+                (0..16).map(move |row| ChimeraCoord {
+                    row,
+                    col: line / 4,
+                    u: 0,
+                    k: line % 4,
+                })
+            })
+            .map(|q| c.linear(q).unwrap())
+            .collect();
+        let working = full.without(&dead, &[]).unwrap();
+        let embedder = CliqueEmbedder::new(&working).unwrap();
+        let problem = complete_bipartite(20, 20);
+        let (left, right) = bipartition(&problem).unwrap();
+        let embedding = embedder.embed_bipartite(&problem, &left, &right).unwrap();
+        assert!(
+            embedding
+                .chains()
+                .iter()
+                .flatten()
+                .all(|q| !dead.contains(q))
+        );
+        // The intact graph's chains are 5 cells long; 22 lines span at most 6 cells.
+        assert!(
+            longest(embedding.chains()) <= 6,
+            "{}",
+            longest(embedding.chains())
         );
     }
 
