@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use dwave_client::codec::{Answer, StructuredProblem};
 use dwave_client::embedding::{
     ChainStrength, CliqueEmbedder, CliqueUse, EmbedParameters, EmbeddedProblem, Embedding,
-    EmbeddingError, find_embedding,
+    EmbeddingError, bipartition, find_embedding,
 };
 use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
 use ising_model::{Ising, exact};
@@ -406,6 +406,40 @@ proptest! {
             .unwrap();
             let embedding = Embedding::new(chains, &complete, &working).unwrap();
             assert_minor(&embedding, &complete, &working);
+        }
+    }
+
+    /// Complete bipartite problems, the biclique path's (with spare lines where dead qubits
+    /// break every window of exact size): whatever it or the search entry returns is a valid
+    /// minor of the working graph.
+    #[test]
+    fn every_biclique_embedding_respects_the_working_graph(
+        family in 0u8..3,
+        dead_qubits in proptest::collection::vec(any::<prop::sample::Index>(), 0..20),
+        dead_couplers in proptest::collection::vec(any::<prop::sample::Index>(), 0..30),
+        a in 1usize..9,
+        b in 1usize..9,
+        seed in any::<u64>(),
+    ) {
+        let working = defective(family, &dead_qubits, &dead_couplers);
+        let problem = Ising::new(
+            vec![0.0; a + b],
+            (0..a).flat_map(|i| (a..a + b).map(move |j| (i, j, 1.0))),
+        )
+        .unwrap();
+        let (left, right) = bipartition(&problem).unwrap();
+        if let Ok(embedding) =
+            CliqueEmbedder::new(&working).unwrap().embed_bipartite(&problem, &left, &right)
+        {
+            assert_minor(&embedding, &problem, &working);
+        }
+        let params = EmbedParameters {
+            seed,
+            timeout: std::time::Duration::from_secs(20),
+            ..EmbedParameters::default()
+        };
+        if let Ok(embedding) = find_embedding(&problem, &working, &params) {
+            assert_minor(&embedding, &problem, &working);
         }
     }
 }
