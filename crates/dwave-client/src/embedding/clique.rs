@@ -394,32 +394,21 @@ impl CliqueEmbedder {
         let Shape::Clique(n) = shape else {
             // The window's lines, and of them the first `nv` vertical ones that work across all
             // of its horizontal ones and the first `nh` horizontal ones that work across all of
-            // its vertical ones (every line, without spares); each chain then spans the lines
-            // taken of the other orientation.
+            // its vertical ones (every line, without spares).
             let (wv, wh) = (nv + window.spare, nh + window.spare);
-            let window_v: Vec<&Line> = (0..wv).map(|i| &self.vertical[window.sx + i]).collect();
-            let window_h: Vec<&Line> = (0..wh).map(|j| &self.horizontal[window.sy + j]).collect();
-            let (h_lo, h_hi) = (window_h[0].position, window_h[wh - 1].position);
-            let (v_lo, v_hi) = (window_v[0].position, window_v[wv - 1].position);
-            let vertical: Vec<&Line> = window_v
-                .into_iter()
-                .filter(|l| l.cover(h_lo, h_hi).is_some())
-                .take(nv)
-                .collect();
-            let horizontal: Vec<&Line> = window_h
-                .into_iter()
-                .filter(|l| l.cover(v_lo, v_hi).is_some())
-                .take(nh)
-                .collect();
-            if vertical.len() < nv || horizontal.len() < nh {
-                return None;
-            }
-            let (h_first, h_last) = (horizontal[0].position, horizontal[nh - 1].position);
-            let (v_first, v_last) = (vertical[0].position, vertical[nv - 1].position);
-            let vertical = vertical.iter().map(|l| l.cover(h_first, h_last));
-            let horizontal = horizontal.iter().map(|l| l.cover(v_first, v_last));
-            return vertical
-                .chain(horizontal)
+            let window_v = &self.vertical[window.sx..window.sx + wv];
+            let window_h = &self.horizontal[window.sy..window.sy + wh];
+            let (across_v, across_h) = (ends(window_v), ends(window_h));
+            let vertical = working_lines(window_v, across_h, nv)?;
+            let horizontal = working_lines(window_h, across_v, nh)?;
+            // Each chain then spans only the lines taken of the other orientation; where those
+            // are the window's own (always without spares) the chains found are the answer.
+            let taken = |lines: &[(&Line, Vec<usize>)]| {
+                (lines[0].0.position, lines[lines.len() - 1].0.position)
+            };
+            let (span_v, span_h) = (taken(&vertical), taken(&horizontal));
+            return spanning(vertical, across_h, span_h)
+                .chain(spanning(horizontal, across_v, span_v))
                 .map(|chain| chain.filter(|c| c.len() <= bound))
                 .collect();
         };
@@ -440,6 +429,42 @@ impl CliqueEmbedder {
             })
             .collect()
     }
+}
+
+/// The positions of the first and the last of `lines`.
+fn ends(lines: &[Line]) -> (usize, usize) {
+    (lines[0].position, lines[lines.len() - 1].position)
+}
+
+/// The first `take` of `lines` whose working qubits cover positions `lo..=hi`, each with its
+/// chain there; `None` when fewer do.
+fn working_lines(
+    lines: &[Line],
+    (lo, hi): (usize, usize),
+    take: usize,
+) -> Option<Vec<(&Line, Vec<usize>)>> {
+    let found: Vec<_> = lines
+        .iter()
+        .filter_map(|line| Some((line, line.cover(lo, hi)?)))
+        .take(take)
+        .collect();
+    (found.len() == take).then_some(found)
+}
+
+/// The chains of `lines`, found across `across`, cut to span `span` only (the same chains
+/// where the two agree).
+fn spanning<'a>(
+    lines: Vec<(&'a Line, Vec<usize>)>,
+    across: (usize, usize),
+    span: (usize, usize),
+) -> impl Iterator<Item = Option<Vec<usize>>> + 'a {
+    lines.into_iter().map(move |(line, chain)| {
+        if span == across {
+            Some(chain)
+        } else {
+            line.cover(span.0, span.1)
+        }
+    })
 }
 
 /// What a window's chains form: `K_n` (a triangle of `n` lines each way) or `K_{a,b}` (a
