@@ -2,10 +2,11 @@
 //!
 //! The command line only: the studies' commands (`experiment`, `experiments`, `merge`, `tune`,
 //! `slurm`, `critic-terms`) parse their arguments here ([`cli`]) and run in the `studies`
-//! library, a study run watched by [`progress`]'s bar; the bench drivers are one module each: [`bench_peers`] (the annealer against the
-//! samplers people use today), [`bench_agents`] (the agents' own workloads end to end),
-//! [`bench_embedding`] (the minor embedder against minorminer), [`bench_python`] (the Python
-//! package's samplers against their Python peers); [`sapi_serve`] serves the local SAPI server.
+//! library, a study run watched by [`progress`]'s bar; the bench drivers are one module each:
+//! [`bench_peers`] (the annealer against the samplers people use today), [`bench_agents`] (the
+//! agents' own workloads end to end), [`bench_embedding`] (the minor embedder against
+//! minorminer), [`bench_python`] (the Python package's samplers against their Python peers);
+//! [`sapi_serve`] serves the local SAPI server.
 
 mod bench_agents;
 mod bench_embedding;
