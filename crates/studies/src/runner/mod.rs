@@ -671,6 +671,42 @@ mod tests {
     }
 
     #[test]
+    fn a_resume_into_runs_of_another_stream_contract_is_refused_and_keeps_them() {
+        let out =
+            std::env::temp_dir().join(format!("xtask-runner-contract-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let study = Squares {
+            n: 2,
+            fail_at: None,
+        };
+        run(&study, &out).unwrap();
+        let file = out.join(contract::CONTRACT_FILE);
+        assert_eq!(
+            std::fs::read_to_string(&file).unwrap(),
+            format!("{}\n", sqa::STREAM_CONTRACT)
+        );
+        let runs = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+        // Runs of another contract, and runs from before contracts were recorded (contract 1).
+        for stored in [Some("1\n"), None] {
+            match stored {
+                Some(text) => std::fs::write(&file, text).unwrap(),
+                None => std::fs::remove_file(&file).unwrap(),
+            }
+            let err = format!("{:#}", run(&study, &out).unwrap_err());
+            assert!(err.contains("stream contract 1"), "{err}");
+            assert_eq!(
+                std::fs::read_to_string(out.join("runs.jsonl")).unwrap(),
+                runs
+            );
+        }
+        // Marked as this build's contract by hand (where the change touched nothing it uses),
+        // it resumes.
+        std::fs::write(&file, format!("{}\n", sqa::STREAM_CONTRACT)).unwrap();
+        assert_eq!(run(&study, &out).unwrap().len(), 2);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
     fn a_record_torn_by_a_kill_is_cut_and_its_job_runs_again() {
         let out = std::env::temp_dir().join(format!("xtask-runner-torn-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
