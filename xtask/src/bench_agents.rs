@@ -224,7 +224,7 @@ fn hybrid_training(
     let annealer = Annealer::new(config.annealer.clone())?;
     let interactions = 50;
     let (seconds, (log, updates)) = time_training(repeats, || {
-        let mut rng = agent_rng(config.seed, 0);
+        let mut rng = agent_rng(config.settings.seed, 0);
         let mut env = Awake::new(config.awake.clone())?;
         let (dim_s, dim_a) = (
             env.observation_space().dimension(),

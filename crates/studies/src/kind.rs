@@ -3,8 +3,9 @@
 //! `experiment`, `merge`, `--estimate`, the search objective and the table of studies are each
 //! written once, generic over it.
 //!
-//! A new study is a module with its config, an [`crate::runner::Study`] and an
-//! `impl StudyKind`, and one line in [`crate::experiment`]'s table.
+//! A new study is a module with its config (the shared [`StudySettings`] flattened in beside
+//! its own fields), an [`crate::runner::Study`] and an `impl StudyKind`, and one line in
+//! [`crate::experiment`]'s table.
 
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
@@ -14,6 +15,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::runner::{ForeignFiles, Launch, Study, load_toml};
+use crate::settings::StudySettings;
 use crate::tune::settings::TuneConfig;
 pub use crate::usage::Usage;
 
@@ -61,17 +63,16 @@ pub trait StudyKind: Send + Sync + 'static {
     fn build(config: &Self::Config) -> anyhow::Result<Self::Study<'_>>;
     /// Checks the config without starting anything (merging shards, reporting).
     fn unstarted(config: &Self::Config) -> anyhow::Result<Self::Study<'_>>;
-    /// Runs per setting.
-    fn runs(config: &Self::Config) -> usize;
+    /// The settings every study shares (seed, runs per setting, threads, sampler).
+    fn settings(config: &Self::Config) -> &StudySettings;
+    /// The same, to change (`--estimate`, a search trial, a validation).
+    fn settings_mut(config: &mut Self::Config) -> &mut StudySettings;
     /// A job's run index.
     fn run_of(key: &Self::Key) -> usize;
     /// A job's algorithm, by the name the config uses.
     fn algorithm(key: &Self::Key) -> String;
     /// What a finished job used.
     fn usage(outcome: &Self::Outcome) -> Usage;
-    /// The config on the QPU code path (the local SAPI server and its timing model) with no
-    /// QPU budget, for `--estimate`.
-    fn on_local_sapi(config: &Self::Config) -> Self::Config;
 
     /// Checks the study's own settings of `[tune]`, naming the key.
     fn check_tune(tune: &TuneConfig) -> anyhow::Result<()>;
@@ -108,7 +109,8 @@ pub fn merge<K: StudyKind>(
 /// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI server
 /// with its timing model), in memory, and the QPU time the whole study would use.
 pub fn estimate<K: StudyKind>(config: &K::Config) -> anyhow::Result<String> {
-    let config = K::on_local_sapi(config);
+    let mut config = config.clone();
+    *K::settings_mut(&mut config) = K::settings(&config).on_local_sapi();
     let study = K::build(&config)?;
     let keys: Vec<K::Key> = study
         .jobs()
@@ -119,7 +121,10 @@ pub fn estimate<K: StudyKind>(config: &K::Config) -> anyhow::Result<String> {
     let rows = outcomes
         .iter()
         .map(|o| (K::algorithm(&key_of(&study, o)), K::usage(o)));
-    Ok(crate::usage::estimate_table(K::runs(&config), rows))
+    Ok(crate::usage::estimate_table(
+        K::settings(&config).runs,
+        rows,
+    ))
 }
 
 /// The config file at `path` as kind `K`'s config (unknown keys refused), naming the file.
@@ -248,13 +253,13 @@ mod tests {
             std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-b.toml");
         let base: toml::Table = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
         let config = trial_config::<crate::study_b::Kind>(&base, &plan("ddpg"), 7).unwrap();
-        assert_eq!(config.runs, 7);
+        assert_eq!(config.settings.runs, 7);
         assert_eq!(config.interactions, [10, 20]);
-        assert_eq!(config.threads, 1);
+        assert_eq!(config.settings.threads, 1);
         assert!(config.real.is_empty());
         let shipped: crate::study_b::StudyConfig = toml::Value::Table(base).try_into().unwrap();
         assert_eq!(config.evaluation_episodes, shipped.evaluation_episodes);
-        assert_eq!(config.seed, shipped.seed);
+        assert_eq!(config.settings.seed, shipped.settings.seed);
         let err = trial_config::<crate::study_b::Kind>(&toml::Table::new(), &plan("ddpg"), 1)
             .unwrap_err();
         assert!(

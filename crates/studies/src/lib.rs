@@ -7,6 +7,7 @@
 //!   seeds, the QPU budget and the progress bar;
 //! - [`tune`]: the hyperparameter search (TPE, its journal, validation on held-out seeds);
 //! - [`slurm`]: a study's shards or a search's workers as a Slurm job array;
+//! - [`settings`]: what every study's config shares (seed, runs, threads, sampler);
 //! - [`source`]: the sampler a study's config names (the built-in annealer, the local SAPI
 //!   server, a D-Wave QPU);
 //! - [`study_a`] (FERL against DQN on TT24-T4) and [`study_b`] (the hybrid actor-critic against
@@ -29,6 +30,7 @@ pub mod experiment;
 pub mod kind;
 pub mod plot;
 pub mod runner;
+pub mod settings;
 pub mod slurm;
 pub mod source;
 pub mod stats;

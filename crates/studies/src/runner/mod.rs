@@ -86,7 +86,35 @@ pub trait RunObserver<O>: Send {
 pub fn load_toml<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("{}", path.display()))
+    toml::from_str(&text)
+        .map_err(|e| crate::settings::located(&text, e))
+        .with_context(|| format!("{}", path.display()))
+}
+
+/// A config's resolved text, its fingerprint's input: its TOML with every table's keys sorted,
+/// so that the text follows the config's values only, not how its Rust type orders or nests
+/// its fields.
+pub fn resolved_text<T: Serialize>(config: &T) -> anyhow::Result<String> {
+    Ok(toml::to_string(&toml::Table::try_from(config)?)?)
+}
+
+/// `text` in [`resolved_text`]'s form, its comment lines (a study's stamps) after it, in order;
+/// `None` if it is no TOML. Two folders' configs are the same config when these agree, however
+/// the version that wrote each laid its text out.
+fn canonical(text: &str) -> Option<String> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let mut canonical = toml::to_string(&table).ok()?;
+    for comment in text.lines().filter(|l| l.trim_start().starts_with('#')) {
+        canonical.push_str(comment);
+        canonical.push('\n');
+    }
+    Some(canonical)
+}
+
+/// Whether the stored config text `stored` is the resolved config `resolved`, as
+/// [`canonical`] compares them.
+pub(crate) fn same_config(stored: &str, resolved: &str) -> bool {
+    stored == resolved || canonical(stored).is_some_and(|s| Some(s) == canonical(resolved))
 }
 
 /// The default output folder of a study (or search) run from `config`: `results/` and the config file's
@@ -458,10 +486,14 @@ pub fn claim_ignoring(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let stored_path = out.join("config.toml");
     match std::fs::read_to_string(&stored_path) {
-        Ok(stored) if stored != resolved => {
-            let differs = stored
+        Ok(stored) if !same_config(&stored, resolved) => {
+            let (stored_lines, resolved_lines) = (
+                canonical(&stored).unwrap_or_else(|| stored.clone()),
+                canonical(resolved).unwrap_or_else(|| resolved.to_owned()),
+            );
+            let differs = stored_lines
                 .lines()
-                .zip(resolved.lines())
+                .zip(resolved_lines.lines())
                 .find(|(a, b)| a != b)
                 .map_or_else(
                     || "one is longer".to_owned(),
@@ -703,6 +735,48 @@ mod tests {
         // it resumes.
         std::fs::write(&file, format!("{}\n", sqa::STREAM_CONTRACT)).unwrap();
         assert_eq!(run(&study, &out).unwrap().len(), 2);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn a_folder_of_the_same_values_in_another_layout_resumes_and_any_other_is_refused() {
+        let out = std::env::temp_dir().join(format!("xtask-runner-layout-{}", std::process::id()));
+        let resolved = "a = 1\nb = [2]\n\n[t]\nx = 0.5\n# line stamp 7\n";
+        let claim_over = |stored: &str| {
+            let _ = std::fs::remove_dir_all(&out);
+            std::fs::create_dir_all(&out).unwrap();
+            std::fs::write(out.join("config.toml"), stored).unwrap();
+            std::fs::write(
+                out.join(contract::CONTRACT_FILE),
+                format!("{}\n", sqa::STREAM_CONTRACT),
+            )
+            .unwrap();
+            claim(&out, resolved, ForeignFiles::Refuse).map_err(|e| format!("{e:#}"))
+        };
+        // Written by a version that ordered (or nested and flattened) its fields otherwise:
+        // the same config, taken over in this version's text and fingerprint.
+        claim_over("b = [2]\na = 1\n[t]\nx = 0.5\n# line stamp 7\n").unwrap();
+        assert_eq!(
+            std::fs::read_to_string(out.join("config.toml")).unwrap(),
+            resolved
+        );
+        assert_eq!(
+            std::fs::read_to_string(out.join("config.hash")).unwrap(),
+            fingerprint(resolved) + "\n"
+        );
+        // Another value, another table, another stamp: refused, the difference named.
+        let err = claim_over("b = [2]\na = 2\n[t]\nx = 0.5\n# line stamp 7\n").unwrap_err();
+        assert!(
+            err.contains("first difference: `a = 2` there, `a = 1` here"),
+            "{err}"
+        );
+        let err = claim_over("a = 1\nb = [2]\n[u]\nx = 0.5\n# line stamp 7\n").unwrap_err();
+        assert!(err.contains("holds the runs of another config"), "{err}");
+        let err = claim_over("a = 1\nb = [2]\n[t]\nx = 0.5\n# line stamp 8\n").unwrap_err();
+        assert!(
+            err.contains("`# line stamp 8` there, `# line stamp 7` here"),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&out);
     }
 

@@ -231,7 +231,7 @@ fn shard_folders(
         let config_path = dir.join("config.toml");
         let config = std::fs::read_to_string(&config_path)
             .with_context(|| format!("reading {}", config_path.display()))?;
-        if config != resolved {
+        if !super::same_config(&config, resolved) {
             bail!(
                 "{} holds the shard of another config (hash {}, the first shard's {})",
                 dir.display(),

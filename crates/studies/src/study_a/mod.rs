@@ -18,6 +18,7 @@ mod algorithm;
 mod summary;
 mod variants;
 use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
+pub use crate::settings::StudySettings;
 pub use crate::source::{LocalSolver, SampleSource, SamplerChoice};
 use crate::tune::settings::TuneConfig;
 pub use algorithm::{Algorithm, Observation};
@@ -29,18 +30,14 @@ pub use variants::{FerlSetup, Variant, ferl_setup};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
-    /// Study seed.
-    pub seed: u64,
-    /// Agents per algorithm, setting and training length.
-    pub runs: usize,
+    /// The seed, runs (agents per algorithm, setting and training length), threads and
+    /// sampler, at the file's top level.
+    #[serde(flatten, deserialize_with = "crate::settings::named")]
+    pub settings: StudySettings,
     /// Training lengths (environment steps).
     pub training_steps: Vec<usize>,
     /// States of the optimality grid.
     pub optimality_states: usize,
-    /// Worker threads (0: all cores). Not part of the resolved config: the numbers do not
-    /// depend on it, so a run may resume with another thread count.
-    #[serde(default, skip_serializing)]
-    pub threads: usize,
     /// Algorithms: `ferl`, `dqn`, `ferl-NAME` for each FERL variant of `[variants]`, and
     /// `dqn-LxW` for a DQN of L hidden layers of W units.
     pub algorithms: Vec<Algorithm>,
@@ -65,23 +62,6 @@ pub struct StudyConfig {
     pub tt24: Tt24Config,
     /// The annealer of the FERL agents.
     pub annealer: AnnealParameters,
-    /// Where the FERL agents' samples come from: `sqa` (default: `[annealer]` directly),
-    /// `local-sapi` (`[annealer]` behind a local SAPI server) or `dwave` (a QPU).
-    #[serde(default)]
-    pub sampler: SamplerChoice,
-    /// The QPU time the study may spend, s: once its finished runs (earlier runs' included)
-    /// have spent it, no run is started; a later run with a larger budget (or none) goes on,
-    /// nothing lost or repeated. Not part of the resolved config, so that it can change.
-    #[serde(default, skip_serializing)]
-    pub qpu_time_budget_s: Option<f64>,
-    /// `DWaveSampler` settings for `local-sapi` and `dwave` (default: `[annealer]`'s reads and
-    /// replicas, raw answers).
-    #[serde(default)]
-    pub dwave: Option<dwave_client::DWaveSamplerConfig>,
-    /// The local SAPI server's graph for `local-sapi`: `"chimera-16"` (default), `"pegasus-16"`
-    /// (Advantage, through the native Chimera-in-Pegasus placement), `"zephyr-12"`, ...
-    #[serde(default, skip_serializing_if = "LocalSolver::is_default")]
-    pub local_solver: LocalSolver,
     /// FERL settings (`replay` is overridden by the study's `replay` list).
     pub ferl: FerlConfig,
     /// DQN settings (without replay: a buffer and batch of 1).
@@ -203,7 +183,7 @@ pub fn validate(config: &StudyConfig) -> anyhow::Result<()> {
 /// Checks every algorithm name and resolves every FERL setup, before anything is written; returns
 /// the FERL setups by algorithm name.
 fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> {
-    if let Some(b) = config.qpu_time_budget_s
+    if let Some(b) = config.settings.qpu_time_budget_s
         && !(b.is_finite() && b > 0.0)
     {
         bail!("qpu_time_budget_s = {b}: must be a positive number of seconds");
@@ -218,7 +198,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> 
         }
     }
     for (field, value) in [
-        ("runs", config.runs),
+        ("runs", config.settings.runs),
         ("optimality_states", config.optimality_states),
         ("dqn_max_steps", config.dqn_max_steps),
     ] {
@@ -280,11 +260,11 @@ fn check(config: &StudyConfig) -> anyhow::Result<HashMap<Algorithm, FerlSetup>> 
             .with_context(|| format!("the settings of {a}"))?;
         // The free energy's point against what the sampler will report (hardware: nothing).
         let (beta, gamma) = annealer.final_point();
-        let reported = (config.sampler == SamplerChoice::Sqa)
+        let reported = (config.settings.sampler == SamplerChoice::Sqa)
             .then_some(ising_model::FinalPoint { beta, gamma });
         agent
             .free_energy_point()
-            .resolve(&format!("{:?}", config.sampler), reported)
+            .resolve(&format!("{:?}", config.settings.sampler), reported)
             .with_context(|| format!("the [ferl] settings of {a}"))?;
         setups.insert(a.clone(), setup);
     }
@@ -306,10 +286,10 @@ fn start_ferl(
         .into_iter()
         .map(|(name, setup)| {
             let source = SampleSource::start(
-                config.sampler,
+                config.settings.sampler,
                 &setup.annealer,
-                config.dwave.as_ref(),
-                config.local_solver,
+                config.settings.dwave.as_ref(),
+                config.settings.local_solver,
                 [setup.ferl.cell_rows, setup.ferl.cell_cols, 4],
             )
             .with_context(|| format!("starting the sampler of {name}"))?;
@@ -521,15 +501,15 @@ impl crate::runner::Study for StudyA<'_> {
     }
 
     fn seed(&self) -> u64 {
-        self.config.seed
+        self.config.settings.seed
     }
 
     fn threads(&self) -> usize {
-        self.config.threads
+        self.config.settings.threads
     }
 
     fn resolved_config(&self) -> anyhow::Result<String> {
-        Ok(toml::to_string(self.config)?)
+        crate::runner::resolved_text(self.config)
     }
 
     fn wall_clock_fields() -> &'static [&'static str] {
@@ -541,7 +521,7 @@ impl crate::runner::Study for StudyA<'_> {
     }
 
     fn qpu_budget(&self) -> Option<f64> {
-        self.config.qpu_time_budget_s
+        self.config.settings.qpu_time_budget_s
     }
 
     fn jobs(&self) -> Vec<RunKey> {
@@ -549,7 +529,7 @@ impl crate::runner::Study for StudyA<'_> {
         for plan in algorithms(self.config) {
             for &replay in &plan.replay {
                 for &steps in plan.steps(replay) {
-                    for run in 0..self.config.runs {
+                    for run in 0..self.config.settings.runs {
                         jobs.push(RunKey {
                             algorithm: plan.name.clone(),
                             replay,
@@ -667,8 +647,12 @@ impl StudyKind for Kind {
         StudyA::unstarted(config)
     }
 
-    fn runs(config: &StudyConfig) -> usize {
-        config.runs
+    fn settings(config: &StudyConfig) -> &StudySettings {
+        &config.settings
+    }
+
+    fn settings_mut(config: &mut StudyConfig) -> &mut StudySettings {
+        &mut config.settings
     }
 
     fn run_of(key: &RunKey) -> usize {
@@ -684,14 +668,6 @@ impl StudyKind for Kind {
             sampler_calls: o.anneals,
             qpu_training_seconds: o.qpu_training_seconds,
             qpu_evaluation_seconds: o.qpu_evaluation_seconds,
-        }
-    }
-
-    fn on_local_sapi(config: &StudyConfig) -> StudyConfig {
-        StudyConfig {
-            sampler: SamplerChoice::LocalSapi,
-            qpu_time_budget_s: None,
-            ..config.clone()
         }
     }
 
@@ -738,9 +714,9 @@ impl StudyKind for Kind {
         config.replay = trial.replay;
         config.plans.clear();
         config.capacity = None;
-        config.runs = trial.runs;
+        config.settings.runs = trial.runs;
         if let Some(t) = trial.threads {
-            config.threads = t;
+            config.settings.threads = t;
         }
         validate(config)
     }

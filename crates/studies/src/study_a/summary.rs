@@ -290,7 +290,7 @@ impl Summary {
     pub fn markdown(&self, config: &StudyConfig) -> String {
         let mut text = format!(
             "# Study A: FERL vs DQN on TT24-T4 ({} variant)\n\n{} runs per point, optimality over {} states; seed {}. Ours: mean +- standard error over the runs.\n\n",
-            config.variant, config.runs, config.optimality_states, config.seed
+            config.variant, config.settings.runs, config.optimality_states, config.settings.seed
         );
         text.push_str("## Optimality: the share of states where the agent takes the fewest steps to the objective (the paper's metric)\n\n");
         text.push_str(&self.metric_table(config, Metric::Paper));

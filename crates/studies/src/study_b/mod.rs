@@ -22,7 +22,8 @@ use serde::{Deserialize, Serialize};
 use sqa::AnnealParameters;
 
 use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
-use crate::source::{LocalSolver, SampleSource, SamplerChoice};
+use crate::settings::StudySettings;
+use crate::source::{SampleSource, SamplerChoice};
 use crate::tune::settings::TuneConfig;
 
 pub mod critic_terms;
@@ -53,41 +54,22 @@ impl std::fmt::Display for Algorithm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
-    /// Study seed.
-    pub seed: u64,
-    /// Instances per algorithm and budget (the paper: 15).
-    pub runs: usize,
+    /// The seed, runs (instances per algorithm and budget; the paper: 15), threads and
+    /// sampler, at the file's top level.
+    #[serde(flatten, deserialize_with = "crate::settings::named")]
+    pub settings: StudySettings,
     /// Interaction budgets (agent-environment steps, random exploration included).
     pub interactions: Vec<usize>,
     /// The share of each budget taken by uniformly random actions first (rounded up).
     pub random_fraction: f64,
     /// Evaluation episodes per instance (the paper: 500), the same initial states for all.
     pub evaluation_episodes: usize,
-    /// Worker threads (0: all cores). Not part of the resolved config: the numbers do not
-    /// depend on it, so a run may resume with another thread count.
-    #[serde(default, skip_serializing)]
-    pub threads: usize,
     /// Algorithms: `hybrid`, `ddpg`.
     pub algorithms: Vec<Algorithm>,
     /// The environment (training and evaluation).
     pub awake: AwakeConfig,
     /// The annealer of the hybrid agent's critic.
     pub annealer: AnnealParameters,
-    /// Where the critic's samples come from: `sqa`, `local-sapi` or `dwave`.
-    #[serde(default)]
-    pub sampler: SamplerChoice,
-    /// The QPU time the study may spend, s: once its finished runs (earlier runs' included)
-    /// have spent it, no run is started; a later run with a larger budget (or none) goes on,
-    /// nothing lost or repeated. Not part of the resolved config, so that it can change.
-    #[serde(default, skip_serializing)]
-    pub qpu_time_budget_s: Option<f64>,
-    /// `DWaveSampler` settings for `local-sapi` and `dwave`.
-    #[serde(default)]
-    pub dwave: Option<dwave_client::DWaveSamplerConfig>,
-    /// The local SAPI server's graph for `local-sapi`: `"chimera-16"` (default), `"pegasus-16"`
-    /// (Advantage, through the native Chimera-in-Pegasus placement), `"zephyr-12"`, ...
-    #[serde(default, skip_serializing_if = "LocalSolver::is_default")]
-    pub local_solver: LocalSolver,
     /// The hybrid actor-critic.
     pub hybrid: HybridConfig,
     /// DDPG.
@@ -256,7 +238,7 @@ fn load_line(awake: &AwakeConfig) -> anyhow::Result<Line> {
 
 /// Checks the whole config before anything is written; the `[awake]` line it read.
 fn check(config: &StudyConfig) -> anyhow::Result<Line> {
-    if let Some(b) = config.qpu_time_budget_s
+    if let Some(b) = config.settings.qpu_time_budget_s
         && !(b.is_finite() && b > 0.0)
     {
         bail!("qpu_time_budget_s = {b}: must be a positive number of seconds");
@@ -270,7 +252,7 @@ fn check(config: &StudyConfig) -> anyhow::Result<Line> {
         }
     }
     for (field, value) in [
-        ("runs", config.runs),
+        ("runs", config.settings.runs),
         ("evaluation_episodes", config.evaluation_episodes),
     ] {
         if value == 0 {
@@ -309,12 +291,12 @@ fn check(config: &StudyConfig) -> anyhow::Result<Line> {
         let agent = HybridActorCritic::hybrid(config.hybrid.clone(), dim_s, dim_a, &mut rng)
             .context("the [hybrid] settings")?;
         let (beta, gamma) = annealer.final_point();
-        let reported = (config.sampler == SamplerChoice::Sqa)
+        let reported = (config.settings.sampler == SamplerChoice::Sqa)
             .then_some(ising_model::FinalPoint { beta, gamma });
         agent
             .critic()
             .free_energy_point()
-            .resolve(&format!("{:?}", config.sampler), reported)
+            .resolve(&format!("{:?}", config.settings.sampler), reported)
             .context("the [hybrid.critic] settings")?;
     }
     Ok(line)
@@ -345,10 +327,10 @@ impl<'c> StudyB<'c> {
         if config.algorithms.contains(&Algorithm::Hybrid) {
             study.source = Some(
                 SampleSource::start(
-                    config.sampler,
+                    config.settings.sampler,
                     &config.annealer,
-                    config.dwave.as_ref(),
-                    config.local_solver,
+                    config.settings.dwave.as_ref(),
+                    config.settings.local_solver,
                     [
                         config.hybrid.critic.cell_rows,
                         config.hybrid.critic.cell_cols,
@@ -367,7 +349,7 @@ impl<'c> StudyB<'c> {
         let line = check(config)?;
         // One seed per evaluation episode, from the study seed alone.
         let starts = (0..config.evaluation_episodes)
-            .map(|i| crate::runner::job_seed(config.seed, &format!("evaluation|{i}")))
+            .map(|i| crate::runner::job_seed(config.settings.seed, &format!("evaluation|{i}")))
             .collect();
         Ok(StudyB {
             config,
@@ -548,17 +530,17 @@ impl crate::runner::Study for StudyB<'_> {
     }
 
     fn seed(&self) -> u64 {
-        self.config.seed
+        self.config.settings.seed
     }
 
     fn threads(&self) -> usize {
-        self.config.threads
+        self.config.settings.threads
     }
 
     /// The config as TOML; with an `optics` file, a last comment line with the file's size
     /// and FNV-1a (a comment, so that `config.toml` still loads as a config).
     fn resolved_config(&self) -> anyhow::Result<String> {
-        let mut text = toml::to_string(self.config)?;
+        let mut text = crate::runner::resolved_text(self.config)?;
         if let Some(stamp) = &self.line.stamp {
             if !text.ends_with('\n') {
                 text.push('\n');
@@ -577,14 +559,14 @@ impl crate::runner::Study for StudyB<'_> {
     }
 
     fn qpu_budget(&self) -> Option<f64> {
-        self.config.qpu_time_budget_s
+        self.config.settings.qpu_time_budget_s
     }
 
     fn jobs(&self) -> Vec<RunKey> {
         let mut jobs = Vec::new();
         for &algorithm in &self.config.algorithms {
             for &interactions in &self.config.interactions {
-                for run in 0..self.config.runs {
+                for run in 0..self.config.settings.runs {
                     jobs.push(RunKey {
                         algorithm,
                         interactions,
@@ -701,8 +683,12 @@ impl StudyKind for Kind {
         StudyB::unstarted(config)
     }
 
-    fn runs(config: &StudyConfig) -> usize {
-        config.runs
+    fn settings(config: &StudyConfig) -> &StudySettings {
+        &config.settings
+    }
+
+    fn settings_mut(config: &mut StudyConfig) -> &mut StudySettings {
+        &mut config.settings
     }
 
     fn run_of(key: &RunKey) -> usize {
@@ -719,14 +705,6 @@ impl StudyKind for Kind {
             sampler_calls: o.sampler_calls,
             qpu_training_seconds: o.qpu_access_seconds,
             qpu_evaluation_seconds: 0.0,
-        }
-    }
-
-    fn on_local_sapi(config: &StudyConfig) -> StudyConfig {
-        StudyConfig {
-            sampler: SamplerChoice::LocalSapi,
-            qpu_time_budget_s: None,
-            ..config.clone()
         }
     }
 
@@ -773,12 +751,12 @@ impl StudyKind for Kind {
             .collect::<anyhow::Result<_>>()?;
         config.interactions = trial.interactions;
         config.real.clear();
-        config.runs = trial.runs;
+        config.settings.runs = trial.runs;
         if let Some(episodes) = trial.evaluation_episodes {
             config.evaluation_episodes = episodes;
         }
         if let Some(t) = trial.threads {
-            config.threads = t;
+            config.settings.threads = t;
         }
         validate(config)
     }
@@ -863,7 +841,7 @@ mod tests {
         let shipped = load(&config_path("study-b")).unwrap();
         let plain =
             crate::runner::Study::resolved_config(&StudyB::unstarted(&shipped).unwrap()).unwrap();
-        assert_eq!(plain, toml::to_string(&shipped).unwrap());
+        assert_eq!(plain, crate::runner::resolved_text(&shipped).unwrap());
         assert!(!plain.contains("optics") && !plain.contains("bpms"));
         // A missing file, a file without BPMs, an unknown selection: refused by name.
         let missing = with("optics = \"no/such/line.tfs\"").unwrap();

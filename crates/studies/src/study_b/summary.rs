@@ -139,8 +139,12 @@ pub(super) fn summarise(
     }
     let real_svd = svd.split_off(1);
     let svd = svd.remove(0);
-    let near_perfect =
-        super::near_perfect::near_perfect(&config.algorithms, results, svd.mean_steps, config.seed);
+    let near_perfect = super::near_perfect::near_perfect(
+        &config.algorithms,
+        results,
+        svd.mean_steps,
+        config.settings.seed,
+    );
     Summary {
         rows,
         svd,
@@ -192,12 +196,12 @@ impl Summary {
         let a = &config.awake;
         let mut text = format!(
             "# Study B: hybrid actor-critic vs DDPG on the AWAKE electron line\n\n{} instances per point, each evaluated noise-free on the same {} initial states (rms above the {} mm objective, at most {} steps; a failure counts {} steps); seed {}. Columns: agent-environment interactions of training, random exploration ({} %) included.\n\n",
-            config.runs,
+            config.settings.runs,
             config.evaluation_episodes,
             a.objective_mm,
             a.max_steps,
             a.max_steps,
-            config.seed,
+            config.settings.seed,
             // To a tenth of a percent: 30 % stays "30", a searched 0.2156 is "21.6".
             (1000.0 * config.random_fraction).round() / 10.0
         );

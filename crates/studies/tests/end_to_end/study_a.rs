@@ -22,10 +22,10 @@ fn tiny() -> StudyConfig {
     let mut config =
         load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a.toml"))
             .unwrap();
-    config.runs = 2;
+    config.settings.runs = 2;
     config.training_steps = vec![3, 6];
     config.optimality_states = 20;
-    config.threads = 2;
+    config.settings.threads = 2;
     config.ferl.batch_size = 4;
     config.annealer.steps = 30;
     // ferl and dqn as the study's lists say; each variant with replay at 3 steps.
@@ -117,7 +117,7 @@ fn three_shards_merged_are_the_whole_study_number_for_number() {
 fn a_study_built_for_its_report_starts_no_sampler_and_runs_no_ferl_job() {
     // A QPU config is merged without a token: nothing connects.
     let mut config = tiny();
-    config.sampler = SamplerChoice::Dwave;
+    config.settings.sampler = SamplerChoice::Dwave;
     let study = StudyA::unstarted(&config).unwrap();
     let ferl = studies::runner::Study::jobs(&study)
         .into_iter()
@@ -139,8 +139,8 @@ fn a_qpu_time_budget_stops_the_study_and_a_resume_completes_it_as_an_unbudgeted_
     config.plans.clear();
     config.replay = vec![true];
     config.training_steps = vec![2, 4];
-    config.runs = 2;
-    config.sampler = SamplerChoice::LocalSapi;
+    config.settings.runs = 2;
+    config.settings.sampler = SamplerChoice::LocalSapi;
     let whole = run(&config, &dir.join("whole")).unwrap();
     assert_eq!(whole.len(), 4);
     let cheapest = whole
@@ -156,9 +156,10 @@ fn a_qpu_time_budget_stops_the_study_and_a_resume_completes_it_as_an_unbudgeted_
         .map(|r| r.qpu_training_seconds + r.qpu_evaluation_seconds)
         .sum();
     let anneals: usize = run0.iter().map(|r| r.anneals).sum();
-    let on_sqa = StudyConfig {
-        sampler: SamplerChoice::Sqa,
-        ..config.clone()
+    let on_sqa = {
+        let mut c = config.clone();
+        c.settings.sampler = SamplerChoice::Sqa;
+        c
     };
     let text = kind::estimate::<Kind>(&on_sqa).unwrap();
     let row = format!(
@@ -168,14 +169,15 @@ fn a_qpu_time_budget_stops_the_study_and_a_resume_completes_it_as_an_unbudgeted_
     assert!(text.contains(&row), "{row}\n{text}");
     // A budget below one run's cost: the runs started before it is spent (at most one per
     // thread) finish, no other starts, and no report is written.
-    let budgeted = StudyConfig {
-        qpu_time_budget_s: Some(cheapest / 2.0),
-        ..config.clone()
+    let budgeted = {
+        let mut c = config.clone();
+        c.settings.qpu_time_budget_s = Some(cheapest / 2.0);
+        c
     };
     let out = dir.join("budgeted");
     let first = run(&budgeted, &out).unwrap();
     assert!(
-        (1..=config.threads).contains(&first.len()),
+        (1..=config.settings.threads).contains(&first.len()),
         "{}",
         first.len()
     );
@@ -202,9 +204,10 @@ fn a_qpu_time_budget_stops_the_study_and_a_resume_completes_it_as_an_unbudgeted_
     assert!(out.join("summary.md").exists());
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## QPU access time"), "{summary}");
-    let bad = StudyConfig {
-        qpu_time_budget_s: Some(-1.0),
-        ..config.clone()
+    let bad = {
+        let mut c = config.clone();
+        c.settings.qpu_time_budget_s = Some(-1.0);
+        c
     };
     let err = format!("{:#}", run(&bad, &dir.join("bad")).unwrap_err());
     assert!(err.contains("qpu_time_budget_s = -1"), "{err}");
@@ -258,13 +261,11 @@ fn a_tiny_study_writes_its_files_and_resumes() {
     let resolved: StudyConfig =
         toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
     // Everything but the thread count, which the numbers do not depend on.
-    assert_eq!(
-        resolved,
-        StudyConfig {
-            threads: 0,
-            ..config.clone()
-        }
-    );
+    assert_eq!(resolved, {
+        let mut c = config.clone();
+        c.settings.threads = 0;
+        c
+    });
     assert!(
         std::fs::read_to_string(out.join("summary.md"))
             .unwrap()
@@ -295,9 +296,10 @@ fn a_tiny_study_writes_its_files_and_resumes() {
     // One thread gives the same numbers.
     let out1 = out.join("one-thread");
     let single = run(
-        &StudyConfig {
-            threads: 1,
-            ..config
+        &{
+            let mut c = config;
+            c.settings.threads = 1;
+            c
         },
         &out1,
     )
@@ -317,12 +319,13 @@ fn a_resume_with_another_config_is_refused_and_write_errors_fail_the_run() {
     config.plans.clear();
     config.replay = vec![true];
     config.training_steps = vec![3];
-    config.runs = 1;
+    config.settings.runs = 1;
     run(&config, &out).unwrap();
     let lines = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
-    let other = StudyConfig {
-        runs: 2,
-        ..config.clone()
+    let other = {
+        let mut c = config.clone();
+        c.settings.runs = 2;
+        c
     };
     let err = format!("{:#}", run(&other, &out).unwrap_err());
     assert!(!err.contains("  "), "{err}");
@@ -390,7 +393,7 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
     config.plans.clear();
     config.replay = vec![true];
     config.training_steps = vec![4];
-    config.runs = 1;
+    config.settings.runs = 1;
     let key = RunKey {
         algorithm: Algorithm::Ferl,
         replay: true,
@@ -398,9 +401,10 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
         run: 0,
     };
     let run_with = |sampler| {
-        let config = StudyConfig {
-            sampler,
-            ..config.clone()
+        let config = {
+            let mut c = config.clone();
+            c.settings.sampler = sampler;
+            c
         };
         let study = StudyA::new(&config).unwrap();
         studies::runner::Study::run(&study, &key, 17).unwrap()
@@ -440,7 +444,7 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
     assert_eq!(text.matches("sampler = \"sqa\"").count(), 1);
     let switched = text.replace("sampler = \"sqa\"", "sampler = \"local-sapi\"");
     let with_line: StudyConfig = toml::from_str(&switched).unwrap();
-    assert_eq!(with_line.sampler, SamplerChoice::LocalSapi);
+    assert_eq!(with_line.settings.sampler, SamplerChoice::LocalSapi);
 }
 
 /// configs/study-a-qpu.toml end to end, shrunk: the local SAPI server with Advantage's
@@ -449,13 +453,16 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
 fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/study-a-qpu.toml");
     let mut config = load(&path).unwrap();
-    assert_eq!(config.sampler, SamplerChoice::LocalSapi);
-    assert_eq!(config.local_solver, LocalSolver::Pegasus(16));
-    assert_eq!(config.dwave.as_ref().map(|d| d.num_reads), Some(16));
-    config.runs = 1;
+    assert_eq!(config.settings.sampler, SamplerChoice::LocalSapi);
+    assert_eq!(config.settings.local_solver, LocalSolver::Pegasus(16));
+    assert_eq!(
+        config.settings.dwave.as_ref().map(|d| d.num_reads),
+        Some(16)
+    );
+    config.settings.runs = 1;
     config.training_steps = vec![2];
     config.optimality_states = 10;
-    config.threads = 1;
+    config.settings.threads = 1;
     config.ferl.batch_size = 4;
     config.annealer.steps = 30;
     let dir = std::env::temp_dir().join(format!("qbm-rl-study-a-qpu-{}", std::process::id()));
@@ -532,7 +539,7 @@ fn bad_configs_are_rejected_by_name() {
     let err = bad(&|c| c.algorithms.push(Algorithm::FerlVariant("missing".into())));
     assert!(err.contains("\"missing\""), "{err}");
     // An empty study, or one that would score nothing, is an error, not a summary.
-    assert!(bad(&|c| c.runs = 0).contains("runs = 0"));
+    assert!(bad(&|c| c.settings.runs = 0).contains("runs = 0"));
     assert!(bad(&|c| c.optimality_states = 0).contains("optimality_states = 0"));
     assert!(bad(&|c| c.training_steps.clear()).contains("training_steps is empty"));
     assert!(bad(&|c| c.algorithms.clear()).contains("algorithms is empty"));
@@ -570,7 +577,7 @@ fn bad_configs_are_rejected_by_name() {
     validate(&narrowed).unwrap();
     // The thread count is not part of the resolved config: a resume may change it.
     let mut threads = narrowed.clone();
-    threads.threads = narrowed.threads + 3;
+    threads.settings.threads = narrowed.settings.threads + 3;
     assert_eq!(
         toml::to_string(&narrowed).unwrap(),
         toml::to_string(&threads).unwrap()

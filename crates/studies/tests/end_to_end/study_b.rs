@@ -28,10 +28,10 @@ fn config_path(name: &str) -> PathBuf {
 /// budgets, two instances, 20 evaluation episodes.
 fn tiny() -> StudyConfig {
     let mut config = load(&config_path("study-b-paper-code")).unwrap();
-    config.runs = 2;
+    config.settings.runs = 2;
     config.interactions = vec![6, 12];
     config.evaluation_episodes = 20;
-    config.threads = 2;
+    config.settings.threads = 2;
     config.annealer.steps = 20;
     for agent in [&mut config.hybrid.agent, &mut config.ddpg.agent] {
         agent.actor_layers = vec![16];
@@ -182,9 +182,10 @@ fn a_tiny_study_writes_its_files_resumes_and_does_not_depend_on_threads() {
     assert_eq!(numbers(&first), numbers(&second));
     // One thread: the same numbers.
     let single = run(
-        &StudyConfig {
-            threads: 1,
-            ..config
+        &{
+            let mut c = config;
+            c.settings.threads = 1;
+            c
         },
         &out.join("one-thread"),
     )
@@ -198,16 +199,17 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
     let mut config = tiny();
     config.algorithms = vec![Algorithm::Hybrid];
     config.interactions = vec![8];
-    config.runs = 1;
+    config.settings.runs = 1;
     let key = RunKey {
         algorithm: Algorithm::Hybrid,
         interactions: 8,
         run: 0,
     };
     let run_with = |sampler| {
-        let config = StudyConfig {
-            sampler,
-            ..config.clone()
+        let config = {
+            let mut c = config.clone();
+            c.settings.sampler = sampler;
+            c
         };
         let study = StudyB::new(&config).unwrap();
         studies::runner::Study::run(&study, &key, 5).unwrap()
@@ -234,8 +236,8 @@ fn the_local_sapi_code_path_gives_the_sqa_numbers() {
 #[test]
 fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
     let mut config = load(&config_path("study-b-qpu")).unwrap();
-    assert_eq!(config.local_solver, LocalSolver::Pegasus(16));
-    let dwave = config.dwave.clone().unwrap();
+    assert_eq!(config.settings.local_solver, LocalSolver::Pegasus(16));
+    let dwave = config.settings.dwave.clone().unwrap();
     assert_eq!(
         (dwave.num_reads, dwave.replicas, dwave.stack_by_energy),
         (10, 5, true)
@@ -248,10 +250,10 @@ fn the_qpu_config_runs_end_to_end_against_a_local_advantage() {
         (2, 3)
     );
     config.algorithms = vec![Algorithm::Hybrid];
-    config.runs = 1;
+    config.settings.runs = 1;
     config.interactions = vec![6];
     config.evaluation_episodes = 5;
-    config.threads = 1;
+    config.settings.threads = 1;
     config.real.clear();
     config.annealer.steps = 20;
     config.hybrid.agent.actor_layers = vec![16];
@@ -295,7 +297,7 @@ fn bad_configs_are_refused_by_name_before_anything_is_written() {
     };
     assert!(bad(&|c| c.interactions.clear()).contains("interactions is empty"));
     assert!(bad(&|c| c.interactions.push(0)).contains("interactions = [6, 12, 0]"));
-    assert!(bad(&|c| c.runs = 0).contains("runs = 0"));
+    assert!(bad(&|c| c.settings.runs = 0).contains("runs = 0"));
     assert!(bad(&|c| c.random_fraction = 1.5).contains("random_fraction = 1.5"));
     assert!(bad(&|c| c.hybrid.agent.tau_actor = 2.0).contains("tau_actor"));
     assert!(bad(&|c| c.ddpg.agent.batch_size = 0).contains("[ddpg]"));
