@@ -102,7 +102,7 @@ pub trait Env {
 }
 
 /// Checks a discrete action against `Discrete(n)`.
-pub(crate) fn discrete(action: &Action, n: usize) -> Result<usize> {
+pub fn discrete_action(action: &Action, n: usize) -> Result<usize> {
     match *action {
         Action::Discrete(a) if a < n => Ok(a),
         Action::Discrete(a) => Err(EnvError::WrongAction {
@@ -117,7 +117,7 @@ pub(crate) fn discrete(action: &Action, n: usize) -> Result<usize> {
 }
 
 /// Checks a continuous action of `n` components, each finite and within `[-1, 1]`.
-pub(crate) fn continuous(action: &Action, n: usize) -> Result<&[f64]> {
+pub fn continuous_action(action: &Action, n: usize) -> Result<&[f64]> {
     let values = match action {
         Action::Continuous(v) => v,
         Action::Discrete(_) => {

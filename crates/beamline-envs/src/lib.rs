@@ -39,7 +39,7 @@ pub use awake::{
     Awake, AwakeConfig, AwakeLine, Element, ElementSelection, MachineErrors, Plane, ResponseMatrix,
     SvdCorrector, Transfer, Twiss, transfer,
 };
-pub use env::{Action, Env, Space, Step, StepInfo};
+pub use env::{Action, Env, Space, Step, StepInfo, continuous_action, discrete_action};
 pub use error::{EnvError, Result};
 pub use tt24::{Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
 pub use wrappers::{EpisodeRecorder, EpisodeStats, TimeLimit};

@@ -15,7 +15,7 @@ use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{Action, Env, Space, Step, StepInfo, discrete};
+use crate::env::{Action, Env, Space, Step, StepInfo, discrete_action};
 use crate::error::{EnvError, Result, invalid};
 use crate::wrappers::StepLimit;
 
@@ -403,7 +403,7 @@ impl Env for Tt24 {
     }
 
     fn step(&mut self, action: &Action) -> Result<Step> {
-        let a = discrete(action, 2)?;
+        let a = discrete_action(action, 2)?;
         let angle = self.angle.ok_or(EnvError::NeedsReset(
             "before reset or after the episode ended",
         ))?;

@@ -14,7 +14,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use super::optics::{AwakeLine, ElementSelection, Plane, ResponseMatrix};
-use crate::env::{Action, Env, Space, Step, StepInfo, continuous};
+use crate::env::{Action, Env, Space, Step, StepInfo, continuous_action};
 use crate::error::{EnvError, Result, invalid};
 use crate::wrappers::StepLimit;
 
@@ -298,7 +298,7 @@ impl Env for Awake {
     }
 
     fn step(&mut self, action: &Action) -> Result<Step> {
-        let a = continuous(action, self.nominal.cols())?.to_vec();
+        let a = continuous_action(action, self.nominal.cols())?.to_vec();
         let mut settings = self.settings.take().ok_or(EnvError::NeedsReset(
             "before reset or after the episode ended",
         ))?;
