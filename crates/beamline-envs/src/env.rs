@@ -101,6 +101,25 @@ pub trait Env {
     fn current_reward(&self) -> Result<f64>;
 }
 
+/// A boxed environment is one (a study choosing its task at run time wraps it like any other).
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn observation_space(&self) -> Space {
+        (**self).observation_space()
+    }
+    fn action_space(&self) -> Space {
+        (**self).action_space()
+    }
+    fn reset(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<Vec<f64>> {
+        (**self).reset(rng)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        (**self).step(action)
+    }
+    fn current_reward(&self) -> Result<f64> {
+        (**self).current_reward()
+    }
+}
+
 /// Checks a discrete action against `Discrete(n)`.
 pub fn discrete_action(action: &Action, n: usize) -> Result<usize> {
     match *action {

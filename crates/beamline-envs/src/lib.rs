@@ -2,7 +2,7 @@
 //!
 //! * [`Env`], [`Space`], [`Action`], [`Step`]: the interface (reset from a seeded generator,
 //!   step, declared spaces; bad input is an [`EnvError`], never a panic);
-//! * [`TimeLimit`] and [`EpisodeRecorder`]: the wrappers studies use;
+//! * [`TimeLimit`], [`EpisodeRecorder`] and [`RewardScale`]: the wrappers studies use;
 //! * [`Tt24`] and [`Tt24Binary`]: TT24-T4 target steering (1-D, two actions) and its
 //!   binary-observation variant, with the [`Tt24::optimality`] metric;
 //! * [`Awake`]: the AWAKE electron line (10 correctors, 10 BPMs) from its MAD-X TFS table,
@@ -42,4 +42,4 @@ pub use awake::{
 pub use env::{Action, Env, Space, Step, StepInfo, continuous_action, discrete_action};
 pub use error::{EnvError, Result};
 pub use tt24::{Terminals, Tt24, Tt24Binary, Tt24Config, Tt24Optics};
-pub use wrappers::{EpisodeRecorder, EpisodeStats, TimeLimit};
+pub use wrappers::{EpisodeRecorder, EpisodeStats, RewardScale, TimeLimit};

@@ -180,3 +180,100 @@ impl<E: Env> Env for EpisodeRecorder<E> {
         self.env.current_reward()
     }
 }
+
+/// Multiplies every reward by a positive factor (Gymnasium's `TransformReward` with a scale):
+/// the same learning problem in the units an agent's value function copes with best.
+#[derive(Debug, Clone)]
+pub struct RewardScale<E> {
+    env: E,
+    scale: f64,
+}
+
+impl<E: Env> RewardScale<E> {
+    /// Wraps `env`; `scale` must be finite and positive.
+    pub fn new(env: E, scale: f64) -> Result<Self> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(crate::error::invalid(
+                "reward_scale",
+                "must be finite and positive",
+                scale,
+            ));
+        }
+        Ok(RewardScale { env, scale })
+    }
+
+    /// The wrapped environment.
+    pub fn inner(&self) -> &E {
+        &self.env
+    }
+}
+
+impl<E: Env> Env for RewardScale<E> {
+    fn observation_space(&self) -> Space {
+        self.env.observation_space()
+    }
+
+    fn action_space(&self) -> Space {
+        self.env.action_space()
+    }
+
+    fn reset(&mut self, rng: &mut Xoshiro256PlusPlus) -> Result<Vec<f64>> {
+        self.env.reset(rng)
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step> {
+        let mut step = self.env.step(action)?;
+        step.reward *= self.scale;
+        Ok(step)
+    }
+
+    fn current_reward(&self) -> Result<f64> {
+        Ok(self.env.current_reward()? * self.scale)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Tt24;
+    use rand::SeedableRng as _;
+
+    #[test]
+    fn a_reward_scale_scales_every_reward_and_nothing_else() {
+        let mut plain = Tt24::paper().unwrap();
+        let mut scaled = RewardScale::new(Tt24::paper().unwrap(), 0.25).unwrap();
+        let a = plain
+            .reset(&mut Xoshiro256PlusPlus::seed_from_u64(3))
+            .unwrap();
+        let b = scaled
+            .reset(&mut Xoshiro256PlusPlus::seed_from_u64(3))
+            .unwrap();
+        assert_eq!(a, b);
+        assert_eq!(
+            scaled.current_reward().unwrap(),
+            0.25 * plain.current_reward().unwrap()
+        );
+        for _ in 0..3 {
+            let (p, s) = (
+                plain.step(&Action::Discrete(1)).unwrap(),
+                scaled.step(&Action::Discrete(1)).unwrap(),
+            );
+            assert_eq!(s.reward, 0.25 * p.reward);
+            assert_eq!(
+                (s.observation, s.terminated, s.truncated),
+                (p.observation, p.terminated, p.truncated)
+            );
+            if p.terminated || p.truncated {
+                break;
+            }
+        }
+        for bad in [0.0, -1.0, f64::NAN] {
+            let err = RewardScale::new(Tt24::paper().unwrap(), bad).unwrap_err();
+            assert!(
+                err.to_string()
+                    .starts_with("reward_scale must be finite and positive"),
+                "{err}"
+            );
+        }
+    }
+}

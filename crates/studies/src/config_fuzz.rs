@@ -159,6 +159,12 @@ fn study_b(text: &str) -> Result<Value, String> {
     Value::try_from(&config).map_err(|e| format!("{e:#}"))
 }
 
+fn study_c(text: &str) -> Result<Value, String> {
+    let config: crate::study_c::StudyConfig = toml::from_str(text).map_err(|e| format!("{e:#}"))?;
+    crate::study_c::validate(&config).map_err(|e| format!("{e:#}"))?;
+    Value::try_from(&config).map_err(|e| format!("{e:#}"))
+}
+
 /// A search config (`configs/tune/`) over Study A, as `cargo xtask tune` reads it.
 fn tune_study_a(text: &str) -> Result<Value, String> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/tune");
@@ -246,6 +252,14 @@ proptest! {
     ) {
         let name = ["study-b", "study-b-paper-code", "study-b-qpu"][which];
         assert_contract(name, study_b, (pick, mutation))?;
+    }
+
+    #[test]
+    fn mutated_study_c_configs_are_refused_by_name_or_accepted_finite(
+        pick in any::<prop::sample::Index>(),
+        mutation in mutation(),
+    ) {
+        assert_contract("study-c", study_c, (pick, mutation))?;
     }
 
     #[test]

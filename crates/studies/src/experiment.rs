@@ -44,6 +44,7 @@ impl Experiment {
 const EXPERIMENTS: &[Experiment] = &[
     Experiment::of::<crate::study_a::Kind>(),
     Experiment::of::<crate::study_b::Kind>(),
+    Experiment::of::<crate::study_c::Kind>(),
 ];
 
 /// Runs a study of kind `K` from its config file into `out`, and prints its summary.

@@ -245,6 +245,7 @@ mod tests {
     fn every_reserved_key_is_a_key_of_the_study_config() {
         reserved_keys_are_config_keys::<crate::study_a::Kind>("study-a", "dqn");
         reserved_keys_are_config_keys::<crate::study_b::Kind>("study-b", "ddpg");
+        reserved_keys_are_config_keys::<crate::study_c::Kind>("study-c", "hybrid");
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //! - [`source`]: the sampler a study's config names (the built-in annealer, the local SAPI
 //!   server, a D-Wave QPU);
 //! - [`study_a`] (FERL against DQN on TT24-T4) and [`study_b`] (the hybrid actor-critic against
-//!   DDPG on AWAKE).
+//!   DDPG on AWAKE), [`study_c`] (both on nonlinear Gymnasium tasks: the paper's open
+//!   question).
 //!
 //! ```no_run
 //! use std::path::Path;
@@ -36,6 +37,7 @@ pub mod source;
 pub mod stats;
 pub mod study_a;
 pub mod study_b;
+pub mod study_c;
 pub mod tune;
 pub mod usage;
 

@@ -1,9 +1,9 @@
 //! The studies' figures: every one is drawn with plotters into SVG text (no fonts or system
 //! libraries needed), and a drawing error becomes the report's error through [`error`].
-//! Study A's log-log panels are here; Study B's and the search's figures draw their own charts
-//! with the same backend.
+//! Study A's log-log panels and Study C's linear ones are here; Study B's and the search's
+//! figures draw their own charts with the same backend.
 
-use plotters::coord::combinators::{BindKeyPoints as _, LogCoord, WithKeyPoints};
+use plotters::coord::combinators::BindKeyPoints as _;
 use plotters::prelude::*;
 
 /// A drawing error as the report's error.
@@ -102,7 +102,7 @@ pub fn loglog_panels(panels: &[Panel], x_label: &str, y_label: &str) -> anyhow::
                 .draw()
                 .map_err(error)?;
             for (k, series) in panel.series.iter().enumerate() {
-                draw_series(&mut chart, series, Palette99::pick(k).to_rgba())?;
+                draw_series(&mut chart, series, Palette99::pick(k).to_rgba(), FLOOR)?;
             }
             legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
@@ -128,20 +128,100 @@ fn tick(value: f64) -> String {
     text.trim_end_matches('0').trim_end_matches('.').to_owned()
 }
 
-/// The log-log chart of one panel.
-type LogLog<'a, 'b> = ChartContext<
-    'a,
-    SVGBackend<'b>,
-    Cartesian2d<WithKeyPoints<LogCoord<f64>>, WithKeyPoints<LogCoord<f64>>>,
->;
+/// Panels side by side with linear axes, each fitted to its own points (x from 0) and to its
+/// dashed horizontal reference line where it has one (a threshold), each series a line with
+/// its points and error bars, a legend per panel.
+pub fn linear_panels(
+    panels: &[(Panel, Option<(String, f64)>)],
+    x_label: &str,
+    y_label: &str,
+) -> anyhow::Result<String> {
+    let mut text = String::new();
+    {
+        let size = (PANEL.0 * panels.len().max(1) as u32, PANEL.1);
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+        root.fill(&WHITE).map_err(error)?;
+        let areas = root.split_evenly((1, panels.len().max(1)));
+        for ((panel, reference), area) in panels.iter().zip(&areas) {
+            let (xs, ys) = linear_ranges(panel, reference.as_ref().map(|r| r.1));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&panel.title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(55)
+                .build_cartesian_2d(xs.clone(), ys)
+                .map_err(error)?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc(y_label)
+                .draw()
+                .map_err(error)?;
+            for (k, series) in panel.series.iter().enumerate() {
+                draw_series(
+                    &mut chart,
+                    series,
+                    Palette99::pick(k).to_rgba(),
+                    f64::NEG_INFINITY,
+                )?;
+            }
+            if let Some((label, y)) = reference {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(xs.start, *y), (xs.end, *y)],
+                        6,
+                        4,
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(error)?
+                    .label(label)
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
+            }
+            legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        }
+        root.present().map_err(error)?;
+    }
+    Ok(text)
+}
 
-/// One series: its line, its points with error bars, and its legend entry.
-fn draw_series(
-    chart: &mut LogLog<'_, '_>,
+/// A linear panel's ranges: x from 0 to a twentieth past its largest point, y over its points'
+/// error bars and the reference, with a tenth of the span either side.
+fn linear_ranges(
+    panel: &Panel,
+    reference: Option<f64>,
+) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let points = panel.series.iter().flat_map(|s| s.points.iter());
+    let finite = points.filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite());
+    let (mut x1, mut y0, mut y1) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y, e) in finite {
+        x1 = x1.max(x);
+        y0 = y0.min(y - e);
+        y1 = y1.max(y + e);
+    }
+    if let Some(r) = reference.filter(|r| r.is_finite()) {
+        y0 = y0.min(r);
+        y1 = y1.max(r);
+    }
+    if !(y0.is_finite() && y1.is_finite()) {
+        return (0.0..1.0, 0.0..1.0);
+    }
+    let pad = ((y1 - y0) * 0.1).max(1e-9);
+    (0.0..(x1 * 1.05).max(1.0), y0 - pad..y1 + pad)
+}
+
+/// One series: its line, its points with error bars (y at least `floor`: a log axis's), and
+/// its legend entry.
+fn draw_series<X, Y>(
+    chart: &mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<X, Y>>,
     series: &Series,
     colour: RGBAColor,
-) -> anyhow::Result<()> {
-    let at = |&(x, y, _): &(f64, f64, f64)| (x, y.max(FLOOR));
+    floor: f64,
+) -> anyhow::Result<()>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+{
+    let at = |&(x, y, _): &(f64, f64, f64)| (x, y.max(floor));
     chart
         .draw_series(LineSeries::new(
             series.points.iter().map(at),
@@ -152,8 +232,8 @@ fn draw_series(
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
     chart
         .draw_series(series.points.iter().map(|&(x, y, e)| {
-            let (low, high) = ((y - e).max(FLOOR), (y + e).max(FLOOR));
-            ErrorBar::new_vertical(x, low, y.max(FLOOR), high, colour.filled(), 6)
+            let (low, high) = ((y - e).max(floor), (y + e).max(floor));
+            ErrorBar::new_vertical(x, low, y.max(floor), high, colour.filled(), 6)
         }))
         .map_err(error)?;
     chart

@@ -104,6 +104,60 @@ pub fn resample<T: Copy>(items: &[T], rng: &mut impl rand::Rng) -> Vec<T> {
         .collect()
 }
 
+/// The first budget of `groups` (ascending budgets, each with its instances) whose instances
+/// `meet` a definition; `None`: none does.
+pub fn first_budget<T>(groups: &[(usize, Vec<T>)], meets: impl Fn(&[T]) -> bool) -> Option<usize> {
+    groups
+        .iter()
+        .find(|(_, instances)| !instances.is_empty() && meets(instances))
+        .map(|(b, _)| *b)
+}
+
+/// [`first_budget`] over `resamples` bootstrap resamples of `groups` (each budget's instances
+/// resampled with replacement, in order, from `rng`).
+pub fn bootstrap_first_budgets<T: Copy>(
+    groups: &[(usize, Vec<T>)],
+    meets: impl Fn(&[T]) -> bool,
+    resamples: usize,
+    rng: &mut impl rand::Rng,
+) -> Vec<Option<usize>> {
+    (0..resamples)
+        .map(|_| {
+            let resampled: Vec<(usize, Vec<T>)> = groups
+                .iter()
+                .map(|(b, instances)| (*b, resample(instances, rng)))
+                .collect();
+            first_budget(&resampled, &meets)
+        })
+        .collect()
+}
+
+/// The 2.5 and 97.5 percentiles of resampled first budgets (`None` counts as beyond every
+/// budget, and is what a percentile there reads).
+pub fn budget_interval(resampled: &[Option<usize>]) -> (Option<usize>, Option<usize>) {
+    let mut firsts: Vec<usize> = resampled.iter().map(|b| b.unwrap_or(usize::MAX)).collect();
+    firsts.sort_unstable();
+    let at = |q: f64| {
+        firsts
+            .get(quantile_index(q, firsts.len()))
+            .copied()
+            .filter(|&b| b != usize::MAX)
+    };
+    (at(0.025), at(0.975))
+}
+
+/// [`first_budget`] of `groups` and its [`budget_interval`] over
+/// [`bootstrap_first_budgets`].
+pub fn first_budget_meeting<T: Copy>(
+    groups: &[(usize, Vec<T>)],
+    meets: impl Fn(&[T]) -> bool,
+    resamples: usize,
+    rng: &mut impl rand::Rng,
+) -> (Option<usize>, (Option<usize>, Option<usize>)) {
+    let resampled = bootstrap_first_budgets(groups, &meets, resamples, rng);
+    (first_budget(groups, &meets), budget_interval(&resampled))
+}
+
 /// The index of quantile `q` in `n` sorted values: the smallest `k` with `(k + 1) / n >= q`
 /// (the nearest-rank definition), clamped to the values.
 pub fn quantile_index(q: f64, n: usize) -> usize {

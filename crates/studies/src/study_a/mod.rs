@@ -678,6 +678,12 @@ impl StudyKind for Kind {
                 Self::NAME
             );
         }
+        if let Some(task) = &tune.task {
+            bail!(
+                "[tune] task = {task:?} is Study C's ({} has one task)",
+                Self::NAME
+            );
+        }
         Ok(())
     }
 

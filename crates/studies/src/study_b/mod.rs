@@ -718,6 +718,12 @@ impl StudyKind for Kind {
         if tune.evaluation_episodes == Some(0) {
             bail!("[tune] evaluation_episodes = 0: must be at least 1");
         }
+        if let Some(task) = &tune.task {
+            bail!(
+                "[tune] task = {task:?} is Study C's ({} has one task)",
+                Self::NAME
+            );
+        }
         Ok(())
     }
 

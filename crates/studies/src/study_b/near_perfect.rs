@@ -13,7 +13,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Serialize;
 
 use super::{Algorithm, RunResult};
-use crate::stats::{mean, quantile_index, resample};
+use crate::stats::{first_budget_meeting, mean};
 
 /// How far above the SVD correction's mean steps a near-perfect agent may be.
 pub const STEPS_MARGIN: f64 = 0.2;
@@ -41,14 +41,6 @@ fn meets(instances: &[Instance], svd_steps: f64) -> bool {
     let steps = mean(&instances.iter().map(|i| i.0).collect::<Vec<_>>());
     let failures = mean(&instances.iter().map(|i| i.1).collect::<Vec<_>>());
     !instances.is_empty() && steps <= svd_steps + STEPS_MARGIN && failures <= MAX_FAILURES
-}
-
-/// The first of `budgets` (ascending, each with its instances) that meets the definition.
-fn first(budgets: &[(usize, Vec<Instance>)], svd_steps: f64) -> Option<usize> {
-    budgets
-        .iter()
-        .find(|(_, instances)| meets(instances, svd_steps))
-        .map(|(b, _)| *b)
 }
 
 /// Every algorithm's first near-perfect budget, the bootstrap seeded by `seed`.
@@ -80,23 +72,16 @@ pub fn near_perfect(
                 })
                 .collect();
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ algorithm as u64);
-            // None sorts first; count it as beyond every budget.
-            let mut firsts: Vec<usize> = (0..RESAMPLES)
-                .map(|_| {
-                    let resampled: Vec<(usize, Vec<Instance>)> = groups
-                        .iter()
-                        .map(|(b, instances)| (*b, resample(instances, &mut rng)))
-                        .collect();
-                    first(&resampled, svd_steps).unwrap_or(usize::MAX)
-                })
-                .collect();
-            firsts.sort_unstable();
-            let at =
-                |q: f64| Some(firsts[quantile_index(q, RESAMPLES)]).filter(|&b| b != usize::MAX);
+            let (first, interval) = first_budget_meeting(
+                &groups,
+                |instances| meets(instances, svd_steps),
+                RESAMPLES,
+                &mut rng,
+            );
             NearPerfect {
                 algorithm,
-                first: first(&groups, svd_steps),
-                interval: (at(0.025), at(0.975)),
+                first,
+                interval,
             }
         })
         .collect()

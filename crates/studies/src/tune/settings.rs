@@ -48,6 +48,10 @@ pub struct TuneConfig {
     /// with the tuned config.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub evaluation_episodes: Option<usize>,
+    /// Study C: the task tuned (`pendulum`, `mountain-car`; default: every task of the
+    /// config, a run's score then their mean).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<String>,
     /// The median rule on the first runs, if wanted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prune: Option<Pruning>,

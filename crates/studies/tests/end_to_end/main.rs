@@ -7,3 +7,4 @@
 
 mod study_a;
 mod study_b;
+mod study_c;
