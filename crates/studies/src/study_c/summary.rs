@@ -290,11 +290,22 @@ impl Summary {
         if !self.ratios.is_empty() {
             text.push_str("\n## The answer: DDPG's first budget over the hybrid agent's\n\nAbove 1: the hybrid agent needs fewer interactions.\n\n| task | ratio | 95 % interval | resamples where neither met it |\n|---|---:|---:|---:|\n");
             for r in &self.ratios {
+                let met = |a: Algorithm| {
+                    self.thresholds
+                        .iter()
+                        .any(|t| t.task == r.task && t.algorithm == a && t.first.is_some())
+                };
+                let point = match (r.ratio, met(Algorithm::Hybrid), met(Algorithm::Ddpg)) {
+                    (Some(ratio), ..) => ratio_text(ratio),
+                    (None, true, false) => "inf (only the hybrid meets it)".into(),
+                    (None, false, true) => "0 (only DDPG meets it)".into(),
+                    (None, ..) => "- (neither meets it)".into(),
+                };
                 let _ = writeln!(
                     text,
                     "| {} | {} | {} to {} | {} of {RESAMPLES} |",
                     r.task,
-                    r.ratio.map_or("-".into(), ratio_text),
+                    point,
                     ratio_text(r.interval.0),
                     ratio_text(r.interval.1),
                     r.neither
@@ -446,6 +457,10 @@ mod tests {
         let text = summary.markdown(&config);
         assert!(
             text.contains("| ddpg | > 10000 | > 10000 to > 10000 |"),
+            "{text}"
+        );
+        assert!(
+            text.contains("| pendulum | inf (only the hybrid meets it) |"),
             "{text}"
         );
     }
