@@ -12,12 +12,18 @@
 //! horizontal part of `i` at `(V_j, H_i)`: every pair of chains touches. The first chain needs
 //! only its horizontal part and the last only its vertical one.
 //!
+//! A Zephyr line holds two tracks of qubits, offset by half a qubit, each coupled to both
+//! tracks of every line it crosses; each track is then a line of its own, so that one line
+//! carries two chains side by side (half the lines, chains about half as long). Where dead
+//! qubits leave no such window, the lines with both tracks are tried, each chain taking
+//! whichever track covers its span.
+//!
 //! The lines are a window of `n` consecutive lines of each orientation, in either direction
 //! (the four corners of the triangle); every window is scored by its longest chain and then
 //! its qubit count, and the best windows are checked against the working graph (missing qubits
 //! and couplers) until one holds. Chains come out about `n / t + 2` qubits long in Chimera
 //! (`t` the shore; `m + 1` for `K_{4m}` in `chimera(m, m, 4)`, the paper's figure), about
-//! `n / 12 + 2` in Pegasus and `n / (2t) + 2` in Zephyr.
+//! `n / 12 + 2` in Pegasus and `n / (4t) + 2` in Zephyr (`K_48` in Zephyr-12: 5).
 //!
 //! A complete bipartite `K_{a,b}` (a clamped QBM's visible-hidden layer, an RBM) takes a
 //! rectangle instead of a triangle: `a` vertical lines and `b` horizontal ones, the chain of
@@ -110,23 +116,42 @@ impl Line {
 #[derive(Debug)]
 pub struct CliqueEmbedder {
     graph: HardwareGraph,
+    /// The ways to see the lattice as lines, tried in order (Zephyr: each track a line, then
+    /// each line with its two tracks, which survives dead qubits where single tracks do not).
+    lattices: Vec<Lattice>,
+    cache: Mutex<HashMap<usize, Vec<Vec<usize>>>>,
+}
+
+/// The lattice as lines of each orientation, each sorted by position.
+#[derive(Debug)]
+struct Lattice {
     vertical: Vec<Line>,
     horizontal: Vec<Line>,
-    cache: Mutex<HashMap<usize, Vec<Vec<usize>>>>,
+}
+
+impl From<Lines> for Lattice {
+    fn from((vertical, horizontal): Lines) -> Self {
+        Lattice {
+            vertical,
+            horizontal,
+        }
+    }
 }
 
 impl CliqueEmbedder {
     /// The lines of `graph`'s lattice, with its working qubits only.
     pub fn new(graph: &HardwareGraph) -> Result<Self, EmbeddingError> {
-        let (vertical, horizontal) = match graph.topology() {
-            Topology::Chimera(c) => chimera_lines(&c, graph)?,
-            Topology::Pegasus(p) => pegasus_lines(&p, graph)?,
-            Topology::Zephyr(z) => zephyr_lines(&z, graph)?,
+        let lattices = match graph.topology() {
+            Topology::Chimera(c) => vec![chimera_lines(&c, graph)?.into()],
+            Topology::Pegasus(p) => vec![pegasus_lines(&p, graph)?.into()],
+            Topology::Zephyr(z) => vec![
+                zephyr_lines(&z, graph, ZephyrLines::Tracks)?.into(),
+                zephyr_lines(&z, graph, ZephyrLines::Lines)?.into(),
+            ],
         };
         Ok(CliqueEmbedder {
             graph: graph.clone(),
-            vertical,
-            horizontal,
+            lattices,
             cache: Mutex::new(HashMap::new()),
         })
     }
@@ -171,7 +196,11 @@ impl CliqueEmbedder {
     /// `n` lines of each orientation (the lattice's boundary lines, short of qubits, often keep
     /// the largest clique below it).
     pub fn max_clique_lines(&self) -> usize {
-        self.vertical.len().min(self.horizontal.len())
+        self.lattices
+            .iter()
+            .map(|l| l.vertical.len().min(l.horizontal.len()))
+            .max()
+            .unwrap_or(0)
     }
 
     fn embed_graph(
@@ -279,41 +308,48 @@ impl CliqueEmbedder {
             reason,
         };
         let (nv, nh) = shape.lines();
-        if nv > self.vertical.len() || nh > self.horizontal.len() {
+        let fits = |l: &&Lattice| nv <= l.vertical.len() && nh <= l.horizontal.len();
+        if !self.lattices.iter().any(|l| fits(&l)) {
             let needs = match shape {
                 Shape::Clique(n) => format!("{n} lines of each orientation"),
                 Shape::Biclique(..) => format!("{nv} vertical and {nh} horizontal lines"),
             };
+            let most = self
+                .lattices
+                .iter()
+                .max_by_key(|l| l.vertical.len().min(l.horizontal.len()));
             return Err(not_found(format!(
                 "{shape} needs {needs}; {} has {} x {}",
                 self.graph.topology(),
-                self.vertical.len(),
-                self.horizontal.len()
+                most.map_or(0, |l| l.vertical.len()),
+                most.map_or(0, |l| l.horizontal.len())
             )));
         }
-        // A biclique whose windows of exactly `a` and `b` lines all hold a broken line takes
-        // windows with spare lines, fewest spares first (their chains are longer).
-        let spares = match shape {
-            Shape::Clique(_) => 0,
-            Shape::Biclique(..) => BICLIQUE_SPARE_LINES
-                .min(self.vertical.len() - nv)
-                .min(self.horizontal.len() - nh),
-        };
         let mut first_failure = None;
-        for spare in 0..=spares {
-            let mut windows = self.scored_windows(shape, spare, deadline);
-            windows.sort_by_key(|w| (w.0, w.1));
-            for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
-                if deadline.passed() {
-                    break;
-                }
-                let Some(chains) = self.window_chains(shape, window, usize::MAX) else {
-                    continue;
-                };
-                match accept(chains) {
-                    Ok(embedding) => return Ok(embedding),
-                    Err(e) => {
-                        first_failure.get_or_insert(e.to_string());
+        for lattice in self.lattices.iter().filter(fits) {
+            // A biclique whose windows of exactly `a` and `b` lines all hold a broken line
+            // takes windows with spare lines, fewest spares first (their chains are longer).
+            let spares = match shape {
+                Shape::Clique(_) => 0,
+                Shape::Biclique(..) => BICLIQUE_SPARE_LINES
+                    .min(lattice.vertical.len() - nv)
+                    .min(lattice.horizontal.len() - nh),
+            };
+            for spare in 0..=spares {
+                let mut windows = lattice.scored_windows(shape, spare, deadline);
+                windows.sort_by_key(|w| (w.0, w.1));
+                for (_, _, window) in windows.into_iter().take(WINDOWS_CHECKED) {
+                    if deadline.passed() {
+                        break;
+                    }
+                    let Some(chains) = lattice.window_chains(shape, window, usize::MAX) else {
+                        continue;
+                    };
+                    match accept(chains) {
+                        Ok(embedding) => return Ok(embedding),
+                        Err(e) => {
+                            first_failure.get_or_insert(e.to_string());
+                        }
                     }
                 }
             }
@@ -329,7 +365,9 @@ impl CliqueEmbedder {
             first_failure.map_or(String::new(), |e| format!(" (the best window: {e})"))
         )))
     }
+}
 
+impl Lattice {
     /// Every window (with `spare` spare lines each way, bicliques only) whose chains all exist,
     /// with (longest chain, qubits), until `deadline`. Windows worse than the
     /// [`WINDOWS_CHECKED`]-th best found so far are abandoned early.
@@ -640,10 +678,27 @@ fn pegasus_lines(p: &Pegasus, graph: &HardwareGraph) -> Result<Lines, EmbeddingE
     Ok((finish(vertical, graph), finish(horizontal, graph)))
 }
 
-/// Zephyr: line `(w, k)` of orientation `u` at `w t + k`, two tracks `j`; qubit `(j, z)`
+/// How [`zephyr_lines`] cuts the lattice into lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ZephyrLines {
+    /// Each track a line of its own: two chains side by side on one line (shorter chains).
+    Tracks,
+    /// Each line with both its tracks, a chain taking whichever covers its span (more windows
+    /// survive dead qubits).
+    Lines,
+}
+
+/// Zephyr: line `(w, k)` of orientation `u` at `w t + k` holds two tracks `j`; qubit `(j, z)`
 /// crosses the perpendicular lines of blocks `2z + j` and `2z + j + 1`, positions
-/// `(2z + j) t ..= (2z + j + 2) t - 1`.
-fn zephyr_lines(zephyr: &Zephyr, graph: &HardwareGraph) -> Result<Lines, EmbeddingError> {
+/// `(2z + j) t ..= (2z + j + 2) t - 1`, and is coupled to both tracks of each. As
+/// [`ZephyrLines::Tracks`] the two tracks of one line carry two variables' chains side by side:
+/// a `K_n` takes `n / 2` lines of each orientation and chains of about `n / (4t) + 2` qubits,
+/// where one chain per line ([`ZephyrLines::Lines`]) takes `n / (2t) + 2`.
+fn zephyr_lines(
+    zephyr: &Zephyr,
+    graph: &HardwareGraph,
+    cut: ZephyrLines,
+) -> Result<Lines, EmbeddingError> {
     let (m, t) = (zephyr.size(), zephyr.tile());
     let mut lines = [Vec::new(), Vec::new()];
     for (u, lines) in lines.iter_mut().enumerate() {
@@ -664,10 +719,14 @@ fn zephyr_lines(zephyr: &Zephyr, graph: &HardwareGraph) -> Result<Lines, Embeddi
                             .collect::<Result<Vec<_>, ising_model::IsingError>>()
                     })
                     .collect::<Result<Vec<_>, _>>()?;
-                lines.push(Line {
-                    position: w * t + k,
-                    tracks,
-                });
+                let position = w * t + k;
+                match cut {
+                    ZephyrLines::Lines => lines.push(Line { position, tracks }),
+                    ZephyrLines::Tracks => lines.extend(tracks.into_iter().map(|track| Line {
+                        position,
+                        tracks: vec![track],
+                    })),
+                }
             }
         }
     }
@@ -714,6 +773,39 @@ mod tests {
                 longest(&chains)
             );
         }
+    }
+
+    #[test]
+    fn zephyr_cliques_put_two_chains_on_each_line() {
+        // Each track of a Zephyr line carries a chain: K_48 in Zephyr-12 (the bench's case,
+        // where one chain per line took a longest chain of 7 and 334 qubits; minorminer's
+        // busclique 243 qubits) takes chains of at most n / (4t) + 2 = 5, 214 qubits in all.
+        let graph = Zephyr::new(12, 4).unwrap().graph();
+        let chains = CliqueEmbedder::new(&graph).unwrap().chains(48).unwrap();
+        assert_eq!(longest(&chains), 5);
+        assert_eq!(chains.iter().map(Vec::len).sum::<usize>(), 214);
+        let small = Zephyr::new(6, 4).unwrap().graph();
+        let chains = CliqueEmbedder::new(&small).unwrap().chains(24).unwrap();
+        assert_eq!(longest(&chains), 3);
+    }
+
+    #[test]
+    fn zephyr_cliques_fall_back_to_whole_lines_where_dead_qubits_break_every_track_window() {
+        // 2 % of Zephyr-12's qubits dead (every 50th), K_72: a valid clique still, from the
+        // lines with both tracks (chains longer than the intact lattice's single tracks give).
+        let full = Zephyr::new(12, 4).unwrap().graph();
+        let dead: Vec<usize> = full.nodes().iter().copied().step_by(50).collect();
+        let graph = full.without(&dead, &[]).unwrap();
+        let cliques = CliqueEmbedder::new(&graph).unwrap();
+        let chains = cliques.chains(72).unwrap();
+        assert!(chains.iter().flatten().all(|q| graph.contains_node(*q)));
+        let intact = CliqueEmbedder::new(&full).unwrap().chains(72).unwrap();
+        assert!(
+            longest(&intact) < longest(&chains),
+            "{} {}",
+            longest(&intact),
+            longest(&chains)
+        );
     }
 
     fn complete_bipartite(a: usize, b: usize) -> Ising {
