@@ -673,16 +673,7 @@ impl StudyKind for Kind {
     }
 
     fn check_tune(tune: &TuneConfig) -> anyhow::Result<()> {
-        if !tune.replay {
-            bail!(
-                "[tune] replay = false is Study A's ({} always trains from a replay buffer)",
-                Self::NAME
-            );
-        }
-        if tune.evaluation_episodes == Some(0) {
-            bail!("[tune] evaluation_episodes = 0: must be at least 1");
-        }
-        Ok(())
+        tune.check_actor_critic(Self::NAME)
     }
 
     fn metric(plan: &TrialPlan) -> String {

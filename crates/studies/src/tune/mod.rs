@@ -797,15 +797,15 @@ mod tests {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             let name = path.file_stem().unwrap().to_string_lossy().into_owned();
-            let study = if name.starts_with("study-a") {
-                "study-a"
-            } else {
-                "study-b"
-            };
+            // A search config is named after its study: `study-c-pendulum-ddpg` is Study C's.
+            let study = crate::experiment::names()
+                .into_iter()
+                .find(|s| name.starts_with(&format!("{s}-")))
+                .unwrap_or_else(|| panic!("{name}: no study's name starts it"));
             Search::load(study, &path, None).unwrap_or_else(|e| panic!("{name}: {e:#}"));
             found += 1;
         }
-        assert!(found >= 1);
+        assert!(found >= 9, "{found}");
     }
 
     #[test]

@@ -59,6 +59,22 @@ pub struct TuneConfig {
     pub params: BTreeMap<String, Param>,
 }
 
+impl TuneConfig {
+    /// The checks of the `[tune]` keys an actor-critic study (Study B, Study C) shares, naming
+    /// `study` in errors: it always trains from a replay buffer, and evaluates at least once.
+    pub fn check_actor_critic(&self, study: &str) -> anyhow::Result<()> {
+        if !self.replay {
+            anyhow::bail!(
+                "[tune] replay = false is Study A's ({study} always trains from a replay buffer)"
+            );
+        }
+        if self.evaluation_episodes == Some(0) {
+            anyhow::bail!("[tune] evaluation_episodes = 0: must be at least 1");
+        }
+        Ok(())
+    }
+}
+
 /// The median rule: after its first `after_runs` runs, a trial whose mean score is worse than
 /// the median of the finished trials' means over their first `after_runs` runs stops there.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
