@@ -73,6 +73,15 @@ pub trait StudyKind: Send + Sync + 'static {
     fn algorithm(key: &Self::Key) -> String;
     /// What a finished job used.
     fn usage(outcome: &Self::Outcome) -> Usage;
+    /// The config on the QPU code path (the local SAPI server and its timing model) with no
+    /// QPU budget, for `--estimate`: the settings switched, and whatever else the study's
+    /// agents need there (a free energy at the sampler's final point, which hardware does not
+    /// report, pinned to the annealer's).
+    fn on_qpu_path(config: &Self::Config) -> Self::Config {
+        let mut config = config.clone();
+        *Self::settings_mut(&mut config) = Self::settings(&config).on_local_sapi();
+        config
+    }
 
     /// Checks the study's own settings of `[tune]`, naming the key.
     fn check_tune(tune: &TuneConfig) -> anyhow::Result<()>;
@@ -109,8 +118,7 @@ pub fn merge<K: StudyKind>(
 /// `experiment --estimate`: run 0 of every setting on the QPU code path (the local SAPI server
 /// with its timing model), in memory, and the QPU time the whole study would use.
 pub fn estimate<K: StudyKind>(config: &K::Config) -> anyhow::Result<String> {
-    let mut config = config.clone();
-    *K::settings_mut(&mut config) = K::settings(&config).on_local_sapi();
+    let config = K::on_qpu_path(config);
     let study = K::build(&config)?;
     let keys: Vec<K::Key> = study
         .jobs()

@@ -9,6 +9,22 @@ use ising_model::Sampler;
 use serde::{Deserialize, Serialize};
 use sqa::{AnnealParameters, Annealer};
 
+/// `critic` with its free energy at the sampler's final point pinned to `annealer`'s final
+/// point: on the QPU code path (`--estimate`'s stand-in, which anneals with `annealer`) the
+/// sampler reports no point, and the numbers stay those of the built-in annealer. An annealer
+/// that does not validate leaves `critic` as it is (the study's check names the error).
+pub fn pinned_to_annealer(critic: &mut qbm_rl::QbmCriticConfig, annealer: &AnnealParameters) {
+    if critic.free_energy_point != qbm_rl::PointSource::Sampler {
+        return;
+    }
+    if let Ok(annealer) = Annealer::new(annealer.clone()) {
+        let (beta, gamma) = annealer.final_point();
+        critic.free_energy_point = qbm_rl::PointSource::Override;
+        critic.free_energy_beta = Some(beta);
+        critic.free_energy_gamma = Some(gamma);
+    }
+}
+
 /// The `sampler` line of a study config.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -691,6 +691,13 @@ impl StudyKind for Kind {
         &mut config.settings
     }
 
+    fn on_qpu_path(config: &StudyConfig) -> StudyConfig {
+        let mut config = config.clone();
+        config.settings = config.settings.on_local_sapi();
+        crate::source::pinned_to_annealer(&mut config.hybrid.critic, &config.annealer);
+        config
+    }
+
     fn run_of(key: &RunKey) -> usize {
         key.run
     }

@@ -655,6 +655,27 @@ impl StudyKind for Kind {
         &mut config.settings
     }
 
+    fn on_qpu_path(config: &StudyConfig) -> StudyConfig {
+        let mut config = config.clone();
+        config.settings = config.settings.on_local_sapi();
+        for setup in [
+            config
+                .pendulum
+                .as_mut()
+                .map(|s| (&mut s.hybrid.critic, &s.annealer)),
+            config
+                .mountain_car
+                .as_mut()
+                .map(|s| (&mut s.hybrid.critic, &s.annealer)),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            crate::source::pinned_to_annealer(setup.0, setup.1);
+        }
+        config
+    }
+
     fn run_of(key: &RunKey) -> usize {
         key.run
     }

@@ -362,3 +362,37 @@ fn a_study_b_trial_scores_the_mean_steps_of_the_study_run_itself() {
     assert_eq!(score.to_bits(), ((steps[0] + steps[1]) / 2.0).to_bits());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--estimate` of a config whose critic takes the free energy at the sampler's final point
+/// (the shipped study-b.toml): the QPU code path reports no point, so the estimate pins it to
+/// the annealer's own and runs, where the plain local-sapi sampler is refused as before.
+#[test]
+fn an_estimate_runs_for_a_critic_at_the_samplers_final_point() {
+    let mut config = load(&config_path("study-b")).unwrap();
+    config.settings.runs = 3;
+    config.interactions = vec![6];
+    config.evaluation_episodes = 5;
+    config.algorithms = vec![Algorithm::Hybrid];
+    config.real.clear();
+    config.annealer.steps = 10;
+    config.hybrid.agent.actor_layers = vec![8];
+    config.hybrid.agent.batch_size = 4;
+    config.hybrid.critic.cell_rows = 1;
+    config.hybrid.critic.cell_cols = 1;
+    assert_eq!(
+        config.hybrid.critic.free_energy_point,
+        qbm_rl::PointSource::Sampler
+    );
+    let text = kind::estimate::<Kind>(&config).unwrap();
+    assert!(
+        text.contains("times 3 runs") && text.contains("| hybrid | 1 | "),
+        "{text}"
+    );
+    let mut on_local_sapi = config.clone();
+    on_local_sapi.settings.sampler = SamplerChoice::LocalSapi;
+    let err = format!("{:#}", validate(&on_local_sapi).unwrap_err());
+    assert!(
+        err.contains("free_energy_beta cannot come from sampler"),
+        "{err}"
+    );
+}
