@@ -100,34 +100,22 @@ pub(crate) fn located(text: &str, error: toml::de::Error) -> anyhow::Error {
     }
 }
 
-/// The line (1-based) and text of key `path` (`seed`, `dwave.num_reads`) in `text`: its
-/// `key = ...` line (under the `[table]` header of a dotted path), or its own `[path]` header.
+/// The line (1-based) and text of key `path` (`seed`, `dwave.num_reads`) in `text`, found by
+/// TOML's own parser: a `key = ...` line, a `[table]` header, a dotted or an inline key.
 fn line_of<'t>(text: &'t str, path: &str) -> Option<(usize, &'t str)> {
-    let (table, key) = match path.rsplit_once('.') {
-        Some((table, key)) => (table, key),
-        None => ("", path),
-    };
-    let mut current = "";
-    for (index, line) in text.lines().enumerate() {
-        let trimmed = line.trim();
-        if let Some(header) = trimmed.strip_prefix('[') {
-            current = header.trim_matches(|c| c == '[' || c == ']').trim();
-            let nested = current
-                .strip_prefix(path)
-                .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'));
-            if nested {
-                return Some((index + 1, line));
-            }
-            continue;
-        }
-        let written = trimmed
-            .split_once('=')
-            .is_some_and(|(k, _)| k.trim().trim_matches('"') == key);
-        if current == table && written {
-            return Some((index + 1, line));
+    let document = toml::de::DeTable::parse(text).ok()?;
+    let mut table = document.get_ref();
+    let mut start = None;
+    let mut parts = path.split('.').peekable();
+    while let Some(part) = parts.next() {
+        let (key, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == part)?;
+        start = Some(key.span().start);
+        if parts.peek().is_some() {
+            table = value.get_ref().as_table()?;
         }
     }
-    None
+    let number = text[..start?].matches('\n').count() + 1;
+    Some((number, text.lines().nth(number - 1)?))
 }
 
 #[cfg(test)]
@@ -161,6 +149,13 @@ mod tests {
         let error = error_of(text);
         assert!(
             error.starts_with("line 5 (`num_reedz = 4`): `dwave.num_reedz`: "),
+            "{error}"
+        );
+
+        let text = "seed = 1\nruns = 3\ninteractions = [1]\ndwave = { num_reedz = 4 }\n";
+        let error = error_of(text);
+        assert!(
+            error.starts_with("line 4 (`dwave = { num_reedz = 4 }`): `dwave.num_reedz`: "),
             "{error}"
         );
 
