@@ -9,6 +9,38 @@ use ising_model::Sampler;
 use serde::{Deserialize, Serialize};
 use sqa::{AnnealParameters, Annealer};
 
+/// Builds both actor-critic agents of a study's settings for `dims` (state, action) and checks
+/// the hybrid critic's free-energy point against `sampler` (the built-in annealer reports its
+/// final point, a QPU does not), naming each section under `prefix` (`""`, `"pendulum."`) in
+/// errors: a config never holds a value its agents would refuse, whichever of them runs.
+pub fn check_actor_critics(
+    prefix: &str,
+    dims: (usize, usize),
+    ddpg: &qbm_rl::DdpgConfig,
+    hybrid: &qbm_rl::HybridConfig,
+    annealer: &AnnealParameters,
+    sampler: SamplerChoice,
+) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    let (dim_s, dim_a) = dims;
+    let mut rng = qbm_rl::agent_rng(0, 0);
+    qbm_rl::Ddpg::ddpg(ddpg.clone(), dim_s, dim_a, &mut rng)
+        .with_context(|| format!("the [{prefix}ddpg] settings"))?;
+    let annealer = Annealer::new(annealer.clone())
+        .with_context(|| format!("the [{prefix}annealer] settings"))?;
+    let agent = qbm_rl::HybridActorCritic::hybrid(hybrid.clone(), dim_s, dim_a, &mut rng)
+        .with_context(|| format!("the [{prefix}hybrid] settings"))?;
+    let (beta, gamma) = annealer.final_point();
+    let reported =
+        (sampler == SamplerChoice::Sqa).then_some(ising_model::FinalPoint { beta, gamma });
+    agent
+        .critic()
+        .free_energy_point()
+        .resolve(&format!("{sampler:?}"), reported)
+        .with_context(|| format!("the [{prefix}hybrid.critic] settings"))?;
+    Ok(())
+}
+
 /// `critic` with its free energy at the sampler's final point pinned to `annealer`'s final
 /// point: on the QPU code path (`--estimate`'s stand-in, which anneals with `annealer`) the
 /// sampler reports no point, and the numbers stay those of the built-in annealer. An annealer

@@ -23,7 +23,7 @@ use sqa::AnnealParameters;
 
 use crate::kind::{Cleared, StudyKind, TrialPlan, Usage};
 use crate::settings::StudySettings;
-use crate::source::{SampleSource, SamplerChoice};
+use crate::source::SampleSource;
 use crate::tune::settings::TuneConfig;
 
 pub mod critic_terms;
@@ -277,28 +277,18 @@ fn check(config: &StudyConfig) -> anyhow::Result<Line> {
         Awake::with_line(real_line(&config.awake, errors), &line.line)
             .with_context(|| format!("[[real]] line {k} (from 0)"))?;
     }
-    let (dim_s, dim_a) = (
+    let dims = (
         env.observation_space().dimension(),
         env.action_space().dimension(),
     );
-    let mut rng = agent_rng(0, 0);
-    // Both agents are checked even where one does not run: a config never holds a value it
-    // would refuse.
-    Ddpg::ddpg(config.ddpg.clone(), dim_s, dim_a, &mut rng).context("the [ddpg] settings")?;
-    {
-        let annealer =
-            sqa::Annealer::new(config.annealer.clone()).context("the [annealer] settings")?;
-        let agent = HybridActorCritic::hybrid(config.hybrid.clone(), dim_s, dim_a, &mut rng)
-            .context("the [hybrid] settings")?;
-        let (beta, gamma) = annealer.final_point();
-        let reported = (config.settings.sampler == SamplerChoice::Sqa)
-            .then_some(ising_model::FinalPoint { beta, gamma });
-        agent
-            .critic()
-            .free_energy_point()
-            .resolve(&format!("{:?}", config.settings.sampler), reported)
-            .context("the [hybrid.critic] settings")?;
-    }
+    crate::source::check_actor_critics(
+        "",
+        dims,
+        &config.ddpg,
+        &config.hybrid,
+        &config.annealer,
+        config.settings.sampler,
+    )?;
     Ok(line)
 }
 

@@ -27,7 +27,7 @@ use sqa::AnnealParameters;
 
 use crate::kind::{StudyKind, TrialPlan, Usage};
 use crate::settings::StudySettings;
-use crate::source::{SampleSource, SamplerChoice};
+use crate::source::SampleSource;
 pub use crate::study_b::Algorithm;
 use crate::tune::settings::TuneConfig;
 
@@ -342,27 +342,18 @@ pub fn validate(config: &StudyConfig) -> anyhow::Result<()> {
                 .with_context(|| format!("[{task}] reward_scale.{algorithm}"))?;
         }
         let env = config.env(task)?;
-        let (dim_s, dim_a) = (
+        let dims = (
             env.observation_space().dimension(),
             env.action_space().dimension(),
         );
-        let mut rng = agent_rng(0, 0);
-        // Both agents are checked even where one does not run: a config never holds a value it
-        // would refuse.
-        Ddpg::ddpg(agents.ddpg.clone(), dim_s, dim_a, &mut rng)
-            .with_context(|| format!("the [{task}.ddpg] settings"))?;
-        let annealer = sqa::Annealer::new(agents.annealer.clone())
-            .with_context(|| format!("the [{task}.annealer] settings"))?;
-        let agent = HybridActorCritic::hybrid(agents.hybrid.clone(), dim_s, dim_a, &mut rng)
-            .with_context(|| format!("the [{task}.hybrid] settings"))?;
-        let (beta, gamma) = annealer.final_point();
-        let reported = (config.settings.sampler == SamplerChoice::Sqa)
-            .then_some(ising_model::FinalPoint { beta, gamma });
-        agent
-            .critic()
-            .free_energy_point()
-            .resolve(&format!("{:?}", config.settings.sampler), reported)
-            .with_context(|| format!("the [{task}.hybrid.critic] settings"))?;
+        crate::source::check_actor_critics(
+            &format!("{task}."),
+            dims,
+            agents.ddpg,
+            agents.hybrid,
+            agents.annealer,
+            config.settings.sampler,
+        )?;
     }
     Ok(())
 }
