@@ -76,8 +76,9 @@ impl Episode {
         }
     }
 
-    /// Counts a step that `terminated` or not; the step's flags and reason.
-    fn count(&mut self, terminated: bool) -> (bool, bool, StepInfo) {
+    /// Counts a step that reached `observation` with `reward` and `terminated` or not: the
+    /// step, its flags and reason set.
+    fn step(&mut self, observation: Vec<f64>, reward: f64, terminated: bool) -> Step {
         self.steps += 1;
         let truncated = self.steps >= self.max_steps;
         self.running = !(terminated || truncated);
@@ -88,7 +89,13 @@ impl Episode {
         } else {
             StepInfo::Running
         };
-        (terminated, truncated, info)
+        Step {
+            observation,
+            reward,
+            terminated,
+            truncated,
+            info,
+        }
     }
 }
 

@@ -195,14 +195,7 @@ impl Env for MountainCarContinuous {
         self.state = [position, as_float32(velocity)];
         self.stored_as_float32 = true;
         self.last_reward = reward;
-        let (terminated, truncated, info) = self.episode.count(terminated);
-        Ok(Step {
-            observation: self.observation(),
-            reward,
-            terminated,
-            truncated,
-            info,
-        })
+        Ok(self.episode.step(self.observation(), reward, terminated))
     }
 
     fn current_reward(&self) -> beamline_envs::Result<f64> {

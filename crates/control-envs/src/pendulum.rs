@@ -206,14 +206,7 @@ impl Env for Pendulum {
         let new_theta = theta + new_theta_dot * DT;
         self.state = [new_theta, new_theta_dot];
         self.last_reward = reward;
-        let (terminated, truncated, info) = self.episode.count(false);
-        Ok(Step {
-            observation: self.observation(),
-            reward,
-            terminated,
-            truncated,
-            info,
-        })
+        Ok(self.episode.step(self.observation(), reward, false))
     }
 
     fn current_reward(&self) -> beamline_envs::Result<f64> {
