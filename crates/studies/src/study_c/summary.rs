@@ -82,32 +82,40 @@ pub struct Summary {
     pub ratios: Vec<Ratio>,
 }
 
-/// The budgets of `task` for `algorithm`, ascending, each with its instances' evaluations.
+/// The budgets of `task` for `algorithm`, ascending, each with its instances.
 fn groups(
     results: &[RunResult],
     task: Task,
     algorithm: Algorithm,
-) -> Vec<(usize, Vec<Evaluation>)> {
-    let mut budgets: Vec<usize> = results
+) -> Vec<(usize, Vec<&RunResult>)> {
+    let mut by_budget: std::collections::BTreeMap<usize, Vec<&RunResult>> = Default::default();
+    for r in results
         .iter()
         .filter(|r| r.key.task == task && r.key.algorithm == algorithm)
-        .map(|r| r.key.interactions)
-        .collect();
-    budgets.sort_unstable();
-    budgets.dedup();
-    budgets
-        .into_iter()
-        .map(|b| {
-            let evaluations = results
-                .iter()
-                .filter(|r| {
-                    r.key.task == task && r.key.algorithm == algorithm && r.key.interactions == b
-                })
-                .map(|r| r.evaluation)
-                .collect();
-            (b, evaluations)
-        })
-        .collect()
+    {
+        by_budget.entry(r.key.interactions).or_default().push(r);
+    }
+    by_budget.into_iter().collect()
+}
+
+/// One budget's row from its instances.
+fn row(task: Task, algorithm: Algorithm, interactions: usize, runs: &[&RunResult]) -> Row {
+    let of =
+        |f: fn(&RunResult) -> f64| mean_and_stderr(&runs.iter().map(|r| f(r)).collect::<Vec<_>>());
+    let (mean_return, return_stderr) = of(|r| r.evaluation.mean_return);
+    let (goal_rate, goal_stderr) = of(|r| r.evaluation.goal_rate);
+    Row {
+        task,
+        algorithm,
+        interactions,
+        instances: runs.len(),
+        mean_return,
+        return_stderr,
+        goal_rate,
+        goal_stderr,
+        mean_steps: of(|r| r.evaluation.mean_steps).0,
+        seconds: of(|r| r.seconds).0,
+    }
 }
 
 /// The report of `results`, the bootstrap seeded by the study seed.
@@ -119,64 +127,34 @@ pub(super) fn summarise(config: &StudyConfig, results: &[RunResult]) -> Summary 
     };
     for &task in &config.tasks {
         let meets = |e: &[Evaluation]| task.meets(e);
+        // Per agent: its first budget and its resampled first budgets.
         let mut firsts = Vec::new();
         for &algorithm in &config.algorithms {
             let by_budget = groups(results, task, algorithm);
-            for (interactions, evaluations) in &by_budget {
-                let of = |f: fn(&RunResult) -> f64| {
-                    let values: Vec<f64> = results
-                        .iter()
-                        .filter(|r| {
-                            r.key.task == task
-                                && r.key.algorithm == algorithm
-                                && r.key.interactions == *interactions
-                        })
-                        .map(f)
-                        .collect();
-                    mean_and_stderr(&values)
-                };
-                let (mean_return, return_stderr) = of(|r| r.evaluation.mean_return);
-                let (goal_rate, goal_stderr) = of(|r| r.evaluation.goal_rate);
-                summary.rows.push(Row {
-                    task,
-                    algorithm,
-                    interactions: *interactions,
-                    instances: evaluations.len(),
-                    mean_return,
-                    return_stderr,
-                    goal_rate,
-                    goal_stderr,
-                    mean_steps: of(|r| r.evaluation.mean_steps).0,
-                    seconds: of(|r| r.seconds).0,
-                });
+            for (interactions, runs) in &by_budget {
+                summary.rows.push(row(task, algorithm, *interactions, runs));
             }
+            let evaluations: Vec<(usize, Vec<Evaluation>)> = by_budget
+                .iter()
+                .map(|(b, runs)| (*b, runs.iter().map(|r| r.evaluation).collect()))
+                .collect();
             let seed = config.settings.seed ^ (algorithm as u64) ^ ((task as u64) << 8);
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-            let resampled = bootstrap_first_budgets(&by_budget, meets, RESAMPLES, &mut rng);
+            let resampled = bootstrap_first_budgets(&evaluations, meets, RESAMPLES, &mut rng);
+            let first = first_budget(&evaluations, meets);
             summary.thresholds.push(Threshold {
                 task,
                 algorithm,
-                first: first_budget(&by_budget, meets),
+                first,
                 interval: budget_interval(&resampled),
             });
-            firsts.push((algorithm, resampled));
+            firsts.push((algorithm, first, resampled));
         }
-        let of = |a: Algorithm| firsts.iter().find(|(x, _)| *x == a).map(|(_, f)| f);
+        let of = |a: Algorithm| firsts.iter().find(|(x, ..)| *x == a);
         if let (Some(hybrid), Some(ddpg)) = (of(Algorithm::Hybrid), of(Algorithm::Ddpg)) {
-            let first = |a: Algorithm| {
-                summary
-                    .thresholds
-                    .iter()
-                    .find(|t| t.task == task && t.algorithm == a)
-                    .and_then(|t| t.first)
-            };
-            summary.ratios.push(ratio(
-                task,
-                first(Algorithm::Hybrid),
-                first(Algorithm::Ddpg),
-                hybrid,
-                ddpg,
-            ));
+            summary
+                .ratios
+                .push(ratio(task, hybrid.1, ddpg.1, &hybrid.2, &ddpg.2));
         }
     }
     summary
