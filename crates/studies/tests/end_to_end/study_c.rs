@@ -99,9 +99,11 @@ fn a_tiny_study_of_both_tasks_writes_its_report_resumes_and_does_not_depend_on_t
         };
         assert_eq!(r.sampler_calls, anneals, "{r:?}");
     }
-    // Resumed: nothing runs again.
+    // Resumed: nothing runs again (no record is added to runs.jsonl).
     let again = run(&config, &out).unwrap();
     assert_eq!(numbers(&again), numbers(&first));
+    let records = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    assert_eq!(records.lines().count(), 2 * 2 * 2, "{records}");
     // One thread: the same numbers.
     let mut single = config.clone();
     single.settings.threads = 1;
