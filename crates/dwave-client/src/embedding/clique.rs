@@ -308,8 +308,8 @@ impl CliqueEmbedder {
             reason,
         };
         let (nv, nh) = shape.lines();
-        let fits = |l: &&Lattice| nv <= l.vertical.len() && nh <= l.horizontal.len();
-        if !self.lattices.iter().any(|l| fits(&l)) {
+        let fits = |l: &Lattice| nv <= l.vertical.len() && nh <= l.horizontal.len();
+        if !self.lattices.iter().any(fits) {
             let needs = match shape {
                 Shape::Clique(n) => format!("{n} lines of each orientation"),
                 Shape::Biclique(..) => format!("{nv} vertical and {nh} horizontal lines"),
@@ -326,7 +326,7 @@ impl CliqueEmbedder {
             )));
         }
         let mut first_failure = None;
-        for lattice in self.lattices.iter().filter(fits) {
+        for lattice in self.lattices.iter().filter(|l| fits(l)) {
             // A biclique whose windows of exactly `a` and `b` lines all hold a broken line
             // takes windows with spare lines, fewest spares first (their chains are longer).
             let spares = match shape {
