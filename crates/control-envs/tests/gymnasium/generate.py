@@ -1,9 +1,9 @@
 """Writes trajectories.json: Gymnasium's own Pendulum-v1 and MountainCarContinuous-v0 under
-seeded actions, for control-envs' test against them (tests/gymnasium.rs).
+seeded actions, for control-envs' test against them (tests/integration/gymnasium.rs).
 
     target/py-dev/bin/python crates/control-envs/tests/gymnasium/generate.py [OUT]
 
-(OUT: where to write, default trajectories.json beside this script; `tests/gymnasium.rs` writes
+(OUT: where to write, default trajectories.json beside this script; `tests/integration/gymnasium.rs` writes
 a fresh copy elsewhere to hold the committed one to Gymnasium's output, where it can.)
 
 Each episode starts from `gymnasium.make(id).reset(seed=...)` and records, per step, the action

@@ -44,3 +44,12 @@ pub fn small_problem() -> dwave_client::codec::StructuredProblem {
     )
     .unwrap()
 }
+
+/// The name libtest gives `function` of the module at `module` (pass `module_path!()`): its
+/// path below the test crate, for a test that runs its own binary again with `--exact`.
+pub fn libtest_name(module: &str, function: &str) -> String {
+    match module.split_once("::") {
+        Some((_crate, path)) => format!("{path}::{function}"),
+        None => function.to_owned(),
+    }
+}

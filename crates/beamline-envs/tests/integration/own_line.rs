@@ -117,7 +117,7 @@ fn the_vertical_plane_by_name_patterns_matches_the_reference() {
     )
     .unwrap();
     let (expected, bpms, correctors) =
-        ResponseMatrix::from_csv(include_str!("../data/awake_response_matrix_V_10x10.csv"))
+        ResponseMatrix::from_csv(include_str!("../../data/awake_response_matrix_V_10x10.csv"))
             .unwrap();
     assert_eq!(line.bpm_names(), bpms);
     assert_eq!(line.corrector_names(), correctors);

@@ -3,9 +3,9 @@
 //! either succeeds with the right answer or fails with the typed error, and the server saw the
 //! problem exactly once (or, where the fault refuses the submission, never).
 //!
-//! `cargo test -p dwave-client --test fault_matrix -- --nocapture` prints the matrix.
+//! `cargo test -p dwave-client --test integration fault_matrix -- --nocapture` prints the matrix.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
+use crate::common;
 
 use common::{chi_square, chi_square_threshold, fixed_point, histogram, random_problem};
 use ising_model::TrotterHamiltonian;

@@ -13,8 +13,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 fn reference(plane: Plane) -> (ResponseMatrix, Vec<String>, Vec<String>) {
     let text = match plane {
-        Plane::Horizontal => include_str!("../data/awake_response_matrix_H_10x10.csv"),
-        Plane::Vertical => include_str!("../data/awake_response_matrix_V_10x10.csv"),
+        Plane::Horizontal => include_str!("../../data/awake_response_matrix_H_10x10.csv"),
+        Plane::Vertical => include_str!("../../data/awake_response_matrix_V_10x10.csv"),
     };
     ResponseMatrix::from_csv(text).unwrap()
 }
@@ -180,7 +180,7 @@ fn svd_reaches_the_objective_in_one_step_on_the_nominal_line() {
 
 #[test]
 fn svd_degrades_gracefully_on_the_machine_stand_in() {
-    // Prints the table quoted in the issue note: `cargo test -p beamline-envs --test awake -- --nocapture`.
+    // Prints the table quoted in the issue note: `cargo test -p beamline-envs --test integration awake -- --nocapture`.
     let mut last_rate = 1.0;
     for (quad, noise, cal) in [
         (0.0, 0.0, 0.0),
@@ -264,7 +264,7 @@ fn default_step_limit_and_seeding() {
 fn unphysical_or_broken_optics_are_refused_by_file_line_and_column() {
     // The shipped table with one BPM's BETX (line 61, the 7th field) replaced, and with a second
     // table appended: each an error naming the place, never a response matrix of NaN or a panic.
-    let text = include_str!("../data/awake_electron_tt43_twiss.tfs");
+    let text = include_str!("../../data/awake_electron_tt43_twiss.tfs");
     let line = 61;
     let with_betx = |value: &str| -> String {
         let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
@@ -301,7 +301,7 @@ fn a_duplicated_column_is_refused_by_file_line_and_column() {
     // The shipped table with its SIGMA_X column renamed BETX: two columns of one name, of which
     // the first (the beam size, not the beta function) used to be read silently (R[0][0] 0.000174
     // instead of 0.910).
-    let text = include_str!("../data/awake_electron_tt43_twiss.tfs");
+    let text = include_str!("../../data/awake_electron_tt43_twiss.tfs");
     let header = text.lines().nth(45).unwrap();
     assert!(header.starts_with("* NAME") && header.contains(" SIGMA_X "));
     let twice = text.replacen(" SIGMA_X ", " BETX    ", 1);

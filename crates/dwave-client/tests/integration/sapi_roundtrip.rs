@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used)]
 //! The Rust client against the local server, without faults.
 
-mod common;
+use crate::common;
 
 use dwave_client::codec::{ProblemType, StructuredProblem};
 use dwave_client::{ClientError, Job, SolverFilter};

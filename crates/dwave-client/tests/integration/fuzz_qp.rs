@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used)]
 
-mod common;
+use crate::common;
 
 use dwave_client::codec::{ProblemType, QpData, StructuredProblem, decode_problem, encode_problem};
 use proptest::prelude::*;

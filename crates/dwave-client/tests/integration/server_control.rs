@@ -3,7 +3,7 @@
 //! log, the problem info and messages routes, SAPI's JSON error form on every error, and a
 //! cancellation that frees the worker at once.
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

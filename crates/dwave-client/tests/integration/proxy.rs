@@ -13,6 +13,8 @@ use std::time::{Duration, Instant};
 
 use dwave_client::{ApiToken, Client, ClientConfig, ClientError, ConfigOptions};
 
+use crate::common;
+
 const TOKEN: &str = "PROXY-CHECK-SECRET-TOKEN";
 
 /// A port on loopback with nothing listening (bound, then released).
@@ -71,7 +73,11 @@ fn no_proxy_ever_sees_the_token() {
     let proxy = TcpListener::bind("127.0.0.1:0").unwrap();
     let proxy_url = format!("http://user:proxy-password@{}", proxy.local_addr().unwrap());
     let mut child = std::process::Command::new(std::env::current_exe().unwrap());
-    child.args(["--exact", "no_proxy_ever_sees_the_token", "--nocapture"]);
+    child.arg(common::libtest_name(
+        module_path!(),
+        "no_proxy_ever_sees_the_token",
+    ));
+    child.args(["--exact", "--nocapture"]);
     child.env(CHILD, "1");
     for var in [
         "HTTP_PROXY",

@@ -10,7 +10,7 @@
 //! binary again, running [`serve_in_child`]), and its peak resident set (`VmHWM` in
 //! `/proc/PID/status`) is compared with its resident set before the request.
 
-mod common;
+use crate::common;
 
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
@@ -46,7 +46,8 @@ struct Child {
 impl Child {
     fn start() -> Child {
         let mut process = Command::new(std::env::current_exe().unwrap())
-            .args(["serve_in_child", "--exact", "--ignored", "--nocapture"])
+            .arg(common::libtest_name(module_path!(), "serve_in_child"))
+            .args(["--exact", "--ignored", "--nocapture"])
             .args(["--test-threads", "1"])
             .env(CHILD, "1")
             .stdin(Stdio::piped())
@@ -58,7 +59,7 @@ impl Child {
         let endpoint = stdout
             .lines()
             .map(Result::unwrap)
-            // libtest has written `test serve_in_child ... ` on the same line before it.
+            // libtest has written `test batch_bounds::serve_in_child ... ` on the same line before it.
             .find_map(|line| {
                 line.split_once("ENDPOINT ")
                     .map(|(_, e)| e.trim().to_owned())
