@@ -50,12 +50,17 @@
 //!   at prices rising afresh, and the chain-length phase runs on the chains that moved and
 //!   their neighbours. The result is kept if its (longest chain, chains that long, qubits used)
 //!   is lower, else the best embedding is restored; `chain_length_patience` rounds in a row
-//!   without gain end it. This is what takes the longest chain of a random 3-regular graph of
-//!   300 nodes in pegasus(16) from 14 to 7 (median of 3 seeds).
+//!   without gain end it. After a failed round the next re-places half as many longest chains
+//!   (a 12 x 12 lattice with diagonals in pegasus(16) reached 27 chains of 3 qubits, and ten
+//!   rounds re-placing all 27 at once, each failing, took 6 of its 8.4 s). This is what takes
+//!   the longest chain of a random 3-regular graph of 300 nodes in pegasus(16) from 14 to 7
+//!   (median of 3 seeds).
 //!
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
-//! than any search on them. The timeout is checked before every chain placement in every phase:
+//! than any search on them. Below that density the clique embedding is the search's floor
+//! (`CliqueFloor`): taken instead where the first placement's longest chain is already longer
+//! than the clique's, and at the end where the search failed or found longer chains. The timeout is checked before every chain placement in every phase:
 //! a search stopped in a phase after the first valid embedding returns the best valid chains
 //! found so far.
 
@@ -96,7 +101,9 @@ pub struct EmbedParameters {
     /// Improvement rounds in a row that do not shorten the longest chains before the search
     /// returns its best embedding.
     pub chain_length_patience: u32,
-    /// Overall time limit, checked before every chain placement of every phase.
+    /// Overall time limit, checked before every chain placement of every phase (a search that
+    /// ends at it may still take a twentieth of it more to compare its chains with the clique
+    /// embedding's, see [`find_embedding`]).
     pub timeout: Duration,
     /// When to try the native clique embedding first.
     pub clique: CliqueUse,
@@ -205,6 +212,115 @@ pub fn find_embedding(
             Err(_) => {}
         }
     }
+    let mut floor = CliqueFloor::new(problem, target, params);
+    let searched = search(problem, target, params, started, &deadline, &mut floor);
+    // Where the search failed, or its longest chain is longer than a clique's of this size
+    // would be, the clique embedding is taken if it is better.
+    let worth_a_look = match &searched {
+        Ok(embedding) => floor
+            .bound
+            .is_some_and(|c| embedding.max_chain_length() > c),
+        Err(_) => floor.bound.is_some(),
+    };
+    if !worth_a_look {
+        return searched;
+    }
+    let rank = |e: &Embedding| (e.max_chain_length(), e.num_qubits());
+    match (searched, floor.embedding(&deadline)) {
+        (Ok(found), Some(clique)) if rank(&found) > rank(clique) => Ok(clique.clone()),
+        (Err(_), Some(clique)) => Ok(clique.clone()),
+        (searched, _) => searched,
+    }
+}
+
+/// The clique embedding as a floor under the search (any graph on `n` variables is a subgraph
+/// of `K_n`), made only where it may be shorter than what the search finds. On the generated
+/// families (`bench-embedding --families`) a `G(n, 0.4)` of 87 nodes in pegasus(16) ended its
+/// 20 s with a longest chain of 41, where the clique's is 9; a first placement whose longest
+/// chain was already longer than the clique's was never shortened below it.
+struct CliqueFloor<'p> {
+    problem: &'p Ising,
+    target: &'p HardwareGraph,
+    timeout: Duration,
+    /// [`clique_chain_estimate`], where the clique path is allowed at all.
+    bound: Option<usize>,
+    made: Option<Option<Embedding>>,
+}
+
+impl<'p> CliqueFloor<'p> {
+    fn new(problem: &'p Ising, target: &'p HardwareGraph, params: &EmbedParameters) -> Self {
+        let bound = (params.clique == CliqueUse::Dense)
+            .then(|| clique_chain_estimate(target, problem.num_spins()))
+            .flatten();
+        CliqueFloor {
+            problem,
+            target,
+            timeout: params.timeout,
+            bound,
+            made: None,
+        }
+    }
+
+    /// The clique embedding, made on first use; after the deadline it still gets a twentieth
+    /// of the timeout (scoring its windows takes at most about a second).
+    fn embedding(&mut self, deadline: &Deadline) -> Option<&Embedding> {
+        self.bound?;
+        let (problem, target, timeout) = (self.problem, self.target, self.timeout);
+        self.made
+            .get_or_insert_with(|| {
+                let now = Instant::now();
+                let left = deadline
+                    .0
+                    .map_or(timeout, |d| d.saturating_duration_since(now));
+                let deadline = Deadline::after(now, left.max(timeout / 20));
+                CliqueEmbedder::new(target)
+                    .and_then(|c| c.embed_until(problem, &deadline))
+                    .ok()
+            })
+            .as_ref()
+    }
+
+    /// The clique embedding where a first placement's longest chain, `placed`, is already
+    /// longer than it: overlaps resolved only lengthen chains, and the improvement rounds did
+    /// not bring such placements below the clique on the generated families.
+    fn shorter_than(&mut self, placed: usize, deadline: &Deadline) -> Option<Embedding> {
+        if self.bound.is_none_or(|c| placed <= c) {
+            return None;
+        }
+        self.embedding(deadline)
+            .filter(|clique| clique.max_chain_length() < placed)
+            .cloned()
+    }
+}
+
+/// About the longest chain of a clique embedding of `K_n` in `target`'s lattice, intact
+/// (`None` where `n` exceeds its lines): `ceil(n / t) + 1` qubits in Chimera of shore `t`, `ceil(n / 12) + 2`
+/// in Pegasus, `ceil(n / 16) + 2` in Zephyr (the clique tests' and bench's sizes: `K_64` in
+/// chimera(16) 17, `K_48` and `K_120` in pegasus(16) 6 and 12, `K_48` in zephyr(12) 5).
+fn clique_chain_estimate(target: &HardwareGraph, n: usize) -> Option<usize> {
+    use ising_model::topology::Topology;
+    let (per_qubit, extra, lines) = match target.topology() {
+        Topology::Chimera(c) => {
+            let t = c.shore_size();
+            (t, 1, t * c.rows().min(c.columns()))
+        }
+        Topology::Pegasus(p) => (12, 2, 12 * (p.size() - 1)),
+        Topology::Zephyr(z) => (16, 2, 16 * z.size()),
+    };
+    (n <= lines).then(|| n.div_ceil(per_qubit) + extra)
+}
+
+/// The search itself ([`find_embedding`] past its clique paths): tries from scratch until one
+/// gives a valid embedding, which is then shortened and improved until the deadline.
+fn search(
+    problem: &Ising,
+    target: &HardwareGraph,
+    params: &EmbedParameters,
+    started: Instant,
+    deadline: &Deadline,
+    floor: &mut CliqueFloor,
+) -> Result<Embedding, EmbeddingError> {
+    let n = problem.num_spins();
     let graph = Target::new(target);
     if n > graph.qubits.len() {
         return Err(EmbeddingError::NotFound {
@@ -240,13 +356,18 @@ pub fn find_embedding(
             }
             search.place(v, &neighbours[v], &mut rng);
         }
+        if attempt == 0
+            && let Some(clique) = floor.shorter_than(search.chain_lengths().0, deadline)
+        {
+            return Ok(clique);
+        }
         let patience = params.max_no_improvement.max(2);
         let rounds = if compact {
             Rounds::CrowdedThenAll
         } else {
             Rounds::All
         };
-        match search.resolve(rounds, &order, &neighbours, &mut rng, patience, &deadline) {
+        match search.resolve(rounds, &order, &neighbours, &mut rng, patience, deadline) {
             Resolution::Valid => {}
             Resolution::Stalled => continue,
             Resolution::TimedOut => {
@@ -255,9 +376,9 @@ pub fn find_embedding(
             }
         }
         let found = search.embedding(problem, target)?;
-        search.shorten((0..n).collect(), &neighbours, &mut rng, patience, &deadline);
+        search.shorten((0..n).collect(), &neighbours, &mut rng, patience, deadline);
         let patiences = (patience, params.chain_length_patience);
-        search.improve(&neighbours, &mut rng, patiences, &deadline);
+        search.improve(&neighbours, &mut rng, patiences, deadline);
         // The improved chains are valid by construction; the check is the backstop.
         return Ok(search.embedding(problem, target).unwrap_or(found));
     }
@@ -540,6 +661,11 @@ impl<'g> Search<'g> {
     ) {
         let mut best = (self.chains.clone(), self.chain_lengths());
         let mut failures = 0;
+        // How many of the longest chains one round re-places: all at first, half as many
+        // after each failed round. Re-placing every one of many longest chains at once rarely
+        // leaves them all shorter, and such rounds cost the most; fewer at a time still count
+        // as a gain when they lower the number of longest chains.
+        let mut width = usize::MAX;
         while failures < patience && !deadline.passed() {
             let longest = best.1.0;
             if longest <= 1 {
@@ -550,6 +676,7 @@ impl<'g> Search<'g> {
                 .filter(|&v| self.chains[v].len() == longest)
                 .collect();
             long.shuffle(rng);
+            long.truncate(width);
             for &v in &long {
                 if deadline.passed() {
                     break;
@@ -568,6 +695,7 @@ impl<'g> Search<'g> {
             } else {
                 self.restore(&best.0);
                 failures += 1;
+                width = (long.len() / 2).max(1);
             }
         }
         self.restore(&best.0);

@@ -305,6 +305,44 @@ fn larger_graphs_embed_in_pegasus() {
 }
 
 #[test]
+fn a_moderately_dense_graph_gets_chains_no_longer_than_the_clique_embeddings() {
+    // G(n, 0.4) is below the clique path's density, so it is searched; on the generated
+    // families a G(87, 0.4) in pegasus(16) ended its search with a longest chain of 41 where
+    // the clique embedding's is 9. The clique embedding is the floor under the search.
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let n = 60;
+    let couplings: Vec<(usize, usize, f64)> = (0..n)
+        .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+        .filter(|_| uniform() < 0.4)
+        .map(|(a, b)| (a, b, 1.0))
+        .collect();
+    let problem = Ising::new(vec![0.0; n], couplings).unwrap();
+    let target = Pegasus::new(8).unwrap().graph();
+    let clique = CliqueEmbedder::new(&target)
+        .unwrap()
+        .embed(&problem)
+        .unwrap();
+    let params = EmbedParameters {
+        timeout: std::time::Duration::from_secs(20),
+        ..EmbedParameters::default()
+    };
+    let embedding = find_embedding(&problem, &target, &params).unwrap();
+    assert_minor(&embedding, &problem, &target);
+    assert!(
+        embedding.max_chain_length() <= clique.max_chain_length(),
+        "longest chain {} where the clique embedding's is {}",
+        embedding.max_chain_length(),
+        clique.max_chain_length()
+    );
+}
+
+#[test]
 fn a_grid_that_crowds_its_lattice_embeds() {
     // A 14 x 14 grid in chimera(9, 9, 4) (196 variables, 648 qubits; an embedding uses about
     // 410-520): the crowded rounds of a compact try stall with qubits still shared. Whole
