@@ -59,8 +59,9 @@
 //! Dense problems (by default: at least half of all variable pairs coupled) go to the native
 //! clique embedding first ([`super::CliqueEmbedder`]), which is faster and gives shorter chains
 //! than any search on them. Below that density the clique embedding is the search's floor
-//! (`CliqueFloor`): taken instead where the first placement's longest chain is already longer
-//! than the clique's, and at the end where the search failed or found longer chains. The timeout is checked before every chain placement in every phase:
+//! (`CliqueFloor`): taken at the end where the search failed or found longer chains, and, for
+//! problems with at least a quarter of their pairs coupled, instead of the search where its
+//! first placement's longest chain is already longer than the clique's. The timeout is checked before every chain placement in every phase:
 //! a search stopped in a phase after the first valid embedding returns the best valid chains
 //! found so far.
 
@@ -244,6 +245,12 @@ struct CliqueFloor<'p> {
     timeout: Duration,
     /// [`clique_chain_estimate`], where the clique path is allowed at all.
     bound: Option<usize>,
+    /// Whether a first placement may be abandoned for the clique ([`CliqueFloor::shorter_than`]):
+    /// for problems with at least a quarter of all pairs coupled. A sparse problem's first
+    /// placement can be long and still shorten far below the clique's: Chimera(3, 3) in
+    /// pegasus(16) (72 variables, degree at most 6) ends at longest chain 3 from a first
+    /// placement longer than the clique's 8.
+    early: bool,
     made: Option<Option<Embedding>>,
 }
 
@@ -252,11 +259,14 @@ impl<'p> CliqueFloor<'p> {
         let bound = (params.clique == CliqueUse::Dense)
             .then(|| clique_chain_estimate(target, problem.num_spins()))
             .flatten();
+        let n = problem.num_spins();
+        let early = 4 * problem.couplings().len() >= n * n.saturating_sub(1) / 2;
         CliqueFloor {
             problem,
             target,
             timeout: params.timeout,
             bound,
+            early,
             made: None,
         }
     }
@@ -281,10 +291,11 @@ impl<'p> CliqueFloor<'p> {
     }
 
     /// The clique embedding where a first placement's longest chain, `placed`, is already
-    /// longer than it: overlaps resolved only lengthen chains, and the improvement rounds did
-    /// not bring such placements below the clique on the generated families.
+    /// longer than it, for a problem with at least a quarter of its pairs coupled: on the
+    /// generated families (`G(n, 0.4)`) the search never brought such placements below the
+    /// clique.
     fn shorter_than(&mut self, placed: usize, deadline: &Deadline) -> Option<Embedding> {
-        if self.bound.is_none_or(|c| placed <= c) {
+        if !self.early || self.bound.is_none_or(|c| placed <= c) {
             return None;
         }
         self.embedding(deadline)
@@ -451,6 +462,11 @@ const REHEATS: u32 = 5;
 /// Improvement rounds failed in a row after which a longest chain's move also re-places its
 /// neighbours' neighbours ([`Search::make_shorter`]).
 const WIDEN_AFTER: u32 = 3;
+
+/// The fewest longest chains an improvement round re-places after failed rounds (all of them
+/// where there are fewer). With 1, 3-regular 300 -> zephyr(12) ended at median longest chain 6
+/// over seeds 0-2 where re-placing all of them, as before the halving, gave 5.
+const FEWEST_REPLACED: usize = 4;
 
 /// How far a neighbour's search may reach when it is pulled towards the other neighbours of a
 /// longest chain ([`Search::pull_together`]), in units of the longest chain's limit at
@@ -662,9 +678,9 @@ impl<'g> Search<'g> {
         let mut best = (self.chains.clone(), self.chain_lengths());
         let mut failures = 0;
         // How many of the longest chains one round re-places: all at first, half as many
-        // after each failed round. Re-placing every one of many longest chains at once rarely
-        // leaves them all shorter, and such rounds cost the most; fewer at a time still count
-        // as a gain when they lower the number of longest chains.
+        // after each failed round, down to FEWEST_REPLACED. Re-placing every one of many
+        // longest chains at once rarely leaves them all shorter, and such rounds cost the most;
+        // fewer at a time still count as a gain when they lower the number of longest chains.
         let mut width = usize::MAX;
         while failures < patience && !deadline.passed() {
             let longest = best.1.0;
@@ -695,7 +711,7 @@ impl<'g> Search<'g> {
             } else {
                 self.restore(&best.0);
                 failures += 1;
-                width = (long.len() / 2).max(1);
+                width = (long.len() / 2).max(FEWEST_REPLACED);
             }
         }
         self.restore(&best.0);
