@@ -61,9 +61,9 @@
 //! than any search on them. Below that density the clique embedding is the search's floor
 //! (`CliqueFloor`): taken at the end where the search failed or found longer chains, and, for
 //! problems with at least a quarter of their pairs coupled, instead of the search where its
-//! first placement's longest chain is already longer than the clique's. The timeout is checked before every chain placement in every phase:
-//! a search stopped in a phase after the first valid embedding returns the best valid chains
-//! found so far.
+//! first placement's longest chain is already longer than the clique's. The timeout is
+//! checked before every chain placement in every phase: a search stopped in a phase after the
+//! first valid embedding returns the best valid chains found so far.
 
 use std::time::{Duration, Instant};
 
@@ -188,14 +188,14 @@ pub fn find_embedding(
     let deadline = Deadline::after(started, params.timeout);
     let n = problem.num_spins();
     let pairs = n * n.saturating_sub(1) / 2;
-    let dense = n >= 2 && 2 * problem.couplings().len() >= pairs;
+    let couplings = problem.couplings().len();
+    let dense = n >= 2 && 2 * couplings >= pairs;
+    let mut floor = CliqueFloor::new(problem, target, params, 4 * couplings >= pairs);
     // A bipartite problem with at least half of its cross pairs coupled (a QBM's or an RBM's
     // layers): the native biclique, whose chains are about half the clique path's.
     if params.clique == CliqueUse::Dense {
         let sides = super::bipartition(problem).filter(|(left, right)| {
-            !left.is_empty()
-                && !right.is_empty()
-                && 2 * problem.couplings().len() >= left.len() * right.len()
+            !left.is_empty() && !right.is_empty() && 2 * couplings >= left.len() * right.len()
         });
         if let Some((left, right)) = sides {
             let biclique = CliqueEmbedder::new(target)
@@ -210,10 +210,10 @@ pub fn find_embedding(
         match clique {
             Ok(embedding) => return Ok(embedding),
             Err(e) if params.clique == CliqueUse::Always => return Err(e),
-            Err(_) => {}
+            // No window held the clique: the floor would only look again.
+            Err(_) => floor.made = Some(None),
         }
     }
-    let mut floor = CliqueFloor::new(problem, target, params);
     let searched = search(problem, target, params, started, &deadline, &mut floor);
     // Where the search failed, or its longest chain is longer than a clique's of this size
     // would be, the clique embedding is taken if it is better.
@@ -255,12 +255,16 @@ struct CliqueFloor<'p> {
 }
 
 impl<'p> CliqueFloor<'p> {
-    fn new(problem: &'p Ising, target: &'p HardwareGraph, params: &EmbedParameters) -> Self {
+    /// `early`: whether at least a quarter of the problem's pairs are coupled.
+    fn new(
+        problem: &'p Ising,
+        target: &'p HardwareGraph,
+        params: &EmbedParameters,
+        early: bool,
+    ) -> Self {
         let bound = (params.clique == CliqueUse::Dense)
             .then(|| clique_chain_estimate(target, problem.num_spins()))
             .flatten();
-        let n = problem.num_spins();
-        let early = 4 * problem.couplings().len() >= n * n.saturating_sub(1) / 2;
         CliqueFloor {
             problem,
             target,
@@ -305,9 +309,10 @@ impl<'p> CliqueFloor<'p> {
 }
 
 /// About the longest chain of a clique embedding of `K_n` in `target`'s lattice, intact
-/// (`None` where `n` exceeds its lines): `ceil(n / t) + 1` qubits in Chimera of shore `t`, `ceil(n / 12) + 2`
-/// in Pegasus, `ceil(n / 16) + 2` in Zephyr (the clique tests' and bench's sizes: `K_64` in
-/// chimera(16) 17, `K_48` and `K_120` in pegasus(16) 6 and 12, `K_48` in zephyr(12) 5).
+/// (`None` where `n` exceeds its lines): `ceil(n / t) + 1` qubits in Chimera of shore `t`,
+/// `ceil(n / 12) + 2` in Pegasus, `ceil(n / 16) + 2` in Zephyr (the clique tests' and bench's
+/// sizes: `K_64` in chimera(16) 17, `K_48` and `K_120` in pegasus(16) 6 and 12, `K_48` in
+/// zephyr(12) 5).
 fn clique_chain_estimate(target: &HardwareGraph, n: usize) -> Option<usize> {
     use ising_model::topology::Topology;
     let (per_qubit, extra, lines) = match target.topology() {

@@ -11,6 +11,8 @@ use dwave_client::embedding::{
 use ising_model::topology::{Chimera, HardwareGraph, Pegasus, Zephyr};
 use ising_model::{Ising, exact};
 use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// A random logical problem: up to `max_n` variables, each pair coupled with probability 1/2.
 fn logical(max_n: usize) -> impl Strategy<Value = Ising> {
@@ -309,17 +311,11 @@ fn a_moderately_dense_graph_gets_chains_no_longer_than_the_clique_embeddings() {
     // G(n, 0.4) is below the clique path's density, so it is searched; on the generated
     // families a G(87, 0.4) in pegasus(16) ended its search with a longest chain of 41 where
     // the clique embedding's is 9. The clique embedding is the floor under the search.
-    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut uniform = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
     let n = 60;
     let couplings: Vec<(usize, usize, f64)> = (0..n)
         .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
-        .filter(|_| uniform() < 0.4)
+        .filter(|_| rng.random::<f64>() < 0.4)
         .map(|(a, b)| (a, b, 1.0))
         .collect();
     let problem = Ising::new(vec![0.0; n], couplings).unwrap();
