@@ -11,8 +11,8 @@
 //! limit, in Gymnasium's order of floating-point operations, including its `float32` rounding
 //! where Gymnasium rounds (every observation; MountainCar's state after each step): given
 //! `float64` actions, the states, observations and rewards equal Gymnasium 1.4's to 1e-12
-//! (`tests/integration/gymnasium.rs`, against trajectories that Gymnasium itself wrote). As for the beam
-//! lines, observations and actions are normalised to `[-1, 1]` ([`Pendulum`] and
+//! (`tests/integration/gymnasium.rs`, against trajectories that Gymnasium itself wrote). As
+//! for the beam lines, observations and actions are normalised to `[-1, 1]` ([`Pendulum`] and
 //! [`MountainCarContinuous`] give the scale factors), and a NaN or out-of-space action is an
 //! [`EnvError`], never a panic or a silent clip.
 //!

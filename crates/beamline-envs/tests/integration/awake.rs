@@ -180,7 +180,8 @@ fn svd_reaches_the_objective_in_one_step_on_the_nominal_line() {
 
 #[test]
 fn svd_degrades_gracefully_on_the_machine_stand_in() {
-    // Prints the table quoted in the issue note: `cargo test -p beamline-envs --test integration awake -- --nocapture`.
+    // Prints the table quoted in the issue note:
+    // `cargo test -p beamline-envs --test integration awake -- --nocapture`.
     let mut last_rate = 1.0;
     for (quad, noise, cal) in [
         (0.0, 0.0, 0.0),

@@ -59,7 +59,8 @@ impl Child {
         let endpoint = stdout
             .lines()
             .map(Result::unwrap)
-            // libtest has written `test batch_bounds::serve_in_child ... ` on the same line before it.
+            // libtest has written `test batch_bounds::serve_in_child ... ` on the same line
+            // before it.
             .find_map(|line| {
                 line.split_once("ENDPOINT ")
                     .map(|(_, e)| e.trim().to_owned())
